@@ -1,0 +1,522 @@
+//! The `primo` command line: parses arguments (clap), calls the library, prints. It holds no
+//! method. Results go to stdout (as JSON with `--json`), progress to stderr; a failure is a
+//! message on stderr and a non-zero exit status.
+
+use crate::demo::{self, Preparation, Smoothing};
+use crate::dynamics::Integrator;
+use crate::eval;
+use crate::learn::{self, JChoice, LearnSettings};
+use crate::library::{self, Library, PrimitiveType};
+use crate::ngsim;
+use crate::primitive::Model;
+use crate::regen::{self, Request};
+use crate::Error;
+use clap::{Args, Parser, Subcommand};
+use serde_json::json;
+use std::path::{Path, PathBuf};
+
+/// primo: motion primitives learned from human driving.
+#[derive(Parser, Debug)]
+#[command(name = "primo", version, about)]
+pub struct Cli {
+    /// Print results as JSON on stdout.
+    #[arg(long, global = true)]
+    pub json: bool,
+    /// The primitive library directory.
+    #[arg(long, global = true, default_value = "library")]
+    pub library: PathBuf,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Make demonstration files from a data source.
+    #[command(subcommand)]
+    Demos(DemosCmd),
+    /// Learn a primitive type from a demonstration file and write its library file.
+    Learn(LearnArgs),
+    /// Regenerate one primitive and write its trajectory as CSV (local frame).
+    Regen(RegenArgs),
+    /// Evaluate the library.
+    #[command(subcommand)]
+    Eval(EvalCmd),
+}
+
+#[derive(Subcommand, Debug)]
+enum DemosCmd {
+    /// One demonstration file per type from the NGSIM segments, split by kind and direction.
+    Ngsim {
+        /// segments.csv (samples of every segment).
+        #[arg(long)]
+        segments: PathBuf,
+        /// segments_index.csv (kind and direction of every segment).
+        #[arg(long)]
+        index: PathBuf,
+        /// Output directory (files <type>.csv).
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+#[derive(Args, Debug)]
+struct LearnArgs {
+    /// Demonstration CSV file.
+    #[arg(long)]
+    demos: PathBuf,
+    /// Type id (the library file is <id>.toml).
+    #[arg(long = "type")]
+    type_id: String,
+    /// Output library file.
+    #[arg(long)]
+    out: PathBuf,
+    /// Fine-tuning parameters per axis: a number, or `auto` (99 % of the spectrum's energy).
+    #[arg(long, default_value = "5")]
+    j: String,
+    /// Gate delay m, in samples (0 is the paper's gate).
+    #[arg(long, default_value_t = 2.0)]
+    gate_delay: f64,
+    /// Smoothing before differencing: a local-quadratic sigma in seconds, or `none`.
+    #[arg(long, default_value = DEFAULT_SMOOTHING)]
+    smoothing: String,
+    /// Reject demonstrations whose smoothed acceleration exceeds this, m/s^2 (`inf`: none).
+    #[arg(long, default_value = DEFAULT_MAX_ACCEL)]
+    max_accel: f64,
+    /// Ridge term of the weight regression.
+    #[arg(long, default_value_t = 1e-6)]
+    ridge: f64,
+}
+
+/// Default smoothing of `primo learn` (the shipped library's).
+const DEFAULT_SMOOTHING: &str = "0.3";
+/// Default spike bound of `primo learn` (the shipped library's), m/s^2.
+const DEFAULT_MAX_ACCEL: &str = "6";
+
+#[derive(Args, Debug)]
+struct RegenArgs {
+    /// Type id.
+    #[arg(long = "type")]
+    type_id: String,
+    /// Duration T, s (default: the type's mean).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Goal X,Y in the local frame, m (default: the type's mean goal).
+    #[arg(long, value_parser = pair)]
+    goal: Option<[f64; 2]>,
+    /// Start X,Y, m.
+    #[arg(long, value_parser = pair, default_value = "0,0")]
+    start: [f64; 2],
+    /// Initial velocity VX,VY, m/s (default: the type's mean).
+    #[arg(long, value_parser = pair)]
+    v0: Option<[f64; 2]>,
+    /// Fine-tuning parameters, x axis (J comma-separated values; default: their mean).
+    #[arg(long, value_parser = list)]
+    s_x: Option<Vec<f64>>,
+    /// Fine-tuning parameters, y axis.
+    #[arg(long, value_parser = list)]
+    s_y: Option<Vec<f64>>,
+    /// Output interval, s.
+    #[arg(long, default_value_t = 0.1)]
+    dt: f64,
+    /// Output CSV file (t, x, y, vx, vy, ax, ay).
+    #[arg(long)]
+    out: PathBuf,
+}
+
+#[derive(Subcommand, Debug)]
+enum EvalCmd {
+    /// The paper's Table 1 protocol for every type of the library.
+    Representation {
+        /// Demonstration files a type was not learned from (each file's stem names the type).
+        #[arg(long, num_args = 1..)]
+        demos: Vec<PathBuf>,
+        /// Also hold out every K-th demonstration of each type, learn on the rest, and report
+        /// the fitted-s figures on the held-out ones.
+        #[arg(long)]
+        holdout: Option<usize>,
+        /// The J values to report.
+        #[arg(long, value_delimiter = ',', default_value = "1,3,5")]
+        j: Vec<usize>,
+    },
+}
+
+fn list(s: &str) -> Result<Vec<f64>, String> {
+    s.split(',')
+        .map(|v| {
+            v.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("{v:?} is not a number"))
+                .and_then(|x| {
+                    if x.is_finite() {
+                        Ok(x)
+                    } else {
+                        Err(format!("{v:?} is not finite"))
+                    }
+                })
+        })
+        .collect()
+}
+
+fn pair(s: &str) -> Result<[f64; 2], String> {
+    let v = list(s)?;
+    if v.len() != 2 {
+        return Err(format!("expected two numbers X,Y, got {s:?}"));
+    }
+    Ok([v[0], v[1]])
+}
+
+/// A failure of a command: its message and exit status.
+#[derive(Debug)]
+pub struct Failure {
+    /// What went wrong and what to do.
+    pub message: String,
+    /// Exit status.
+    pub code: i32,
+}
+
+impl<E: Into<Error>> From<E> for Failure {
+    fn from(e: E) -> Self {
+        Failure {
+            message: e.into().to_string(),
+            code: 2,
+        }
+    }
+}
+
+fn fail(message: impl Into<String>) -> Failure {
+    Failure {
+        message: message.into(),
+        code: 2,
+    }
+}
+
+/// Runs a parsed command line.
+pub fn run(cli: Cli) -> Result<(), Failure> {
+    match &cli.command {
+        Command::Demos(DemosCmd::Ngsim {
+            segments,
+            index,
+            out,
+        }) => demos_ngsim(&cli, segments, index, out),
+        Command::Learn(a) => learn_cmd(&cli, a),
+        Command::Regen(a) => regen_cmd(&cli, a),
+        Command::Eval(EvalCmd::Representation { demos, holdout, j }) => {
+            eval_representation(&cli, demos, *holdout, j)
+        }
+    }
+}
+
+fn write_file(path: &Path, text: &str) -> Result<(), Failure> {
+    library::write_atomic(path, text.as_bytes()).map_err(|source| {
+        Error::Write {
+            path: path.display().to_string(),
+            source,
+        }
+        .into()
+    })
+}
+
+fn demos_ngsim(cli: &Cli, segments: &Path, index: &Path, out: &Path) -> Result<(), Failure> {
+    let files = ngsim::demo_files(segments, index)?;
+    std::fs::create_dir_all(out).map_err(|source| Error::Write {
+        path: out.display().to_string(),
+        source,
+    })?;
+    let mut report = vec![];
+    for (ty, (n, text)) in &files {
+        let path = out.join(format!("{ty}.csv"));
+        write_file(&path, text)?;
+        eprintln!("wrote {} ({n} segments)", path.display());
+        report.push(json!({"type": ty, "file": path.display().to_string(), "segments": n}));
+    }
+    if cli.json {
+        println!("{}", json!({ "files": report }));
+    } else {
+        for r in &report {
+            println!(
+                "{:<20} {:>4} segments  {}",
+                r["type"].as_str().unwrap_or(""),
+                r["segments"],
+                r["file"].as_str().unwrap_or("")
+            );
+        }
+    }
+    Ok(())
+}
+
+fn parse_smoothing(s: &str) -> Result<Smoothing, Failure> {
+    if s == "none" {
+        return Ok(Smoothing::None);
+    }
+    match s.parse::<f64>() {
+        Ok(sigma) if sigma.is_finite() && sigma > 0.0 => Ok(Smoothing::LocalQuadratic { sigma }),
+        _ => Err(fail(format!(
+            "--smoothing: {s:?} is neither `none` nor a positive sigma in seconds"
+        ))),
+    }
+}
+
+/// The demonstrations' path as stored in a type file: relative to the type file's directory
+/// when it lies below it, absolute otherwise.
+fn provenance(demos: &Path, out: &Path) -> String {
+    let abs = std::fs::canonicalize(demos).unwrap_or_else(|_| demos.to_path_buf());
+    let dir = out
+        .parent()
+        .map(|d| {
+            if d.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                d
+            }
+        })
+        .and_then(|d| std::fs::canonicalize(d).ok());
+    match dir.and_then(|d| abs.strip_prefix(&d).ok().map(|p| p.to_path_buf())) {
+        Some(rel) => rel.display().to_string(),
+        None => abs.display().to_string(),
+    }
+}
+
+fn learn_cmd(cli: &Cli, a: &LearnArgs) -> Result<(), Failure> {
+    let j = if a.j == "auto" {
+        JChoice::Energy(0.99)
+    } else {
+        match a.j.parse::<usize>() {
+            Ok(j) if j > 0 => JChoice::Given(j),
+            _ => {
+                return Err(fail(format!(
+                    "--j: {:?} is neither a positive number nor `auto`",
+                    a.j
+                )))
+            }
+        }
+    };
+    let settings = LearnSettings {
+        model: Model {
+            gate_delay: a.gate_delay,
+            ..Model::default()
+        },
+        j,
+        ridge: a.ridge,
+        preparation: Preparation {
+            smoothing: parse_smoothing(&a.smoothing)?,
+            max_accel: a.max_accel,
+        },
+    };
+    let demos = demo::read_file(&a.demos)?;
+    let learned = learn::learn(&a.type_id, &demos, &provenance(&a.demos, &a.out), &settings)?;
+    let ty = &learned.ty;
+    for r in &ty.learning.rejected {
+        eprintln!("rejected {}: {}", r.segment, r.reason);
+    }
+    ty.save(&a.out)?;
+    eprintln!("wrote {}", a.out.display());
+    let acc = eval::accuracy(
+        ty,
+        &learned.prepared,
+        &eval::learned_s(ty),
+        &Integrator::default(),
+    )?;
+    if cli.json {
+        println!(
+            "{}",
+            json!({
+                "type": ty.id, "q": ty.q(), "j": ty.j(), "rejected": ty.learning.rejected.len(),
+                "mean_d": acc.mean_d, "mean_v": acc.mean_v,
+                "spectrum": {"x": ty.shape.singular_values_x, "y": ty.shape.singular_values_y},
+                "out": a.out.display().to_string(),
+            })
+        );
+    } else {
+        println!(
+            "{}: learned from {} demonstrations ({} rejected), J = {}, mean_d = {:.4} m, mean_v = {:.4} m/s",
+            ty.id,
+            ty.q(),
+            ty.learning.rejected.len(),
+            ty.j(),
+            acc.mean_d,
+            acc.mean_v
+        );
+    }
+    Ok(())
+}
+
+fn regen_cmd(cli: &Cli, a: &RegenArgs) -> Result<(), Failure> {
+    let lib = Library::load(&cli.library)?;
+    let ty = lib.get(&a.type_id)?;
+    let nominal = Request::nominal(ty);
+    let req = Request {
+        duration: a.duration.unwrap_or(nominal.duration),
+        start: a.start,
+        goal: a.goal.unwrap_or(nominal.goal),
+        v0: a.v0.unwrap_or(nominal.v0),
+        s_x: a.s_x.clone().unwrap_or(nominal.s_x),
+        s_y: a.s_y.clone().unwrap_or(nominal.s_y),
+    };
+    if !(a.dt.is_finite() && a.dt > 0.0) {
+        return Err(fail(format!(
+            "--dt must be a positive number of seconds, got {}",
+            a.dt
+        )));
+    }
+    regen::validate(ty, &req)?;
+    if req.duration / a.dt > 1e6 {
+        return Err(fail(
+            "--dt: more than a million samples; use a larger interval",
+        ));
+    }
+    let times = regen::sample_times(req.duration, a.dt);
+    let tr = regen::regenerate(ty, &req, &times, &Integrator::default())?;
+    let rows = (0..tr.t.len()).map(|i| {
+        vec![
+            tr.t[i], tr.p[0][i], tr.p[1][i], tr.v[0][i], tr.v[1][i], tr.a[0][i], tr.a[1][i],
+        ]
+    });
+    write_file(
+        &a.out,
+        &crate::csv::to_string(&["t", "x", "y", "vx", "vy", "ax", "ay"], rows),
+    )?;
+    let n = tr.t.len() - 1;
+    let a_max = (0..tr.t.len())
+        .map(|i| tr.a[0][i].hypot(tr.a[1][i]))
+        .fold(0.0, f64::max);
+    let end = [tr.p[0][n], tr.p[1][n]];
+    if cli.json {
+        println!(
+            "{}",
+            json!({"type": ty.id, "samples": tr.t.len(), "duration": req.duration, "end": end,
+                   "goal": req.goal, "a_max": a_max, "out": a.out.display().to_string()})
+        );
+    } else {
+        println!(
+            "{}: {} samples over {} s, end ({:.3}, {:.3}) m for goal ({:.3}, {:.3}) m, peak |a| {:.3} m/s^2 -> {}",
+            ty.id,
+            tr.t.len(),
+            req.duration,
+            end[0],
+            end[1],
+            req.goal[0],
+            req.goal[1],
+            a_max,
+            a.out.display()
+        );
+    }
+    Ok(())
+}
+
+fn type_demos(lib: &Library, ty: &PrimitiveType) -> Result<Vec<demo::Demonstration>, Failure> {
+    Ok(demo::read_file(&ty.demos_path(&lib.dir))?)
+}
+
+fn eval_representation(
+    cli: &Cli,
+    demos: &[PathBuf],
+    holdout: Option<usize>,
+    js: &[usize],
+) -> Result<(), Failure> {
+    let lib = Library::load(&cli.library)?;
+    let integ = Integrator::default();
+    let mut out = vec![];
+    if let Some(k) = holdout {
+        if k < 2 {
+            return Err(fail(
+                "--holdout K needs K >= 2 (every K-th demonstration is held out)",
+            ));
+        }
+    }
+    let entries: Vec<(String, Option<PathBuf>)> = if demos.is_empty() {
+        lib.types.keys().map(|k| (k.clone(), None)).collect()
+    } else {
+        demos
+            .iter()
+            .map(|p| {
+                let stem = p
+                    .file_stem()
+                    .map(|s| s.to_string_lossy().to_string())
+                    .unwrap_or_default();
+                (stem, Some(p.clone()))
+            })
+            .collect()
+    };
+    for (id, file) in entries {
+        let ty = lib.get(&id)?;
+        eprintln!("evaluating {id}");
+        let own = type_demos(&lib, ty)?;
+        let mut entry = json!({
+            "type": id,
+            "spectrum": {"x": ty.shape.singular_values_x, "y": ty.shape.singular_values_y},
+            "rejected": ty.learning.rejected.len(),
+        });
+        match &file {
+            None => {
+                let rows = eval::table1(ty, &own, js, &integ)?;
+                entry["q"] = json!(ty.q());
+                entry["rows"] = json!(rows);
+            }
+            Some(f) => {
+                let unseen = demo::read_file(f)?;
+                let (rows, used) = eval::table1_unseen(ty, &own, &unseen, js, &integ)?;
+                entry["demos"] = json!(f.display().to_string());
+                entry["q"] = json!(used);
+                entry["rows"] = json!(rows);
+            }
+        }
+        if let Some(k) = holdout {
+            let (train, test) = eval::holdout_split(&own, k);
+            let train_rows = eval::table1(ty, &train, js, &integ)?;
+            let (test_rows, used) = eval::table1_unseen(ty, &train, &test, js, &integ)?;
+            entry["holdout"] = json!({
+                "every": k, "q_train": train.len(), "q_test": used,
+                "train": train_rows, "test": test_rows,
+            });
+        }
+        out.push(entry);
+    }
+    if cli.json {
+        println!("{}", json!({ "types": out }));
+        return Ok(());
+    }
+    println!(
+        "{:<20} {:>4} {:>3} {:>11} {:>13}",
+        "type", "Q", "J", "mean_d (m)", "mean_v (m/s)"
+    );
+    for e in &out {
+        let name = e["type"].as_str().unwrap_or("");
+        for r in e["rows"].as_array().into_iter().flatten() {
+            println!(
+                "{:<20} {:>4} {:>3} {:>11.4} {:>13.4}",
+                name,
+                e["q"],
+                r["j"],
+                r["mean_d"].as_f64().unwrap_or(f64::NAN),
+                r["mean_v"].as_f64().unwrap_or(f64::NAN)
+            );
+        }
+        if let Some(h) = e.get("holdout") {
+            for (label, key) in [("train", "train"), ("held out", "test")] {
+                for r in h[key].as_array().into_iter().flatten() {
+                    println!(
+                        "{:<20} {:>4} {:>3} {:>11.4} {:>13.4}   ({label}, every {} held out)",
+                        name,
+                        h[if key == "train" { "q_train" } else { "q_test" }],
+                        r["j"],
+                        r["mean_d"].as_f64().unwrap_or(f64::NAN),
+                        r["mean_v"].as_f64().unwrap_or(f64::NAN),
+                        h["every"]
+                    );
+                }
+            }
+        }
+        let fmt = |v: &serde_json::Value| {
+            v.as_array()
+                .into_iter()
+                .flatten()
+                .take(8)
+                .map(|x| format!("{:.2}", x.as_f64().unwrap_or(f64::NAN)))
+                .collect::<Vec<_>>()
+                .join(" ")
+        };
+        println!("{:<20} spectrum x: {}", "", fmt(&e["spectrum"]["x"]));
+        println!("{:<20} spectrum y: {}", "", fmt(&e["spectrum"]["y"]));
+    }
+    Ok(())
+}

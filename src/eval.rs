@@ -1,0 +1,205 @@
+//! Evaluation of the representation (the paper's Table 1, SPEC.md §2): how closely a type's
+//! regenerations reproduce the demonstrations, for several J, on the demonstrations it was
+//! learned from and, with fitted `s`, on demonstrations it was not.
+
+use crate::demo::{self, Demonstration, Prepared};
+use crate::dynamics::Integrator;
+use crate::learn::{self, LearnError};
+use crate::library::PrimitiveType;
+use crate::regen::{self, Request};
+use serde::Serialize;
+
+/// Representation accuracy over a set of demonstrations.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Accuracy {
+    /// Mean Euclidean position error over every demonstration and sample, m.
+    pub mean_d: f64,
+    /// Mean Euclidean velocity error, m/s.
+    pub mean_v: f64,
+    /// Per demonstration: mean position error, m.
+    pub per_demo_d: Vec<f64>,
+    /// Per demonstration: mean velocity error, m/s.
+    pub per_demo_v: Vec<f64>,
+}
+
+/// Regenerates demonstration `d` with its own `b = 0`, `g`, `T_q`, the given `s` and its
+/// finite-difference initial velocity, on its sample grid.
+pub fn regenerate_demo(
+    ty: &PrimitiveType,
+    d: &Prepared,
+    s: &[Vec<f64>; 2],
+    integrator: &Integrator,
+) -> Result<regen::Trajectory, LearnError> {
+    let req = Request {
+        duration: d.duration,
+        start: [0.0, 0.0],
+        goal: d.goal,
+        v0: d.v0(),
+        s_x: s[0].clone(),
+        s_y: s[1].clone(),
+    };
+    regen::regenerate(ty, &req, &d.t, integrator).map_err(|e| LearnError::Numerical(e.to_string()))
+}
+
+/// The accuracy of regenerating each demonstration with its `s` (SPEC.md §2): against the
+/// unsmoothed resampled positions and their finite-difference velocities.
+pub fn accuracy(
+    ty: &PrimitiveType,
+    demos: &[Prepared],
+    s: &[[Vec<f64>; 2]],
+    integrator: &Integrator,
+) -> Result<Accuracy, LearnError> {
+    let mut per_d = vec![];
+    let mut per_v = vec![];
+    let (mut sum_d, mut sum_v, mut count) = (0.0, 0.0, 0usize);
+    for (d, s) in demos.iter().zip(s) {
+        let tr = regenerate_demo(ty, d, s, integrator)?;
+        let (mut dd, mut dv) = (0.0, 0.0);
+        for c in 0..d.t.len() {
+            dd += (tr.p[0][c] - d.p[0][c]).hypot(tr.p[1][c] - d.p[1][c]);
+            dv += (tr.v[0][c] - d.v[0][c]).hypot(tr.v[1][c] - d.v[1][c]);
+        }
+        let n = d.t.len();
+        per_d.push(dd / n as f64);
+        per_v.push(dv / n as f64);
+        sum_d += dd;
+        sum_v += dv;
+        count += n;
+    }
+    let count = count.max(1) as f64;
+    Ok(Accuracy {
+        mean_d: sum_d / count,
+        mean_v: sum_v / count,
+        per_demo_d: per_d,
+        per_demo_v: per_v,
+    })
+}
+
+/// The learned `s` of every demonstration of a type, row by row.
+pub fn learned_s(ty: &PrimitiveType) -> Vec<[Vec<f64>; 2]> {
+    ty.shape
+        .s_x
+        .iter()
+        .zip(&ty.shape.s_y)
+        .map(|(x, y)| [x.clone(), y.clone()])
+        .collect()
+}
+
+/// One row of Table 1.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Row {
+    /// Fine-tuning parameters per axis.
+    pub j: usize,
+    /// Mean position error, m.
+    pub mean_d: f64,
+    /// Mean velocity error, m/s.
+    pub mean_v: f64,
+}
+
+/// Table 1 on the training set: relearn the type from `demos` with each J of `js` (its other
+/// settings unchanged) and measure each demonstration's regeneration with its own `s`.
+pub fn table1(
+    ty: &PrimitiveType,
+    demos: &[Demonstration],
+    js: &[usize],
+    integrator: &Integrator,
+) -> Result<Vec<Row>, LearnError> {
+    let mut rows = vec![];
+    for &j in js {
+        let learned = learn::learn(
+            &ty.id,
+            demos,
+            &ty.learning.demos,
+            &learn::settings_of(ty, Some(j)),
+        )?;
+        let acc = accuracy(
+            &learned.ty,
+            &learned.prepared,
+            &learned_s(&learned.ty),
+            integrator,
+        )?;
+        rows.push(Row {
+            j,
+            mean_d: acc.mean_d,
+            mean_v: acc.mean_v,
+        });
+    }
+    Ok(rows)
+}
+
+/// Prepares demonstrations with a type's settings and fits their `s`; rejected ones are
+/// returned apart with their reasons.
+pub fn fit_unseen(
+    ty: &PrimitiveType,
+    demos: &[Demonstration],
+) -> Result<(Vec<Prepared>, Vec<[Vec<f64>; 2]>, Vec<String>), LearnError> {
+    let mut prepared = vec![];
+    let mut s = vec![];
+    let mut rejected = vec![];
+    for d in demos {
+        match demo::prepare(d, ty.model.samples, &ty.learning.preparation) {
+            Ok(p) => {
+                s.push(learn::fit_s(ty, &p)?);
+                prepared.push(p);
+            }
+            Err(r) => rejected.push(format!("{}: {r}", d.id)),
+        }
+    }
+    Ok((prepared, s, rejected))
+}
+
+/// Table 1 on demonstrations a type was not learned from: for each J, relearn the type from
+/// `train` and fit `s` of every demonstration of `unseen`.
+pub fn table1_unseen(
+    ty: &PrimitiveType,
+    train: &[Demonstration],
+    unseen: &[Demonstration],
+    js: &[usize],
+    integrator: &Integrator,
+) -> Result<(Vec<Row>, usize), LearnError> {
+    let mut rows = vec![];
+    let mut used = 0;
+    for &j in js {
+        let learned = learn::learn(
+            &ty.id,
+            train,
+            &ty.learning.demos,
+            &learn::settings_of(ty, Some(j)),
+        )?;
+        let (prepared, s, _) = fit_unseen(&learned.ty, unseen)?;
+        if prepared.is_empty() {
+            return Err(LearnError::TooFew {
+                usable: 0,
+                needed: 1,
+                rejected: vec!["every unseen demonstration was rejected".into()],
+            });
+        }
+        used = prepared.len();
+        let acc = accuracy(&learned.ty, &prepared, &s, integrator)?;
+        rows.push(Row {
+            j,
+            mean_d: acc.mean_d,
+            mean_v: acc.mean_v,
+        });
+    }
+    Ok((rows, used))
+}
+
+/// Splits demonstrations for a hold-out test: every `k`-th one (the k-th, 2k-th, ...) is
+/// held out, the others are for training.
+pub fn holdout_split(
+    demos: &[Demonstration],
+    k: usize,
+) -> (Vec<Demonstration>, Vec<Demonstration>) {
+    let k = k.max(2);
+    let mut train = vec![];
+    let mut test = vec![];
+    for (i, d) in demos.iter().enumerate() {
+        if i % k == k - 1 {
+            test.push(d.clone());
+        } else {
+            train.push(d.clone());
+        }
+    }
+    (train, test)
+}

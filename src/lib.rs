@@ -1,0 +1,102 @@
+//! # primo: motion primitives learned from human driving
+//!
+//! primo learns motion primitives (lane change, turn, lane keeping, ...) from human driving
+//! demonstrations, regenerates them for new start points, goals and durations, and (in later
+//! modules) joins several into one smooth trajectory. It follows Wang, Gong, Liang and Chen,
+//! *Regeneration and Joining of the Learned Motion Primitives for Automated Vehicle Motion
+//! Planning Applications*, as restated without ambiguity in the project's SPEC.md.
+//!
+//! ## Notation (one place for the whole crate)
+//!
+//! | symbol | meaning | paper |
+//! |---|---|---|
+//! | `b`, `g` | start and goal of a primitive, local frame (m) | eq. 8 |
+//! | `T` | duration (s); `C` samples, `dt = T / C` | |
+//! | `z(t)` | gate `sigma(alpha_z (T + m dt - t) / dt)`, gate delay `m` | eq. 5 |
+//! | `r(t)` | goal function `b + (g - b) clamp(t / T, 0, 1)` | eq. 8 |
+//! | `psi_i` | kernels `exp(-p_i (t/T - mu_i)^2)`, i = 1..N | eq. 9 |
+//! | `w_ji` | weights of basis shape j | eqs. 9, 12 |
+//! | `s_j` | fine-tuning parameters, j = 1..J | eq. 11 |
+//! | `f(t)` | forcing `alpha_w z(t) sum_j s_j phi_j(t)` | eq. 9 |
+//! | `alpha`, `beta` | spring `x'' = alpha (beta (r - x) - x') + f`, `beta = alpha / 4` | eqs. 6-7 |
+//! | `delta_k` | rotation angle of primitive k in a joined sequence | eqs. 20-24 |
+//! | `theta` | the optimiser's decision vector (`s` and goal points) | |
+//!
+//! Units are SI (m, s, rad); headings are counter-clockwise from +x.
+//!
+//! ## Modules, in the order data flows
+//!
+//! [`demo`] reads and prepares demonstrations, [`learn`] learns a [`library::PrimitiveType`]
+//! from them, [`library`] stores types as TOML, [`primitive`] holds the equations,
+//! [`dynamics`] the one integrator, [`regen`] regenerates a primitive, [`eval`] measures the
+//! representation. [`ngsim`] turns the NGSIM segments into demonstration files.
+//!
+//! ```
+//! use primo::{library::Library, regen::{self, Request}, dynamics::Integrator};
+//! let lib = Library::load(std::path::Path::new("library")).unwrap();
+//! let ty = lib.get("lane_change_left").unwrap();
+//! let req = Request::nominal(ty);
+//! let times = regen::sample_times(req.duration, 0.1);
+//! let tr = regen::regenerate(ty, &req, &times, &Integrator::default()).unwrap();
+//! assert!((tr.p[1].last().unwrap() - req.goal[1]).abs() < 0.5);
+//! ```
+
+pub mod cli;
+pub mod csv;
+pub mod demo;
+pub mod dynamics;
+pub mod eval;
+pub mod learn;
+pub mod library;
+pub mod ngsim;
+pub mod primitive;
+pub mod regen;
+
+use std::fmt;
+
+/// Any error of the library, by module. Each variant's message says what to fix.
+#[derive(Debug)]
+pub enum Error {
+    /// Reading a CSV file.
+    Csv(csv::CsvError),
+    /// Reading demonstrations.
+    Demo(demo::DemoError),
+    /// Learning.
+    Learn(learn::LearnError),
+    /// Library files.
+    Library(library::LibraryError),
+    /// A regeneration request.
+    Regen(regen::RegenError),
+    /// Writing an output file.
+    Write {
+        /// The path.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Error::Csv(e) => e.fmt(f),
+            Error::Demo(e) => e.fmt(f),
+            Error::Learn(e) => e.fmt(f),
+            Error::Library(e) => e.fmt(f),
+            Error::Regen(e) => write!(f, "regeneration request: {e}"),
+            Error::Write { path, source } => write!(f, "{path}: cannot write: {source}"),
+        }
+    }
+}
+
+impl std::error::Error for Error {}
+
+macro_rules! from_error {
+    ($($t:ty => $v:ident),*) => {$(
+        impl From<$t> for Error {
+            fn from(e: $t) -> Self { Error::$v(e) }
+        }
+    )*};
+}
+from_error!(csv::CsvError => Csv, demo::DemoError => Demo, learn::LearnError => Learn,
+    library::LibraryError => Library, regen::RegenError => Regen);

@@ -1,0 +1,218 @@
+//! The primitive's equations (SPEC.md §1): gate, goal function, kernels and forcing term of one
+//! motion primitive, per degree of freedom, as small pure functions.
+//!
+//! Learning ([`crate::learn`]), regeneration ([`crate::regen`]) and later joining all call these;
+//! nothing else re-derives them. Times are in seconds; the kernels live on the normalised time
+//! `u = t / T`, so they stretch with the duration `T`.
+
+use serde::{Deserialize, Serialize};
+
+/// The logistic function `sigma(u) = 1 / (1 + e^-u)`.
+#[inline]
+pub fn sigmoid(u: f64) -> f64 {
+    1.0 / (1.0 + (-u).exp())
+}
+
+/// The gate (canonical system) `z(t) = sigma(alpha_z (T + m dt - t) / dt)` with `dt = T / C`.
+///
+/// `m` is the gate delay in samples: `m = 0` is the paper's gate (`z(T) = 1/2`), `m = 2` keeps
+/// `z(T) = 0.9975` so that a moving vehicle does not brake at the end of its primitive.
+#[inline]
+pub fn gate(t: f64, duration: f64, dt: f64, alpha_z: f64, m: f64) -> f64 {
+    sigmoid(alpha_z * (duration + m * dt - t) / dt)
+}
+
+/// The goal function `r(t) = b + (g - b) clamp(t / T, 0, 1)` (the paper's eq. 8 integrated).
+#[inline]
+pub fn goal(t: f64, b: f64, g: f64, duration: f64) -> f64 {
+    b + (g - b) * (t / duration).clamp(0.0, 1.0)
+}
+
+/// The default kernel width: neighbouring kernels cross at half height, `p = 4 ln 2 (N - 1)^2`.
+pub fn default_width(n: usize) -> f64 {
+    let d = (n.max(2) - 1) as f64;
+    4.0 * std::f64::consts::LN_2 * d * d
+}
+
+/// Evenly spaced kernel centres `mu_i = (i - 1) / (N - 1)`, i = 1..N, on the normalised time.
+pub fn default_centres(n: usize) -> Vec<f64> {
+    if n == 1 {
+        return vec![0.0];
+    }
+    (0..n).map(|i| i as f64 / (n - 1) as f64).collect()
+}
+
+/// Normalised kernels `psi_i(u) / sum_l psi_l(u)` with `psi_i(u) = exp(-p_i (u - mu_i)^2)`.
+///
+/// The exponents are shifted by their largest value before `exp`, which leaves the quotient
+/// unchanged and keeps it finite at any `u` (far outside `[0, 1]` every `psi_i` underflows).
+/// `out` must have the length of `mu`.
+pub fn normalised_kernels(u: f64, mu: &[f64], p: &[f64], out: &mut [f64]) {
+    debug_assert_eq!(mu.len(), p.len());
+    debug_assert_eq!(mu.len(), out.len());
+    let mut emax = f64::NEG_INFINITY;
+    for ((o, &m), &w) in out.iter_mut().zip(mu).zip(p) {
+        let d = u - m;
+        *o = -w * d * d;
+        emax = emax.max(*o);
+    }
+    let mut sum = 0.0;
+    for o in out.iter_mut() {
+        *o = (*o - emax).exp();
+        sum += *o;
+    }
+    let inv = 1.0 / sum;
+    for o in out.iter_mut() {
+        *o *= inv;
+    }
+}
+
+/// The constants of one primitive type's equations, stored with each learned type and never
+/// hard-wired in code (SPEC.md §1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Model {
+    /// Spring stiffness `alpha` of the transformation system, 1/s.
+    pub alpha: f64,
+    /// `beta`; primo's integrator requires critical damping, `beta = alpha / 4`.
+    pub beta: f64,
+    /// Gate steepness `alpha_z`.
+    pub alpha_z: f64,
+    /// Forcing amplitude `alpha_w`.
+    pub alpha_w: f64,
+    /// Gate delay `m`, in samples of `dt = T / C`.
+    pub gate_delay: f64,
+    /// Samples per primitive `C` (the paper's 100); the sample interval is `dt = T / C`.
+    pub samples: usize,
+    /// Kernel centres `mu_i` on the normalised time `t / T`.
+    pub centres: Vec<f64>,
+    /// Kernel widths `p_i`.
+    pub widths: Vec<f64>,
+}
+
+impl Default for Model {
+    /// SPEC.md's defaults: `alpha = 6`, `beta = alpha / 4`, `alpha_z = 3`, `alpha_w = 1`,
+    /// gate delay `m = 2`, `C = 100`, `N = 20` kernels crossing at half height.
+    fn default() -> Self {
+        Model::new(6.0, 3.0, 1.0, 2.0, 100, 20)
+    }
+}
+
+impl Model {
+    /// A critically damped model with `n` evenly spaced kernels of the default width.
+    pub fn new(
+        alpha: f64,
+        alpha_z: f64,
+        alpha_w: f64,
+        gate_delay: f64,
+        samples: usize,
+        n: usize,
+    ) -> Self {
+        Model {
+            alpha,
+            beta: alpha / 4.0,
+            alpha_z,
+            alpha_w,
+            gate_delay,
+            samples,
+            centres: default_centres(n),
+            widths: vec![default_width(n); n],
+        }
+    }
+
+    /// Number of kernels `N`.
+    pub fn kernels(&self) -> usize {
+        self.centres.len()
+    }
+
+    /// Checks that every constant is usable; `Err` names the first field that is not.
+    pub fn validate(&self) -> Result<(), String> {
+        let pos = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{name} must be a positive finite number, got {v}"))
+            }
+        };
+        pos("alpha", self.alpha)?;
+        pos("alpha_z", self.alpha_z)?;
+        if !self.alpha_w.is_finite() || self.alpha_w == 0.0 {
+            return Err(format!(
+                "alpha_w must be finite and non-zero, got {}",
+                self.alpha_w
+            ));
+        }
+        if !self.beta.is_finite() || (self.beta - self.alpha / 4.0).abs() > 1e-12 * self.alpha {
+            return Err(format!(
+                "beta must equal alpha / 4 = {} (critical damping), got {}",
+                self.alpha / 4.0,
+                self.beta
+            ));
+        }
+        if !self.gate_delay.is_finite() || self.gate_delay < 0.0 || self.gate_delay > 50.0 {
+            return Err(format!(
+                "gate_delay must be in [0, 50] samples, got {}",
+                self.gate_delay
+            ));
+        }
+        if self.samples < 4 || self.samples > 100_000 {
+            return Err(format!(
+                "samples must be in [4, 100000], got {}",
+                self.samples
+            ));
+        }
+        if self.centres.is_empty() {
+            return Err("centres must hold at least one kernel".into());
+        }
+        if self.centres.len() != self.widths.len() {
+            return Err(format!(
+                "centres has {} entries but widths has {}",
+                self.centres.len(),
+                self.widths.len()
+            ));
+        }
+        for (i, &c) in self.centres.iter().enumerate() {
+            if !c.is_finite() {
+                return Err(format!("centres[{i}] is not finite"));
+            }
+        }
+        for (i, &w) in self.widths.iter().enumerate() {
+            if !(w.is_finite() && w > 0.0) {
+                return Err(format!("widths[{i}] must be positive and finite, got {w}"));
+            }
+        }
+        Ok(())
+    }
+
+    /// The gate of a primitive of duration `T` at time `t` (its own `alpha_z`, `C` and `m`).
+    #[inline]
+    pub fn gate(&self, t: f64, duration: f64) -> f64 {
+        let dt = duration / self.samples as f64;
+        gate(t, duration, dt, self.alpha_z, self.gate_delay)
+    }
+
+    /// Normalised kernels at time `t` of a primitive of duration `T`.
+    #[inline]
+    pub fn kernels_at(&self, t: f64, duration: f64, out: &mut [f64]) {
+        normalised_kernels(t / duration, &self.centres, &self.widths, out);
+    }
+}
+
+/// Basis shapes `phi_j = sum_i w_ji psi_i / sum_i psi_i` from normalised kernels `k` and weights
+/// `w` (J rows of N), written to `out` (J values).
+#[inline]
+pub fn basis(k: &[f64], w: &[Vec<f64>], out: &mut [f64]) {
+    for (o, wj) in out.iter_mut().zip(w) {
+        *o = wj.iter().zip(k).map(|(a, b)| a * b).sum();
+    }
+}
+
+/// The forcing term `f(t) = alpha_w z(t) sum_j s_j phi_j(t)` of one axis.
+pub fn forcing(model: &Model, t: f64, duration: f64, w: &[Vec<f64>], s: &[f64]) -> f64 {
+    let mut k = vec![0.0; model.kernels()];
+    model.kernels_at(t, duration, &mut k);
+    let mut phi = vec![0.0; w.len()];
+    basis(&k, w, &mut phi);
+    let shape: f64 = phi.iter().zip(s).map(|(a, b)| a * b).sum();
+    model.alpha_w * model.gate(t, duration) * shape
+}
