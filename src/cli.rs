@@ -90,7 +90,7 @@ struct LearnArgs {
 /// Default smoothing of `primo learn` (the shipped library's).
 const DEFAULT_SMOOTHING: &str = "0.3";
 /// Default spike bound of `primo learn` (the shipped library's), m/s^2.
-const DEFAULT_MAX_ACCEL: &str = "6";
+const DEFAULT_MAX_ACCEL: &str = "8";
 
 #[derive(Args, Debug)]
 struct RegenArgs {
@@ -130,8 +130,9 @@ enum EvalCmd {
         /// Demonstration files a type was not learned from (each file's stem names the type).
         #[arg(long, num_args = 1..)]
         demos: Vec<PathBuf>,
-        /// Also hold out every K-th demonstration of each type, learn on the rest, and report
-        /// the fitted-s figures on the held-out ones.
+        /// Also a K-fold hold-out test: each K-th of every type's usable demonstrations is held
+        /// out in turn, the type relearned on the rest, and the held-out ones represented with
+        /// fitted s (K = 4 holds out a quarter).
         #[arg(long)]
         holdout: Option<usize>,
         /// The J values to report.
@@ -461,13 +462,8 @@ fn eval_representation(
             }
         }
         if let Some(k) = holdout {
-            let (train, test) = eval::holdout_split(&own, k);
-            let train_rows = eval::table1(ty, &train, js, &integ)?;
-            let (test_rows, used) = eval::table1_unseen(ty, &train, &test, js, &integ)?;
-            entry["holdout"] = json!({
-                "every": k, "q_train": train.len(), "q_test": used,
-                "train": train_rows, "test": test_rows,
-            });
+            let h = eval::holdout(ty, &own, k, js, &integ)?;
+            entry["holdout"] = json!(h);
         }
         out.push(entry);
     }
@@ -495,13 +491,13 @@ fn eval_representation(
             for (label, key) in [("train", "train"), ("held out", "test")] {
                 for r in h[key].as_array().into_iter().flatten() {
                     println!(
-                        "{:<20} {:>4} {:>3} {:>11.4} {:>13.4}   ({label}, every {} held out)",
+                        "{:<20} {:>4} {:>3} {:>11.4} {:>13.4}   ({label}, {}-fold hold-out)",
                         name,
-                        h[if key == "train" { "q_train" } else { "q_test" }],
+                        h["q"],
                         r["j"],
                         r["mean_d"].as_f64().unwrap_or(f64::NAN),
                         r["mean_v"].as_f64().unwrap_or(f64::NAN),
-                        h["every"]
+                        h["folds"]
                     );
                 }
             }

@@ -207,7 +207,8 @@ pub enum Smoothing {
     /// No smoothing: differences of the linearly resampled positions.
     None,
     /// Local quadratic regression of the re-framed recorded positions with Gaussian weights of
-    /// standard deviation `sigma` seconds (window `±3 sigma`), evaluated at the grid times.
+    /// standard deviation `sigma` seconds (cut at `±6 sigma`, where the weight is 1.5e-8, so
+    /// that no sample enters the window with a jump), evaluated at the grid times.
     /// Unbiased for quadratic motion, also at the ends of the record.
     LocalQuadratic {
         /// Standard deviation of the Gaussian weights, s.
@@ -406,8 +407,8 @@ fn interp(tau: &[f64], x: &[f64], t: f64) -> f64 {
 /// Local quadratic regression of `(tau, x)` at `t` with Gaussian weights; `None` when the window
 /// holds too few samples.
 fn local_quadratic(tau: &[f64], x: &[f64], t: f64, sigma: f64) -> Option<f64> {
-    let lo = tau.partition_point(|&v| v < t - 3.0 * sigma);
-    let hi = tau.partition_point(|&v| v <= t + 3.0 * sigma);
+    let lo = tau.partition_point(|&v| v < t - 6.0 * sigma);
+    let hi = tau.partition_point(|&v| v <= t + 6.0 * sigma);
     if hi - lo < 3 {
         return None;
     }

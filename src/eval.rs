@@ -185,21 +185,105 @@ pub fn table1_unseen(
     Ok((rows, used))
 }
 
-/// Splits demonstrations for a hold-out test: every `k`-th one (the k-th, 2k-th, ...) is
-/// held out, the others are for training.
-pub fn holdout_split(
+/// Splits the usable demonstrations of a type into `k` folds for hold-out tests: those its
+/// settings would not reject are numbered in file order, and fold `f` holds out every one whose
+/// number is `f` modulo `k` and trains on the others. Rejected ones go to neither side.
+pub fn holdout_folds(
+    ty: &PrimitiveType,
     demos: &[Demonstration],
     k: usize,
-) -> (Vec<Demonstration>, Vec<Demonstration>) {
-    let k = k.max(2);
-    let mut train = vec![];
-    let mut test = vec![];
-    for (i, d) in demos.iter().enumerate() {
-        if i % k == k - 1 {
-            test.push(d.clone());
-        } else {
-            train.push(d.clone());
+) -> Vec<(Vec<Demonstration>, Vec<Demonstration>)> {
+    let usable: Vec<&Demonstration> = demos
+        .iter()
+        .filter(|d| demo::prepare(d, ty.model.samples, &ty.learning.preparation).is_ok())
+        .collect();
+    (0..k)
+        .map(|f| {
+            let (mut train, mut test) = (vec![], vec![]);
+            for (i, d) in usable.iter().enumerate() {
+                if i % k == f {
+                    test.push((*d).clone());
+                } else {
+                    train.push((*d).clone());
+                }
+            }
+            (train, test)
+        })
+        .filter(|(_, test)| !test.is_empty())
+        .collect()
+}
+
+/// A `k`-fold hold-out test (cross-validation) of a type's representation.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Holdout {
+    /// Folds: each quarter (for `k = 4`) of the usable demonstrations is held out once.
+    pub folds: usize,
+    /// Usable demonstrations, each held out exactly once.
+    pub q: usize,
+    /// Training figures (learned `s`), averaged over the folds.
+    pub train: Vec<Row>,
+    /// Held-out figures (fitted `s`), over every held-out demonstration.
+    pub test: Vec<Row>,
+    /// J values left out because some fold trains on fewer demonstrations than J.
+    pub skipped_j: Vec<usize>,
+}
+
+/// Runs a `k`-fold hold-out test: for each fold, learn on the rest with the type's settings and
+/// each J of `js`, and fit `s` of the held-out demonstrations.
+pub fn holdout(
+    ty: &PrimitiveType,
+    demos: &[Demonstration],
+    k: usize,
+    js: &[usize],
+    integrator: &Integrator,
+) -> Result<Holdout, LearnError> {
+    let folds = holdout_folds(ty, demos, k);
+    let smallest = folds.iter().map(|(tr, _)| tr.len()).min().unwrap_or(0);
+    let (js, skipped_j): (Vec<usize>, Vec<usize>) = js.iter().partition(|&&j| j.max(2) <= smallest);
+    let js = &js[..];
+    let mut train = vec![(0.0, 0.0); js.len()];
+    let mut test = vec![(0.0, 0.0, 0usize); js.len()];
+    for (tr, te) in &folds {
+        for (r, row) in table1(ty, tr, js, integrator)?.iter().enumerate() {
+            train[r].0 += row.mean_d / folds.len() as f64;
+            train[r].1 += row.mean_v / folds.len() as f64;
+        }
+        for (r, &j) in js.iter().enumerate() {
+            let learned = learn::learn(
+                &ty.id,
+                tr,
+                &ty.learning.demos,
+                &learn::settings_of(ty, Some(j)),
+            )?;
+            let (prepared, s, _) = fit_unseen(&learned.ty, te)?;
+            let acc = accuracy(&learned.ty, &prepared, &s, integrator)?;
+            test[r].0 += acc.per_demo_d.iter().sum::<f64>();
+            test[r].1 += acc.per_demo_v.iter().sum::<f64>();
+            test[r].2 += prepared.len();
         }
     }
-    (train, test)
+    let q = test.first().map(|t| t.2).unwrap_or(0);
+    Ok(Holdout {
+        folds: folds.len(),
+        q,
+        train: js
+            .iter()
+            .zip(&train)
+            .map(|(&j, t)| Row {
+                j,
+                mean_d: t.0,
+                mean_v: t.1,
+            })
+            .collect(),
+        test: js
+            .iter()
+            .zip(&test)
+            .map(|(&j, t)| Row {
+                j,
+                mean_d: t.0 / t.2.max(1) as f64,
+                mean_v: t.1 / t.2.max(1) as f64,
+            })
+            .collect(),
+        skipped_j,
+    })
 }
