@@ -404,9 +404,9 @@ fn interp(tau: &[f64], x: &[f64], t: f64) -> f64 {
     x[k - 1] + w * (x[k] - x[k - 1])
 }
 
-/// Local quadratic regression of `(tau, x)` at `t` with Gaussian weights; `None` when the window
-/// holds too few samples.
-fn local_quadratic(tau: &[f64], x: &[f64], t: f64, sigma: f64) -> Option<f64> {
+/// Local quadratic regression of `(tau, x)` and `(tau, y)` at `t` with Gaussian weights (one
+/// weight set for both axes); `None` when the window holds too few samples.
+fn local_quadratic(tau: &[f64], x: &[f64], y: &[f64], t: f64, sigma: f64) -> Option<[f64; 2]> {
     let lo = tau.partition_point(|&v| v < t - 6.0 * sigma);
     let hi = tau.partition_point(|&v| v <= t + 6.0 * sigma);
     if hi - lo < 3 {
@@ -414,27 +414,34 @@ fn local_quadratic(tau: &[f64], x: &[f64], t: f64, sigma: f64) -> Option<f64> {
     }
     // Weighted least squares for a + b d + c d^2 in scaled d = (tau - t) / sigma.
     let mut m = [[0.0; 3]; 3];
-    let mut r = [0.0; 3];
+    let mut r = [[0.0; 3]; 2];
     for k in lo..hi {
         let d = (tau[k] - t) / sigma;
         let w = (-0.5 * d * d).exp();
-        let basis = [1.0, d, d * d];
+        let basis = [w, w * d, w * d * d];
         for i in 0..3 {
-            r[i] += w * basis[i] * x[k];
-            for j in 0..3 {
-                m[i][j] += w * basis[i] * basis[j];
-            }
+            r[0][i] += basis[i] * x[k];
+            r[1][i] += basis[i] * y[k];
         }
+        m[0][0] += basis[0];
+        m[0][1] += basis[1];
+        m[0][2] += basis[2];
+        m[1][2] += basis[2] * d;
+        m[2][2] += basis[2] * d * d;
     }
-    let m = nalgebra::Matrix3::from_fn(|i, j| m[i][j]);
-    let r = nalgebra::Vector3::from_row_slice(&r);
-    let chol = m.cholesky()?;
-    let sol = chol.solve(&r);
-    if sol[0].is_finite() && m.determinant() > 1e-12 {
-        Some(sol[0])
-    } else {
-        None
+    m[1][0] = m[0][1];
+    m[1][1] = m[0][2];
+    m[2][0] = m[0][2];
+    m[2][1] = m[1][2];
+    let mat = nalgebra::Matrix3::from_fn(|i, j| m[i][j]);
+    let det = mat.determinant();
+    if det.is_nan() || det <= 1e-12 {
+        return None;
     }
+    let chol = mat.cholesky()?;
+    let sx = chol.solve(&nalgebra::Vector3::from_row_slice(&r[0]));
+    let sy = chol.solve(&nalgebra::Vector3::from_row_slice(&r[1]));
+    (sx[0].is_finite() && sy[0].is_finite()).then_some([sx[0], sy[0]])
 }
 
 /// Prepares one demonstration (SPEC.md §2 steps 1-3) on a `samples`-sample grid.
@@ -487,11 +494,10 @@ pub fn prepare(
         Smoothing::LocalQuadratic { sigma } => {
             let mut out = [Vec::with_capacity(c), Vec::with_capacity(c)];
             for &tc in &t {
-                for (axis, src) in [&lx, &ly].into_iter().enumerate() {
-                    let val = local_quadratic(&tau, src, tc, sigma)
-                        .ok_or(Rejection::SmoothingWindow { at: tc })?;
-                    out[axis].push(val);
-                }
+                let [vx, vy] = local_quadratic(&tau, &lx, &ly, tc, sigma)
+                    .ok_or(Rejection::SmoothingWindow { at: tc })?;
+                out[0].push(vx);
+                out[1].push(vy);
             }
             out
         }
@@ -505,7 +511,7 @@ pub fn prepare(
             peak = (a, t[i]);
         }
     }
-    if !(peak.0 <= prep.max_accel) {
+    if peak.0.is_nan() || peak.0 > prep.max_accel {
         return Err(Rejection::Spike {
             accel: peak.0,
             at: peak.1,

@@ -7,7 +7,8 @@
 //! system, and the integral by Gauss–Legendre quadrature. The spring is therefore exact; only the
 //! quadrature of the input approximates, and the input is evaluated exactly at its quadrature
 //! times (never a step early or late). Internal nodes are the output times and every kink of the
-//! goal function, each gap split into equal steps of at most [`Integrator::max_step`].
+//! goal function, each gap split into equal steps no longer than the input's time scales allow
+//! ([`Integrator::steps`]).
 //!
 //! Channels are independent scalar systems sharing one time grid; a caller that needs several
 //! responses at once (both axes, or one response per basis shape) integrates them together so
@@ -24,7 +25,7 @@ fn gauss_legendre(points: usize) -> (&'static [f64], &'static [f64]) {
             &[-0.774_596_669_241_483_4, 0.0, 0.774_596_669_241_483_4],
             &[
                 0.555_555_555_555_555_6,
-                0.888_888_888_888_888_9,
+                0.888_888_888_888_889,
                 0.555_555_555_555_555_6,
             ],
         ),
@@ -115,43 +116,93 @@ impl Response {
 #[derive(Clone, Copy, Debug)]
 struct Step {
     h: f64,
+    points: usize,
     e: [[f64; 2]; 2],
     tau: [f64; 6],
     c: [[f64; 2]; 6],
 }
 
 /// The exponential Gauss–Legendre integrator (see the module docs).
+///
+/// Step lengths follow the input's own time scales: at most [`Integrator::kernel_fraction`]
+/// of the narrowest kernel's standard deviation in time, and inside the fall of a gate at most
+/// [`Integrator::gate_fraction`] of its time constant `dt / alpha_z`. Both scale with the
+/// primitive's duration, so the relative accuracy does not depend on it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Integrator {
-    /// Largest internal step, s.
-    pub max_step: f64,
     /// Gauss–Legendre points per step (2 to 6).
     pub points: usize,
+    /// Largest step as a fraction of the narrowest kernel's standard deviation in time.
+    pub kernel_fraction: f64,
+    /// Largest step within a gate's fall, as a fraction of its time constant `dt / alpha_z`.
+    pub gate_fraction: f64,
+    /// Cap on any step, s.
+    pub max_step: f64,
 }
 
 impl Default for Integrator {
-    /// 10 ms steps with 4 points: halving the step changes a lane change by far less than
-    /// 1e-9 m (see the tests), so the equations, not the integrator, decide the numbers.
+    /// Six points, steps of at most one kernel standard deviation, two gate time constants, and
+    /// 0.1 s. Against 1 ms steps, every shipped type at its shortest, mean and longest duration
+    /// differs by less than 1e-10 m and 1e-10 m/s (measured; the tests check 1e-9 m), so the
+    /// equations, not the integrator, decide the numbers.
     fn default() -> Self {
         Integrator {
-            max_step: 0.01,
-            points: 4,
+            points: 6,
+            kernel_fraction: 1.0,
+            gate_fraction: 2.0,
+            max_step: 0.1,
         }
     }
 }
 
-/// The critically damped system's `omega = sqrt(alpha beta) = alpha / 2`.
-#[inline]
-fn omega(alpha: f64) -> f64 {
-    0.5 * alpha
+/// Where a gate falls: `z = sigma((at - t) / scale)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GateFall {
+    /// The time where the gate is 1/2 (`T + m dt`), s.
+    pub at: f64,
+    /// Its time constant `dt / alpha_z`, s.
+    pub scale: f64,
+}
+
+/// Half-width of the refined window around a gate's fall, in time constants: beyond it the gate
+/// differs from 0 or 1 by less than e^-36 (2e-16).
+const GATE_WINDOW: f64 = 36.0;
+
+/// The step plan of one integration: a coarse step, and finer ones in windows.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Steps {
+    /// Largest step outside the windows, s.
+    pub coarse: f64,
+    /// `(from, to, largest step)` windows.
+    pub windows: Vec<(f64, f64, f64)>,
 }
 
 impl Integrator {
-    fn step(&self, w: f64, h: f64) -> Step {
-        let (xi, wt) = gauss_legendre(self.points);
+    /// The step plan for an input whose narrowest kernel has standard deviation `kernel_sigma`
+    /// (s) and whose gates fall as given.
+    pub fn steps(&self, kernel_sigma: f64, gates: &[GateFall]) -> Steps {
+        let coarse = (self.kernel_fraction * kernel_sigma).min(self.max_step);
+        Steps {
+            coarse,
+            windows: gates
+                .iter()
+                .map(|g| {
+                    (
+                        g.at - GATE_WINDOW * g.scale,
+                        g.at + GATE_WINDOW * g.scale,
+                        (self.gate_fraction * g.scale).min(coarse),
+                    )
+                })
+                .collect(),
+        }
+    }
+
+    fn step(&self, w: f64, h: f64, points: usize) -> Step {
+        let (xi, wt) = gauss_legendre(points);
         let eh = (-w * h).exp();
         let mut st = Step {
             h,
+            points: xi.len(),
             e: [
                 [eh * (1.0 + w * h), eh * h],
                 [-eh * w * w * h, eh * (1.0 - w * h)],
@@ -173,13 +224,15 @@ impl Integrator {
     /// `t = 0` and records the states at `times` (non-decreasing, `>= 0`) into `out`.
     ///
     /// `kinks` are times where the input is not smooth (the goal function's corners); each
-    /// becomes a node so that no step straddles one.
+    /// becomes a node so that no step straddles one. `steps` bounds the step lengths.
+    #[allow(clippy::too_many_arguments)]
     pub fn run<I: Input + ?Sized>(
         &self,
         alpha: f64,
         init: &[[f64; 2]],
         times: &[f64],
         kinks: &[f64],
+        steps: &Steps,
         input: &mut I,
         out: &mut Response,
     ) {
@@ -197,37 +250,57 @@ impl Integrator {
         let mut u = vec![0.0; nch];
         let mut acc_x = vec![0.0; nch];
         let mut acc_v = vec![0.0; nch];
-        let npts = self.points.clamp(2, 6);
         let me = Integrator {
-            max_step: self.max_step,
-            points: npts,
+            points: self.points.clamp(2, 6),
+            ..*self
         };
+        let npts = me.points;
         let mut cache: Option<Step> = None;
+        // Breakpoints: kinks and window bounds, sorted.
+        let mut breaks: Vec<f64> = kinks
+            .iter()
+            .copied()
+            .chain(steps.windows.iter().flat_map(|w| [w.0, w.1]))
+            .filter(|&k| k > 0.0 && k.is_finite())
+            .collect();
+        breaks.sort_by(f64::total_cmp);
+        let max_step = |a: f64, b: f64| {
+            let mid = 0.5 * (a + b);
+            steps
+                .windows
+                .iter()
+                .filter(|w| w.0 <= mid && mid <= w.1)
+                .fold(steps.coarse, |h, w| h.min(w.2))
+        };
 
         let mut t = 0.0_f64;
-        let mut kink = kinks.iter().copied().filter(|&k| k > 0.0).peekable();
+        let mut next_break = 0;
         for &target in times {
-            // Advance from t to target, stopping at every kink on the way.
+            // Advance from t to target, stopping at every breakpoint on the way.
             loop {
-                while let Some(&k) = kink.peek() {
-                    if k <= t + 1e-12 {
-                        kink.next();
-                    } else {
-                        break;
-                    }
+                while next_break < breaks.len() && breaks[next_break] <= t + 1e-12 {
+                    next_break += 1;
                 }
-                let node = match kink.peek() {
+                let node = match breaks.get(next_break) {
                     Some(&k) if k < target - 1e-12 => k,
                     _ => target,
                 };
                 let gap = node - t;
                 if gap > 1e-12 {
-                    let n = ((gap / me.max_step) - 1e-9).ceil().max(1.0) as usize;
+                    let hmax = max_step(t, node);
+                    let n = ((gap / hmax) - 1e-9).ceil().max(1.0) as usize;
                     let h = gap / n as f64;
+                    // A step of at most half the allowed length needs two points fewer for the
+                    // same accuracy (the quadrature error falls like (h / scale)^(2 points)).
+                    let pts = if h <= 0.5 * hmax {
+                        npts.saturating_sub(2).max(2)
+                    } else {
+                        npts
+                    };
                     let st = match cache {
-                        Some(s) if s.h == h => s,
+                        Some(s) if s.h == h && s.points == pts => s,
                         _ => {
-                            let s = me.step(w, h);
+                            let s = me.step(w, h, pts);
                             cache = Some(s);
                             s
                         }
@@ -236,7 +309,7 @@ impl Integrator {
                         let t0 = t + gap * (k as f64) / (n as f64);
                         acc_x.iter_mut().for_each(|a| *a = 0.0);
                         acc_v.iter_mut().for_each(|a| *a = 0.0);
-                        for g in 0..npts {
+                        for g in 0..st.points {
                             input.eval(t0 + st.tau[g], &mut u);
                             let [cx, cv] = st.c[g];
                             for ch in 0..nch {
@@ -260,6 +333,12 @@ impl Integrator {
             out.v.extend_from_slice(&v);
         }
     }
+}
+
+/// The critically damped system's `omega = sqrt(alpha beta) = alpha / 2`.
+#[inline]
+fn omega(alpha: f64) -> f64 {
+    0.5 * alpha
 }
 
 /// The closed-form response of the critically damped system to a constant goal `g` with no

@@ -127,12 +127,20 @@ pub fn table1(
     Ok(rows)
 }
 
+/// Demonstrations a type was not learned from, prepared and with fitted `s`.
+#[derive(Clone, Debug)]
+pub struct Fitted {
+    /// The usable demonstrations, prepared with the type's settings.
+    pub prepared: Vec<Prepared>,
+    /// Their fitted `s` (x and y axis), in the same order.
+    pub s: Vec<[Vec<f64>; 2]>,
+    /// The others, as `segment: reason`.
+    pub rejected: Vec<String>,
+}
+
 /// Prepares demonstrations with a type's settings and fits their `s`; rejected ones are
 /// returned apart with their reasons.
-pub fn fit_unseen(
-    ty: &PrimitiveType,
-    demos: &[Demonstration],
-) -> Result<(Vec<Prepared>, Vec<[Vec<f64>; 2]>, Vec<String>), LearnError> {
+pub fn fit_unseen(ty: &PrimitiveType, demos: &[Demonstration]) -> Result<Fitted, LearnError> {
     let mut prepared = vec![];
     let mut s = vec![];
     let mut rejected = vec![];
@@ -145,7 +153,11 @@ pub fn fit_unseen(
             Err(r) => rejected.push(format!("{}: {r}", d.id)),
         }
     }
-    Ok((prepared, s, rejected))
+    Ok(Fitted {
+        prepared,
+        s,
+        rejected,
+    })
 }
 
 /// Table 1 on demonstrations a type was not learned from: for each J, relearn the type from
@@ -166,7 +178,7 @@ pub fn table1_unseen(
             &ty.learning.demos,
             &learn::settings_of(ty, Some(j)),
         )?;
-        let (prepared, s, _) = fit_unseen(&learned.ty, unseen)?;
+        let Fitted { prepared, s, .. } = fit_unseen(&learned.ty, unseen)?;
         if prepared.is_empty() {
             return Err(LearnError::TooFew {
                 usable: 0,
@@ -255,7 +267,7 @@ pub fn holdout(
                 &ty.learning.demos,
                 &learn::settings_of(ty, Some(j)),
             )?;
-            let (prepared, s, _) = fit_unseen(&learned.ty, te)?;
+            let Fitted { prepared, s, .. } = fit_unseen(&learned.ty, te)?;
             let acc = accuracy(&learned.ty, &prepared, &s, integrator)?;
             test[r].0 += acc.per_demo_d.iter().sum::<f64>();
             test[r].1 += acc.per_demo_v.iter().sum::<f64>();

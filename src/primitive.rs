@@ -10,6 +10,10 @@ use serde::{Deserialize, Serialize};
 /// The logistic function `sigma(u) = 1 / (1 + e^-u)`.
 #[inline]
 pub fn sigmoid(u: f64) -> f64 {
+    // Beyond 40, e^-u < 4.3e-18 is below half an ulp of 1: the result is exactly 1.
+    if u > 40.0 {
+        return 1.0;
+    }
     1.0 / (1.0 + (-u).exp())
 }
 
@@ -58,13 +62,143 @@ pub fn normalised_kernels(u: f64, mu: &[f64], p: &[f64], out: &mut [f64]) {
     }
     let mut sum = 0.0;
     for o in out.iter_mut() {
-        *o = (*o - emax).exp();
+        // Kernels below e^-40 of the largest change the normalised values by less than
+        // 5e-18 each: skip their exp.
+        let e = *o - emax;
+        *o = if e < -40.0 { 0.0 } else { e.exp() };
         sum += *o;
     }
     let inv = 1.0 / sum;
     for o in out.iter_mut() {
         *o *= inv;
     }
+}
+
+/// A kernel set prepared for fast evaluation of [`normalised_kernels`].
+///
+/// For evenly spaced centres of one width (the default layout) the ratios to the nearest kernel
+/// `i0` follow `psi_{i0+k+1} / psi_{i0+k} = r b_k` with `r = exp(2 p D (u - mu_i0))` and
+/// `b_k = exp(-p D^2 (2k + 1))` (D the spacing), so one `exp` gives every kernel; the walk
+/// outwards stops where the ratio falls below 1e-18. Any other layout uses the direct formula.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Kernels {
+    centres: Vec<f64>,
+    widths: Vec<f64>,
+    uniform: Option<Uniform>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+struct Uniform {
+    mu0: f64,
+    spacing: f64,
+    width: f64,
+    /// `b_k = exp(-p D^2 (2k + 1))`, k = 0..N-1.
+    b: Vec<f64>,
+}
+
+impl Kernels {
+    /// Prepares centres and widths (of equal length, at least one).
+    pub fn new(centres: &[f64], widths: &[f64]) -> Self {
+        let n = centres.len();
+        let mut uniform = None;
+        if n >= 2 {
+            let d = (centres[n - 1] - centres[0]) / (n - 1) as f64;
+            let even = d > 0.0
+                && centres
+                    .iter()
+                    .enumerate()
+                    .all(|(i, &c)| (c - (centres[0] + i as f64 * d)).abs() <= 1e-12 * d.max(1.0));
+            let same = widths.iter().all(|&w| w == widths[0]);
+            if even && same {
+                let p = widths[0];
+                uniform = Some(Uniform {
+                    mu0: centres[0],
+                    spacing: d,
+                    width: p,
+                    b: (0..n)
+                        .map(|k| (-p * d * d * (2 * k + 1) as f64).exp())
+                        .collect(),
+                });
+            }
+        }
+        Kernels {
+            centres: centres.to_vec(),
+            widths: widths.to_vec(),
+            uniform,
+        }
+    }
+
+    /// Number of kernels.
+    pub fn len(&self) -> usize {
+        self.centres.len()
+    }
+
+    /// Whether the set is empty.
+    pub fn is_empty(&self) -> bool {
+        self.centres.is_empty()
+    }
+
+    /// Normalised kernels at normalised time `u` (as [`normalised_kernels`]).
+    pub fn eval(&self, u: f64, out: &mut [f64]) {
+        let w = self.eval_window(u, out);
+        out[..w.start].iter_mut().for_each(|o| *o = 0.0);
+        out[w.end..].iter_mut().for_each(|o| *o = 0.0);
+    }
+
+    /// Normalised kernels at `u`, written only inside the returned window of indices: every
+    /// kernel outside it is below 1e-18 of the largest and counts as 0. Entries of `out` outside
+    /// the window are left as they were.
+    pub fn eval_window(&self, u: f64, out: &mut [f64]) -> std::ops::Range<usize> {
+        let Some(un) = &self.uniform else {
+            normalised_kernels(u, &self.centres, &self.widths, out);
+            return 0..out.len();
+        };
+        let n = out.len();
+        let pos = ((u - un.mu0) / un.spacing).round();
+        let i0 = if pos.is_nan() || pos < 0.0 {
+            0
+        } else {
+            (pos as usize).min(n - 1)
+        };
+        let x = 2.0 * un.width * un.spacing * (u - (un.mu0 + i0 as f64 * un.spacing));
+        let r = x.exp();
+        let rinv = 1.0 / r;
+        out[i0] = 1.0;
+        let mut sum = 1.0;
+        let mut term = 1.0;
+        let mut hi = i0 + 1;
+        for k in 0..n - 1 - i0 {
+            term *= r * un.b[k];
+            if term < 1e-18 {
+                break;
+            }
+            out[i0 + k + 1] = term;
+            sum += term;
+            hi += 1;
+        }
+        term = 1.0;
+        let mut lo = i0;
+        for k in 0..i0 {
+            term *= rinv * un.b[k];
+            if term < 1e-18 {
+                break;
+            }
+            out[i0 - k - 1] = term;
+            sum += term;
+            lo -= 1;
+        }
+        let inv = 1.0 / sum;
+        for o in &mut out[lo..hi] {
+            *o *= inv;
+        }
+        lo..hi
+    }
+}
+
+/// The narrowest kernel's standard deviation on the normalised time, `1 / sqrt(2 max p_i)`.
+pub fn kernel_sigma(p: &[f64]) -> f64 {
+    let pmax = p.iter().copied().fold(0.0_f64, f64::max);
+    1.0 / (2.0 * pmax).sqrt()
 }
 
 /// The constants of one primitive type's equations, stored with each learned type and never
@@ -191,10 +325,24 @@ impl Model {
         gate(t, duration, dt, self.alpha_z, self.gate_delay)
     }
 
-    /// Normalised kernels at time `t` of a primitive of duration `T`.
+    /// Where the gate of a primitive of duration `T` falls (for the integrator's step plan).
+    pub fn gate_fall(&self, duration: f64) -> crate::dynamics::GateFall {
+        let dt = duration / self.samples as f64;
+        crate::dynamics::GateFall {
+            at: duration + self.gate_delay * dt,
+            scale: dt / self.alpha_z,
+        }
+    }
+
+    /// Normalised kernels at time `t` of a primitive of duration `T` (the direct formula).
     #[inline]
     pub fn kernels_at(&self, t: f64, duration: f64, out: &mut [f64]) {
         normalised_kernels(t / duration, &self.centres, &self.widths, out);
+    }
+
+    /// The kernel set prepared for fast evaluation.
+    pub fn kernel_set(&self) -> Kernels {
+        Kernels::new(&self.centres, &self.widths)
     }
 }
 

@@ -94,6 +94,7 @@ pub(crate) struct PrimitiveInput<'a> {
     pub(crate) wx: Vec<f64>,
     pub(crate) wy: Vec<f64>,
     pub(crate) k: Vec<f64>,
+    pub(crate) kernels: primitive::Kernels,
 }
 
 impl<'a> PrimitiveInput<'a> {
@@ -116,16 +117,18 @@ impl<'a> PrimitiveInput<'a> {
             wx: combine(&ty.shape.w_x, &req.s_x),
             wy: combine(&ty.shape.w_y, &req.s_y),
             k: vec![0.0; ty.model.kernels()],
+            kernels: ty.model.kernel_set(),
         }
     }
 
     /// The forcing term at `t`, both axes.
     pub(crate) fn forcing(&mut self, t: f64) -> [f64; 2] {
         let m = self.model;
-        m.kernels_at(t, self.duration, &mut self.k);
+        let win = self.kernels.eval_window(t / self.duration, &mut self.k);
         let z = m.alpha_w * m.gate(t, self.duration);
-        let fx: f64 = self.wx.iter().zip(&self.k).map(|(a, b)| a * b).sum();
-        let fy: f64 = self.wy.iter().zip(&self.k).map(|(a, b)| a * b).sum();
+        let k = &self.k[win.clone()];
+        let fx: f64 = self.wx[win.clone()].iter().zip(k).map(|(a, b)| a * b).sum();
+        let fy: f64 = self.wy[win].iter().zip(k).map(|(a, b)| a * b).sum();
         [z * fx, z * fy]
     }
 
@@ -213,11 +216,16 @@ pub fn regenerate(
     }
     let mut input = PrimitiveInput::new(ty, req);
     let mut resp = Response::default();
+    let steps = integrator.steps(
+        req.duration * primitive::kernel_sigma(&ty.model.widths),
+        &[ty.model.gate_fall(req.duration)],
+    );
     integrator.run(
         ty.model.alpha,
         &[[req.start[0], req.v0[0]], [req.start[1], req.v0[1]]],
         times,
         &[req.duration],
+        &steps,
         &mut input,
         &mut resp,
     );

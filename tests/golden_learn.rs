@@ -208,7 +208,11 @@ fn fitted_s_of_unseen_demonstrations() {
     let ty = golden_type(&g["type"]);
     let ds: Vec<Demonstration> = demos(&g["demonstrations"]);
     let integ = Integrator::default();
-    let (prepared, s, rejected) = eval::fit_unseen(&ty, &ds).unwrap();
+    let eval::Fitted {
+        prepared,
+        s,
+        rejected,
+    } = eval::fit_unseen(&ty, &ds).unwrap();
     assert!(rejected.is_empty());
     for (q, want) in g["demonstrations"].as_array().unwrap().iter().enumerate() {
         let d = &prepared[q];

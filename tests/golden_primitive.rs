@@ -112,3 +112,28 @@ fn reframing_cases() {
         close("local_y", &ly, &vecf(&case["local_y"]), 1e-12);
     }
 }
+
+#[test]
+fn fast_kernels_equal_the_direct_formula() {
+    // The one-exp recurrence against the direct formula, inside and far outside [0, 1].
+    for n in [2, 5, 20, 31] {
+        let mu = primitive::default_centres(n);
+        let p = vec![primitive::default_width(n); n];
+        let set = primitive::Kernels::new(&mu, &p);
+        let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
+        for k in 0..=4000 {
+            let u = -1.0 + 3.0 * k as f64 / 4000.0;
+            set.eval(u, &mut a);
+            primitive::normalised_kernels(u, &mu, &p, &mut b);
+            close("fast kernels", &a, &b, 1e-14);
+        }
+    }
+    // An uneven layout falls back to the direct formula.
+    let mu = [0.0, 0.1, 0.5, 1.0];
+    let p = [50.0, 60.0, 70.0, 80.0];
+    let set = primitive::Kernels::new(&mu, &p);
+    let (mut a, mut b) = (vec![0.0; 4], vec![0.0; 4]);
+    set.eval(0.3, &mut a);
+    primitive::normalised_kernels(0.3, &mu, &p, &mut b);
+    assert_eq!(a, b);
+}
