@@ -252,8 +252,8 @@ fn raw_speed_and_course_integrate_like_positions() {
         .collect();
     let table = primo::csv::parse("raw.csv", &text).unwrap();
     let d = &demo::from_table(&table).unwrap()[0];
-    for k in 0..t.len() {
-        assert!((d.x[k] - 12.5 * t[k] * 0.3f64.cos()).abs() < 1e-12);
-        assert!((d.y[k] - 12.5 * t[k] * 0.3f64.sin()).abs() < 1e-12);
+    for (k, tt) in t.iter().enumerate() {
+        assert!((d.x[k] - 12.5 * tt * 0.3f64.cos()).abs() < 1e-12);
+        assert!((d.y[k] - 12.5 * tt * 0.3f64.sin()).abs() < 1e-12);
     }
 }

@@ -21,7 +21,7 @@ fn gate_goal_kernels_forcing() {
     let mu = vecf(&inp["mu"]);
     let p = vecf(&inp["p"]);
     close("mu", &mu, &primitive::default_centres(20), 1e-15);
-    close("p", &p, &vec![primitive::default_width(20); 20], 1e-9);
+    close("p", &p, &[primitive::default_width(20); 20], 1e-9);
     for m in [0.0, 2.0] {
         let want = vecf(&g["gate"][format!("m={}", m as i32)]);
         let got: Vec<f64> = times

@@ -34,7 +34,7 @@ pub fn close(what: &str, a: &[f64], b: &[f64], abs: f64) {
     let mut worst = (0.0_f64, 0);
     for (i, (x, y)) in a.iter().zip(b).enumerate() {
         let d = (x - y).abs();
-        if !(d <= worst.0) {
+        if d.is_nan() || d > worst.0 {
             worst = (d, i);
         }
     }
