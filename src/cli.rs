@@ -60,6 +60,7 @@ enum DemosCmd {
 }
 
 #[derive(Args, Debug)]
+#[command(allow_negative_numbers = true)]
 struct LearnArgs {
     /// Demonstration CSV file.
     #[arg(long)]
@@ -93,6 +94,7 @@ const DEFAULT_SMOOTHING: &str = "0.3";
 const DEFAULT_MAX_ACCEL: &str = "8";
 
 #[derive(Args, Debug)]
+#[command(allow_negative_numbers = true)]
 struct RegenArgs {
     /// Type id.
     #[arg(long = "type")]
@@ -110,11 +112,11 @@ struct RegenArgs {
     #[arg(long, value_parser = pair)]
     v0: Option<[f64; 2]>,
     /// Fine-tuning parameters, x axis (J comma-separated values; default: their mean).
-    #[arg(long, value_parser = list)]
-    s_x: Option<Vec<f64>>,
+    #[arg(long)]
+    s_x: Option<String>,
     /// Fine-tuning parameters, y axis.
-    #[arg(long, value_parser = list)]
-    s_y: Option<Vec<f64>>,
+    #[arg(long)]
+    s_y: Option<String>,
     /// Output interval, s.
     #[arg(long, default_value_t = 0.1)]
     dt: f64,
@@ -345,13 +347,19 @@ fn regen_cmd(cli: &Cli, a: &RegenArgs) -> Result<(), Failure> {
     let lib = Library::load(&cli.library)?;
     let ty = lib.get(&a.type_id)?;
     let nominal = Request::nominal(ty);
+    let parse_s = |flag: &str, v: &Option<String>, default: Vec<f64>| match v {
+        Some(text) => list(text).map_err(|e| fail(format!("{flag}: {e}"))),
+        None => Ok(default),
+    };
+    let s_x = parse_s("--s-x", &a.s_x, nominal.s_x.clone())?;
+    let s_y = parse_s("--s-y", &a.s_y, nominal.s_y.clone())?;
     let req = Request {
         duration: a.duration.unwrap_or(nominal.duration),
         start: a.start,
         goal: a.goal.unwrap_or(nominal.goal),
         v0: a.v0.unwrap_or(nominal.v0),
-        s_x: a.s_x.clone().unwrap_or(nominal.s_x),
-        s_y: a.s_y.clone().unwrap_or(nominal.s_y),
+        s_x,
+        s_y,
     };
     if !(a.dt.is_finite() && a.dt > 0.0) {
         return Err(fail(format!(

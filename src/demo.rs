@@ -451,7 +451,7 @@ pub fn prepare(
     prep: &Preparation,
 ) -> Result<Prepared, Rejection> {
     let n = demo.t.len();
-    if n < 2 || demo.x.len() != n || demo.y.len() != n {
+    if samples < 4 || n < 2 || demo.x.len() != n || demo.y.len() != n {
         return Err(Rejection::TooShort { samples: n });
     }
     if demo

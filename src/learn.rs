@@ -44,6 +44,21 @@ impl Default for LearnSettings {
     }
 }
 
+impl LearnSettings {
+    /// Checks every setting; the error names the first unusable one.
+    pub fn validate(&self) -> Result<(), LearnError> {
+        self.model.validate().map_err(LearnError::Settings)?;
+        self.preparation.validate().map_err(LearnError::Settings)?;
+        if !(self.ridge.is_finite() && self.ridge >= 0.0) {
+            return Err(LearnError::Settings(format!(
+                "ridge must be >= 0 and finite, got {}",
+                self.ridge
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// An error of learning.
 #[derive(Debug, Clone, PartialEq)]
 pub enum LearnError {
@@ -272,28 +287,39 @@ pub fn learn(
     demos_file: &str,
     settings: &LearnSettings,
 ) -> Result<Learned, LearnError> {
-    settings.model.validate().map_err(LearnError::Settings)?;
-    settings
-        .preparation
-        .validate()
-        .map_err(LearnError::Settings)?;
-    if !(settings.ridge.is_finite() && settings.ridge >= 0.0) {
-        return Err(LearnError::Settings(format!(
-            "ridge must be >= 0 and finite, got {}",
-            settings.ridge
-        )));
-    }
-    let model = &settings.model;
+    settings.validate()?;
     let mut prepared = vec![];
     let mut rejected = vec![];
     for d in demos {
-        match demo::prepare(d, model.samples, &settings.preparation) {
+        match demo::prepare(d, settings.model.samples, &settings.preparation) {
             Ok(p) => prepared.push(p),
             Err(r) => rejected.push(RejectedDemo {
                 segment: d.id.clone(),
                 reason: r.to_string(),
             }),
         }
+    }
+    learn_prepared(id, prepared, rejected, demos_file, settings)
+}
+
+/// Learns type `id` from demonstrations that are already prepared (SPEC.md §2 steps 3-6);
+/// `rejected` are kept in the type's provenance.
+pub fn learn_prepared(
+    id: &str,
+    prepared: Vec<Prepared>,
+    rejected: Vec<RejectedDemo>,
+    demos_file: &str,
+    settings: &LearnSettings,
+) -> Result<Learned, LearnError> {
+    settings.validate()?;
+    let model = &settings.model;
+    if let Some(p) = prepared.iter().find(|p| p.t.len() != model.samples) {
+        return Err(LearnError::Settings(format!(
+            "demonstration {} has {} samples, the model uses {}",
+            p.id,
+            p.t.len(),
+            model.samples
+        )));
     }
     let q = prepared.len();
     let needed = match settings.j {
