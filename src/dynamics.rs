@@ -141,7 +141,7 @@ pub struct Integrator {
 }
 
 impl Default for Integrator {
-    /// Six points, steps of at most one kernel standard deviation, two gate time constants, and
+    /// Six points, steps of at most one kernel standard deviation, three gate time constants, and
     /// 0.1 s. Against 1 ms steps, every shipped type at its shortest, mean and longest duration
     /// differs by less than 1e-10 m and 1e-10 m/s (measured; the tests check 1e-9 m), so the
     /// equations, not the integrator, decide the numbers.
@@ -149,7 +149,7 @@ impl Default for Integrator {
         Integrator {
             points: 6,
             kernel_fraction: 1.0,
-            gate_fraction: 2.0,
+            gate_fraction: 3.0,
             max_step: 0.1,
         }
     }
@@ -165,8 +165,9 @@ pub struct GateFall {
 }
 
 /// Half-width of the refined window around a gate's fall, in time constants: beyond it the gate
-/// differs from 0 or 1 by less than e^-36 (2e-16).
-const GATE_WINDOW: f64 = 36.0;
+/// differs from 0 or 1 by less than e^-20 (2e-9), which the coarse steps integrate as accurately as
+/// any other smooth part of the input.
+const GATE_WINDOW: f64 = 20.0;
 
 /// The step plan of one integration: a coarse step, and finer ones in windows.
 #[derive(Clone, Debug, PartialEq)]

@@ -28,12 +28,18 @@ fn shipped() -> Library {
 #[test]
 fn demonstration_files() {
     let e = demos_from("segment_id,t,speed\na,0,1\n").unwrap_err();
-    assert!(matches!(e, DemoError::MissingColumns { .. }) && e.to_string().contains("x, y"), "{e}");
+    assert!(
+        matches!(e, DemoError::MissingColumns { .. }) && e.to_string().contains("x, y"),
+        "{e}"
+    );
     let e = demos_from("id,t,x,y\na,0,1,2\n").unwrap_err();
     assert!(e.to_string().contains("segment_id"), "{e}");
     // A truncated last row.
     let e = demos_from("segment_id,t,x,y\na,0,0,0\na,0.1,1\n").unwrap_err();
-    assert!(e.to_string().contains("d.csv:3") && e.to_string().contains("truncated"), "{e}");
+    assert!(
+        e.to_string().contains("d.csv:3") && e.to_string().contains("truncated"),
+        "{e}"
+    );
     // Not a number, NaN, infinity.
     for bad in ["abc", "NaN", "inf"] {
         let e = demos_from(&format!("segment_id,t,x,y\na,0,0,0\na,0.1,{bad},0\n")).unwrap_err();
@@ -41,11 +47,18 @@ fn demonstration_files() {
     }
     let e = demos_from("segment_id,t,x,y\na,0,0,0\na,0,1,0\n").unwrap_err();
     assert!(matches!(e, DemoError::TimeOrder { line: 3, .. }), "{e}");
-    assert!(matches!(demos_from("segment_id,t,x,y\n").unwrap_err(), DemoError::Empty { .. }));
+    assert!(matches!(
+        demos_from("segment_id,t,x,y\n").unwrap_err(),
+        DemoError::Empty { .. }
+    ));
     let e = primo::csv::parse("d.csv", "").unwrap_err();
     assert!(e.to_string().contains("empty"), "{e}");
     let e = demo::read_file(Path::new("/nonexistent/demos.csv")).unwrap_err();
-    assert!(e.to_string().contains("/nonexistent/demos.csv: cannot read"), "{e}");
+    assert!(
+        e.to_string()
+            .contains("/nonexistent/demos.csv: cannot read"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -55,22 +68,72 @@ fn learning_errors() {
     let e = learn::learn("x", &[], "-", &s).unwrap_err();
     assert!(matches!(e, LearnError::TooFew { usable: 0, .. }), "{e}");
     // Every demonstration rejected: the reasons are in the error.
-    let still = demo::Demonstration { id: "parked".into(), t: vec![0.0, 1.0, 2.0, 3.0], x: vec![0.0; 4], y: vec![0.0; 4] };
+    let still = demo::Demonstration {
+        id: "parked".into(),
+        t: vec![0.0, 1.0, 2.0, 3.0],
+        x: vec![0.0; 4],
+        y: vec![0.0; 4],
+    };
     let e = learn::learn("x", &[still.clone(), still], "-", &s).unwrap_err();
     assert!(e.to_string().contains("parked: no initial course"), "{e}");
     // J larger than the demonstrations allow.
     let ty = shipped().get("lane_change_right").unwrap().clone();
     let lib = shipped();
     let demos = demo::read_file(&ty.demos_path(&lib.dir)).unwrap();
-    let e = learn::learn("x", &demos, "-", &LearnSettings { j: JChoice::Given(40), ..s.clone() }).unwrap_err();
+    let e = learn::learn(
+        "x",
+        &demos,
+        "-",
+        &LearnSettings {
+            j: JChoice::Given(40),
+            ..s.clone()
+        },
+    )
+    .unwrap_err();
     assert!(matches!(e, LearnError::TooFew { needed: 40, .. }), "{e}");
     // Unusable settings name the setting.
     for (settings, word) in [
-        (LearnSettings { ridge: -1.0, ..s.clone() }, "ridge"),
-        (LearnSettings { ridge: f64::NAN, ..s.clone() }, "ridge"),
-        (LearnSettings { model: primo::primitive::Model { gate_delay: f64::NAN, ..Default::default() }, ..s.clone() }, "gate_delay"),
-        (LearnSettings { model: primo::primitive::Model { alpha: -6.0, ..Default::default() }, ..s.clone() }, "alpha"),
-        (LearnSettings { j: JChoice::Energy(1.5), ..s.clone() }, "energy"),
+        (
+            LearnSettings {
+                ridge: -1.0,
+                ..s.clone()
+            },
+            "ridge",
+        ),
+        (
+            LearnSettings {
+                ridge: f64::NAN,
+                ..s.clone()
+            },
+            "ridge",
+        ),
+        (
+            LearnSettings {
+                model: primo::primitive::Model {
+                    gate_delay: f64::NAN,
+                    ..Default::default()
+                },
+                ..s.clone()
+            },
+            "gate_delay",
+        ),
+        (
+            LearnSettings {
+                model: primo::primitive::Model {
+                    alpha: -6.0,
+                    ..Default::default()
+                },
+                ..s.clone()
+            },
+            "alpha",
+        ),
+        (
+            LearnSettings {
+                j: JChoice::Energy(1.5),
+                ..s.clone()
+            },
+            "energy",
+        ),
     ] {
         let e = learn::learn("x", &demos, "-", &settings).unwrap_err();
         assert!(e.to_string().contains(word), "{word}: {e}");
@@ -82,17 +145,40 @@ fn library_files() {
     let lib = shipped();
     let good = lib.get("lane_keep").unwrap().to_toml();
     let e = PrimitiveType::from_toml("f.toml", "format = 1\nid = \"x\"\n[model\n").unwrap_err();
-    assert!(matches!(e, LibraryError::Parse { .. }) && e.to_string().starts_with("f.toml:"), "{e}");
-    let e = PrimitiveType::from_toml("f.toml", &good.replacen("format = 1", "format = 2", 1)).unwrap_err();
-    assert!(matches!(e, LibraryError::Format { found: 2, .. }) && e.to_string().contains("field format"), "{e}");
+    assert!(
+        matches!(e, LibraryError::Parse { .. }) && e.to_string().starts_with("f.toml:"),
+        "{e}"
+    );
+    let e = PrimitiveType::from_toml("f.toml", &good.replacen("format = 1", "format = 2", 1))
+        .unwrap_err();
+    assert!(
+        matches!(e, LibraryError::Format { found: 2, .. })
+            && e.to_string().contains("field format"),
+        "{e}"
+    );
     let e = PrimitiveType::from_toml("f.toml", &good.replacen("format = 1\n", "", 1)).unwrap_err();
     assert!(e.to_string().contains("format"), "{e}");
-    let e = PrimitiveType::from_toml("f.toml", &good.replacen("alpha = 6.0", "alpha = 6.0\nbogus = 1", 1)).unwrap_err();
+    let e = PrimitiveType::from_toml(
+        "f.toml",
+        &good.replacen("alpha = 6.0", "alpha = 6.0\nbogus = 1", 1),
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("bogus"), "{e}");
-    let e = PrimitiveType::from_toml("f.toml", &good.replacen("alpha = 6.0", "alpha = \"six\"", 1)).unwrap_err();
+    let e = PrimitiveType::from_toml(
+        "f.toml",
+        &good.replacen("alpha = 6.0", "alpha = \"six\"", 1),
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("alpha"), "{e}");
-    let e = PrimitiveType::from_toml("f.toml", &good.replacen("alpha_z = 3.0", "alpha_z = nan", 1)).unwrap_err();
-    assert!(e.to_string().contains("field model") && e.to_string().contains("alpha_z"), "{e}");
+    let e = PrimitiveType::from_toml(
+        "f.toml",
+        &good.replacen("alpha_z = 3.0", "alpha_z = nan", 1),
+    )
+    .unwrap_err();
+    assert!(
+        e.to_string().contains("field model") && e.to_string().contains("alpha_z"),
+        "{e}"
+    );
     let mut ty = lib.get("lane_keep").unwrap().clone();
     ty.shape.w_x[1].pop();
     let e = PrimitiveType::from_toml("f.toml", &ty.to_toml()).unwrap_err();
@@ -103,13 +189,22 @@ fn library_files() {
     assert!(e.to_string().contains("shape.s_y[3]"), "{e}");
     // Directories: empty, missing, an id that is not its file name; unknown ids.
     let d = tmp("lib");
-    assert!(matches!(Library::load(&d).unwrap_err(), LibraryError::Empty { .. }));
-    assert!(matches!(Library::load(&d.join("missing")).unwrap_err(), LibraryError::Io { .. }));
+    assert!(matches!(
+        Library::load(&d).unwrap_err(),
+        LibraryError::Empty { .. }
+    ));
+    assert!(matches!(
+        Library::load(&d.join("missing")).unwrap_err(),
+        LibraryError::Io { .. }
+    ));
     std::fs::write(d.join("other.toml"), &good).unwrap();
     let e = Library::load(&d).unwrap_err();
     assert!(e.to_string().contains("other.toml: field id"), "{e}");
     let e = lib.get("lane_change_up").unwrap_err();
-    assert!(e.to_string().contains("lane_change_up") && e.to_string().contains("lane_keep"), "{e}");
+    assert!(
+        e.to_string().contains("lane_change_up") && e.to_string().contains("lane_keep"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -120,14 +215,62 @@ fn regeneration_requests() {
     let times = [0.0, 0.1];
     let integ = Integrator::default();
     for (req, field) in [
-        (Request { duration: f64::NAN, ..nominal.clone() }, "duration"),
-        (Request { duration: 0.0, ..nominal.clone() }, "duration"),
-        (Request { duration: -3.0, ..nominal.clone() }, "duration"),
-        (Request { duration: 1e9, ..nominal.clone() }, "duration"),
-        (Request { goal: [f64::INFINITY, 0.0], ..nominal.clone() }, "goal"),
-        (Request { v0: [0.0, f64::NAN], ..nominal.clone() }, "v0"),
-        (Request { s_x: vec![0.1; 3], ..nominal.clone() }, "s_x"),
-        (Request { s_y: vec![f64::NAN; 5], ..nominal.clone() }, "s_y"),
+        (
+            Request {
+                duration: f64::NAN,
+                ..nominal.clone()
+            },
+            "duration",
+        ),
+        (
+            Request {
+                duration: 0.0,
+                ..nominal.clone()
+            },
+            "duration",
+        ),
+        (
+            Request {
+                duration: -3.0,
+                ..nominal.clone()
+            },
+            "duration",
+        ),
+        (
+            Request {
+                duration: 1e9,
+                ..nominal.clone()
+            },
+            "duration",
+        ),
+        (
+            Request {
+                goal: [f64::INFINITY, 0.0],
+                ..nominal.clone()
+            },
+            "goal",
+        ),
+        (
+            Request {
+                v0: [0.0, f64::NAN],
+                ..nominal.clone()
+            },
+            "v0",
+        ),
+        (
+            Request {
+                s_x: vec![0.1; 3],
+                ..nominal.clone()
+            },
+            "s_x",
+        ),
+        (
+            Request {
+                s_y: vec![f64::NAN; 5],
+                ..nominal.clone()
+            },
+            "s_y",
+        ),
     ] {
         let e = regen::regenerate(ty, &req, &times, &integ).unwrap_err();
         assert_eq!(e.field, field, "{e}");
@@ -154,31 +297,141 @@ fn command_line_errors_exit_non_zero_with_a_message() {
     let d = tmp("cli");
     let out = d.join("x.csv").display().to_string();
     let cases: Vec<(Vec<&str>, &str)> = vec![
-        (vec!["regen", "--type", "nope", "--out", &out], "unknown primitive type \"nope\""),
-        (vec!["regen", "--type", "lane_keep", "--duration", "-1", "--out", &out], "duration"),
-        (vec!["regen", "--type", "lane_keep", "--goal", "1", "--out", &out], "X,Y"),
-        (vec!["regen", "--type", "lane_keep", "--s-x", "1,2", "--out", &out], "s_x"),
-        (vec!["regen", "--type", "lane_keep", "--out", "/nonexistent/dir/x.csv"], "cannot write"),
-        (vec!["regen", "--library", "/nonexistent", "--type", "lane_keep", "--out", &out], "/nonexistent"),
-        (vec!["learn", "--demos", "/nonexistent.csv", "--type", "a", "--out", &out], "/nonexistent.csv"),
-        (vec!["learn", "--demos", "library/demos/lane_keep.csv", "--type", "a", "--out", &out, "--j", "zero"], "--j"),
-        (vec!["learn", "--demos", "library/demos/lane_keep.csv", "--type", "a", "--out", &out, "--smoothing", "-2"], "--smoothing"),
-        (vec!["eval", "representation", "--demos", "library/demos/missing_type.csv"], "unknown primitive type"),
+        (
+            vec!["regen", "--type", "nope", "--out", &out],
+            "unknown primitive type \"nope\"",
+        ),
+        (
+            vec![
+                "regen",
+                "--type",
+                "lane_keep",
+                "--duration",
+                "-1",
+                "--out",
+                &out,
+            ],
+            "duration",
+        ),
+        (
+            vec!["regen", "--type", "lane_keep", "--goal", "1", "--out", &out],
+            "X,Y",
+        ),
+        (
+            vec![
+                "regen",
+                "--type",
+                "lane_keep",
+                "--s-x",
+                "1,2",
+                "--out",
+                &out,
+            ],
+            "s_x",
+        ),
+        (
+            vec![
+                "regen",
+                "--type",
+                "lane_keep",
+                "--out",
+                "/nonexistent/dir/x.csv",
+            ],
+            "cannot write",
+        ),
+        (
+            vec![
+                "regen",
+                "--library",
+                "/nonexistent",
+                "--type",
+                "lane_keep",
+                "--out",
+                &out,
+            ],
+            "/nonexistent",
+        ),
+        (
+            vec![
+                "learn",
+                "--demos",
+                "/nonexistent.csv",
+                "--type",
+                "a",
+                "--out",
+                &out,
+            ],
+            "/nonexistent.csv",
+        ),
+        (
+            vec![
+                "learn",
+                "--demos",
+                "library/demos/lane_keep.csv",
+                "--type",
+                "a",
+                "--out",
+                &out,
+                "--j",
+                "zero",
+            ],
+            "--j",
+        ),
+        (
+            vec![
+                "learn",
+                "--demos",
+                "library/demos/lane_keep.csv",
+                "--type",
+                "a",
+                "--out",
+                &out,
+                "--smoothing",
+                "-2",
+            ],
+            "--smoothing",
+        ),
+        (
+            vec![
+                "eval",
+                "representation",
+                "--demos",
+                "library/demos/missing_type.csv",
+            ],
+            "unknown primitive type",
+        ),
     ];
     for (args, want) in cases {
         let (code, _, err) = primo(&args);
         assert_ne!(code, 0, "{args:?} must fail");
-        assert!(err.contains(want), "{args:?}: stderr {err:?} lacks {want:?}");
+        assert!(
+            err.contains(want),
+            "{args:?}: stderr {err:?} lacks {want:?}"
+        );
         assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
     }
-    assert!(!Path::new(&out).exists(), "no output file is left by a failed command");
+    assert!(
+        !Path::new(&out).exists(),
+        "no output file is left by a failed command"
+    );
 }
 
 #[test]
 fn command_line_happy_paths_write_what_they_say() {
     let d = tmp("cli-ok");
     let out = d.join("lc.csv");
-    let (code, stdout, _) = primo(&["--json", "regen", "--type", "lane_change_left", "--duration", "5", "--goal", "80,3.5", "--out", out.to_str().unwrap()]);
+    let (code, stdout, _) = primo(&[
+        "--json",
+        "regen",
+        "--type",
+        "lane_change_left",
+        "--duration",
+        "5",
+        "--goal",
+        "80,3.5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(code, 0);
     let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(v["samples"], 51);
@@ -187,8 +440,18 @@ fn command_line_happy_paths_write_what_they_say() {
     assert_eq!(table.rows.len(), 51);
     // The written numbers are the library's, in round-trip form.
     let ty = shipped().get("lane_change_left").unwrap().clone();
-    let req = Request { duration: 5.0, goal: [80.0, 3.5], ..Request::nominal(&ty) };
-    let tr = regen::regenerate(&ty, &req, &regen::sample_times(5.0, 0.1), &Integrator::default()).unwrap();
+    let req = Request {
+        duration: 5.0,
+        goal: [80.0, 3.5],
+        ..Request::nominal(&ty)
+    };
+    let tr = regen::regenerate(
+        &ty,
+        &req,
+        &regen::sample_times(5.0, 0.1),
+        &Integrator::default(),
+    )
+    .unwrap();
     for r in 0..51 {
         assert_eq!(table.number(r, 1).unwrap(), tr.p[0][r]);
         assert_eq!(table.number(r, 2).unwrap(), tr.p[1][r]);
@@ -197,7 +460,18 @@ fn command_line_happy_paths_write_what_they_say() {
     let lib = d.join("lib");
     std::fs::create_dir_all(&lib).unwrap();
     let file = lib.join("lane_change_right.toml");
-    let (code, stdout, _) = primo(&["--json", "learn", "--demos", "library/demos/lane_change_right.csv", "--type", "lane_change_right", "--out", file.to_str().unwrap(), "--j", "3"]);
+    let (code, stdout, _) = primo(&[
+        "--json",
+        "learn",
+        "--demos",
+        "library/demos/lane_change_right.csv",
+        "--type",
+        "lane_change_right",
+        "--out",
+        file.to_str().unwrap(),
+        "--j",
+        "3",
+    ]);
     assert_eq!(code, 0);
     let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(v["j"], 3);

@@ -20,7 +20,9 @@ fn demonstrations_made_by_the_model_are_recovered() {
     let model = Model::default();
     let n = model.kernels();
     let w = |a: f64, b: f64| -> Vec<f64> {
-        (0..n).map(|i| 40.0 * (a * i as f64).sin() + b * i as f64).collect()
+        (0..n)
+            .map(|i| 40.0 * (a * i as f64).sin() + b * i as f64)
+            .collect()
     };
     let mut gen = shipped().get("lane_change_left").unwrap().clone();
     gen.model = model.clone();
@@ -104,9 +106,19 @@ fn library_files_round_trip_bit_for_bit() {
         // Text equality also tells -0.0 from 0.0: every f64 came back with its bits.
         assert_eq!(again.to_toml(), text, "{id}");
         let file = std::fs::read_to_string(lib.dir.join(format!("{id}.toml"))).unwrap();
-        assert_eq!(file, text, "{id}: the shipped file is what the writer writes");
+        assert_eq!(
+            file, text,
+            "{id}: the shipped file is what the writer writes"
+        );
         let bits = |t: &PrimitiveType| -> Vec<u64> {
-            t.shape.w_x.iter().chain(&t.shape.w_y).chain(&t.shape.s_x).flatten().map(|v| v.to_bits()).collect()
+            t.shape
+                .w_x
+                .iter()
+                .chain(&t.shape.w_y)
+                .chain(&t.shape.s_x)
+                .flatten()
+                .map(|v| v.to_bits())
+                .collect()
         };
         assert_eq!(bits(&again), bits(ty));
     }
@@ -116,29 +128,68 @@ fn library_files_round_trip_bit_for_bit() {
 fn shipped_types_meet_the_table1_targets() {
     let lib = shipped();
     let integ = Integrator::default();
-    for id in ["lane_change_left", "lane_change_right", "turn_left", "turn_right", "lane_keep"] {
+    for id in [
+        "lane_change_left",
+        "lane_change_right",
+        "turn_left",
+        "turn_right",
+        "lane_keep",
+    ] {
         let ty = lib.get(id).unwrap();
         assert_eq!(ty.j(), 5, "{id}: shipped with J = 5");
         assert_eq!(ty.model.gate_delay, 2.0, "{id}: shipped with m = 2");
         let demos = primo::demo::read_file(&ty.demos_path(&lib.dir)).unwrap();
         let rows = eval::table1(ty, &demos, &[1, 3, 5], &integ).unwrap();
-        assert!(rows[2].mean_d <= 0.10, "{id}: mean_d {} at J = 5", rows[2].mean_d);
-        assert!(rows[2].mean_v <= 0.30, "{id}: mean_v {} at J = 5", rows[2].mean_v);
-        assert!(rows[0].mean_d > rows[1].mean_d && rows[1].mean_d > rows[2].mean_d, "{id}: {rows:?}");
+        assert!(
+            rows[2].mean_d <= 0.10,
+            "{id}: mean_d {} at J = 5",
+            rows[2].mean_d
+        );
+        assert!(
+            rows[2].mean_v <= 0.30,
+            "{id}: mean_v {} at J = 5",
+            rows[2].mean_v
+        );
+        assert!(
+            rows[0].mean_d > rows[1].mean_d && rows[1].mean_d > rows[2].mean_d,
+            "{id}: {rows:?}"
+        );
         // Relearning with the stored settings reproduces the shipped type (to round-off: a
         // refactoring may change the last bits; more means the library is stale, so relearn
         // it with the commands of library/README.md).
-        let again = learn::learn(id, &demos, &ty.learning.demos, &learn::settings_of(ty, None)).unwrap();
+        let again = learn::learn(
+            id,
+            &demos,
+            &ty.learning.demos,
+            &learn::settings_of(ty, None),
+        )
+        .unwrap();
         assert_eq!(again.ty.learning, ty.learning, "{id}");
         let flat = |t: &PrimitiveType| -> Vec<f64> {
             let s = &t.shape;
-            s.w_x.iter().chain(&s.w_y).chain(&s.s_x).chain(&s.s_y).flatten().copied().collect()
+            s.w_x
+                .iter()
+                .chain(&s.w_y)
+                .chain(&s.s_x)
+                .chain(&s.s_y)
+                .flatten()
+                .copied()
+                .collect()
         };
         for (a, b) in flat(&again.ty).iter().zip(flat(ty)) {
-            assert!((a - b).abs() <= 1e-9 * (1.0 + b.abs()), "{id}: relearned {a} vs shipped {b}");
+            assert!(
+                (a - b).abs() <= 1e-9 * (1.0 + b.abs()),
+                "{id}: relearned {a} vs shipped {b}"
+            );
         }
         // And learning is deterministic: twice the same input, the same bits.
-        let twice = learn::learn(id, &demos, &ty.learning.demos, &learn::settings_of(ty, None)).unwrap();
+        let twice = learn::learn(
+            id,
+            &demos,
+            &ty.learning.demos,
+            &learn::settings_of(ty, None),
+        )
+        .unwrap();
         assert_eq!(twice.ty.to_toml(), again.ty.to_toml(), "{id}");
     }
 }
