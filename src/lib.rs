@@ -41,6 +41,7 @@
 //! assert!((tr.p[1].last().unwrap() - req.goal[1]).abs() < 0.5);
 //! ```
 
+pub mod check;
 pub mod cli;
 pub mod csv;
 pub mod demo;
@@ -51,6 +52,7 @@ pub mod library;
 pub mod ngsim;
 pub mod primitive;
 pub mod regen;
+pub mod sequence;
 
 use std::fmt;
 

@@ -149,9 +149,31 @@ impl Kernels {
     /// kernel outside it is below 1e-18 of the largest and counts as 0. Entries of `out` outside
     /// the window are left as they were.
     pub fn eval_window(&self, u: f64, out: &mut [f64]) -> std::ops::Range<usize> {
+        let (win, _) = self.eval_raw(u, out);
+        let sum: f64 = out[win.clone()].iter().sum();
+        let inv = 1.0 / sum;
+        for o in &mut out[win.clone()] {
+            *o *= inv;
+        }
+        win
+    }
+
+    /// Unnormalised kernels at `u` relative to the largest one, `psi_i / psi_max`, written
+    /// inside the returned window (as [`Kernels::eval_window`]), and `ln psi_max`. Joined
+    /// sequences combine several sets with these before one normalisation.
+    pub fn eval_raw(&self, u: f64, out: &mut [f64]) -> (std::ops::Range<usize>, f64) {
         let Some(un) = &self.uniform else {
-            normalised_kernels(u, &self.centres, &self.widths, out);
-            return 0..out.len();
+            let mut emax = f64::NEG_INFINITY;
+            for ((o, &m), &w) in out.iter_mut().zip(&self.centres).zip(&self.widths) {
+                let d = u - m;
+                *o = -w * d * d;
+                emax = emax.max(*o);
+            }
+            for o in out.iter_mut() {
+                let e = *o - emax;
+                *o = if e < -40.0 { 0.0 } else { e.exp() };
+            }
+            return (0..out.len(), emax);
         };
         let n = out.len();
         let pos = ((u - un.mu0) / un.spacing).round();
@@ -160,11 +182,11 @@ impl Kernels {
         } else {
             (pos as usize).min(n - 1)
         };
-        let x = 2.0 * un.width * un.spacing * (u - (un.mu0 + i0 as f64 * un.spacing));
+        let d0 = u - (un.mu0 + i0 as f64 * un.spacing);
+        let x = 2.0 * un.width * un.spacing * d0;
         let r = x.exp();
         let rinv = 1.0 / r;
         out[i0] = 1.0;
-        let mut sum = 1.0;
         let mut term = 1.0;
         let mut hi = i0 + 1;
         for k in 0..n - 1 - i0 {
@@ -173,7 +195,6 @@ impl Kernels {
                 break;
             }
             out[i0 + k + 1] = term;
-            sum += term;
             hi += 1;
         }
         term = 1.0;
@@ -184,14 +205,9 @@ impl Kernels {
                 break;
             }
             out[i0 - k - 1] = term;
-            sum += term;
             lo -= 1;
         }
-        let inv = 1.0 / sum;
-        for o in &mut out[lo..hi] {
-            *o *= inv;
-        }
-        lo..hi
+        (lo..hi, -un.width * d0 * d0)
     }
 }
 

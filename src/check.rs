@@ -1,0 +1,173 @@
+//! The independent checker (SPEC.md §3 metrics): judges a trajectory from its output positions
+//! and the start state alone, never from what the planner meant to do. Second-difference
+//! accelerations (the first sample with the start velocity), their longitudinal and lateral
+//! parts, the maxima overall and within 1 s of the joins, and each target's distance to the
+//! polyline through the samples (the paper's Table 2 figures).
+
+use serde::Serialize;
+
+/// Tolerance of time comparisons (join windows), s.
+const TIME_EPS: f64 = 1e-9;
+
+/// Accelerations of a sampled path at every judged sample (all but the last).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Accelerations {
+    /// Sample times of the judged samples, s.
+    pub t: Vec<f64>,
+    /// Second-difference accelerations, m/s^2.
+    pub a: Vec<[f64; 2]>,
+    /// Longitudinal parts, along the central-difference velocity (at the first sample the
+    /// start velocity), m/s^2.
+    pub lon: Vec<f64>,
+    /// Lateral parts, positive to the left, m/s^2.
+    pub lat: Vec<f64>,
+}
+
+/// Accelerations from positions sampled every `h` from `t = 0`, with start velocity `v0`:
+/// `a_c = (p_{c+1} - 2 p_c + p_{c-1}) / h^2`, `a_0 = 2 (p_1 - p_0 - v_0 h) / h^2`.
+pub fn accelerations(p: &[[f64; 2]], h: f64, v0: [f64; 2]) -> Accelerations {
+    let n = p.len();
+    let mut out = Accelerations {
+        t: vec![],
+        a: vec![],
+        lon: vec![],
+        lat: vec![],
+    };
+    if n < 2 {
+        return out;
+    }
+    for c in 0..n - 1 {
+        let (a, d) = if c == 0 {
+            (
+                [
+                    2.0 * (p[1][0] - p[0][0] - v0[0] * h) / (h * h),
+                    2.0 * (p[1][1] - p[0][1] - v0[1] * h) / (h * h),
+                ],
+                v0,
+            )
+        } else {
+            (
+                [
+                    (p[c + 1][0] - 2.0 * p[c][0] + p[c - 1][0]) / (h * h),
+                    (p[c + 1][1] - 2.0 * p[c][1] + p[c - 1][1]) / (h * h),
+                ],
+                [
+                    (p[c + 1][0] - p[c - 1][0]) / (2.0 * h),
+                    (p[c + 1][1] - p[c - 1][1]) / (2.0 * h),
+                ],
+            )
+        };
+        let speed = d[0].hypot(d[1]);
+        let (lon, lat) = if speed > 0.0 {
+            let (ux, uy) = (d[0] / speed, d[1] / speed);
+            (a[0] * ux + a[1] * uy, -a[0] * uy + a[1] * ux)
+        } else {
+            // Standing still: no direction of travel; all of it counts as longitudinal.
+            (a[0].hypot(a[1]), 0.0)
+        };
+        out.t.push(c as f64 * h);
+        out.a.push(a);
+        out.lon.push(lon);
+        out.lat.push(lat);
+    }
+    out
+}
+
+/// The smallest distance from `q` to the polyline through `p`.
+pub fn distance_to_polyline(q: [f64; 2], p: &[[f64; 2]]) -> f64 {
+    let mut best = f64::INFINITY;
+    if p.len() == 1 {
+        return (q[0] - p[0][0]).hypot(q[1] - p[0][1]);
+    }
+    for w in p.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let len2 = dx * dx + dy * dy;
+        let s = if len2 > 0.0 {
+            (((q[0] - a[0]) * dx + (q[1] - a[1]) * dy) / len2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let (cx, cy) = (a[0] + s * dx, a[1] + s * dy);
+        best = best.min((q[0] - cx).hypot(q[1] - cy));
+    }
+    best
+}
+
+/// The paper's Table 2 figures of one trajectory.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Metrics {
+    /// Largest `|a|` over the judged samples, m/s^2.
+    pub a_max: f64,
+    /// Its time, s.
+    pub a_max_t: f64,
+    /// Largest `|a_lon|`, m/s^2.
+    pub a_lon_max: f64,
+    /// Largest `|a_lat|`, m/s^2.
+    pub a_lat_max: f64,
+    /// Largest `|a|` within 1 s of any join (0 when there is no join), m/s^2.
+    pub a_max_join: f64,
+    /// Its time, s.
+    pub a_max_join_t: f64,
+    /// Largest `|a|` within 1 s of each join, m/s^2.
+    pub a_max_per_join: Vec<f64>,
+    /// Largest `|a_lon|` near the joins, m/s^2.
+    pub a_lon_max_join: f64,
+    /// Largest `|a_lat|` near the joins, m/s^2.
+    pub a_lat_max_join: f64,
+    /// Distance of each target to the polyline through the samples, m.
+    pub delta_d: Vec<f64>,
+}
+
+/// Computes the metrics of positions `p` sampled every `h` from 0 with start velocity `v0`;
+/// `joins` are the start times of every primitive after the first, `targets` the targets.
+pub fn metrics(
+    p: &[[f64; 2]],
+    h: f64,
+    v0: [f64; 2],
+    joins: &[f64],
+    targets: &[[f64; 2]],
+) -> Metrics {
+    let acc = accelerations(p, h, v0);
+    let mut m = Metrics {
+        a_max: 0.0,
+        a_max_t: 0.0,
+        a_lon_max: 0.0,
+        a_lat_max: 0.0,
+        a_max_join: 0.0,
+        a_max_join_t: 0.0,
+        a_max_per_join: vec![0.0; joins.len()],
+        a_lon_max_join: 0.0,
+        a_lat_max_join: 0.0,
+        delta_d: targets
+            .iter()
+            .map(|&q| distance_to_polyline(q, p))
+            .collect(),
+    };
+    for c in 0..acc.t.len() {
+        let (t, a) = (acc.t[c], acc.a[c][0].hypot(acc.a[c][1]));
+        let (lon, lat) = (acc.lon[c].abs(), acc.lat[c].abs());
+        if a > m.a_max {
+            m.a_max = a;
+            m.a_max_t = t;
+        }
+        m.a_lon_max = m.a_lon_max.max(lon);
+        m.a_lat_max = m.a_lat_max.max(lat);
+        let mut near = false;
+        for (j, &tj) in joins.iter().enumerate() {
+            if (t - tj).abs() <= 1.0 + TIME_EPS {
+                near = true;
+                m.a_max_per_join[j] = m.a_max_per_join[j].max(a);
+            }
+        }
+        if near {
+            if a > m.a_max_join {
+                m.a_max_join = a;
+                m.a_max_join_t = t;
+            }
+            m.a_lon_max_join = m.a_lon_max_join.max(lon);
+            m.a_lat_max_join = m.a_lat_max_join.max(lat);
+        }
+    }
+    m
+}
