@@ -280,11 +280,11 @@ pub fn simple(
         out.t0.push(t0);
         let n = times.len();
         let take = if k == k_last { n } else { n - 1 };
-        for i in 0..take {
+        for (i, &ti) in times.iter().enumerate().take(take) {
             let p = rot(delta, [tr.p[0][i], tr.p[1][i]]);
             let v = rot(delta, [tr.v[0][i], tr.v[1][i]]);
             let a = rot(delta, [tr.a[0][i], tr.a[1][i]]);
-            out.t.push(t0 + times[i]);
+            out.t.push(t0 + ti);
             for axis in 0..2 {
                 out.p[axis].push(pos[axis] + p[axis]);
                 out.v[axis].push(v[axis]);
