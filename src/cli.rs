@@ -8,8 +8,11 @@ use crate::eval;
 use crate::learn::{self, JChoice, LearnSettings};
 use crate::library::{self, Library, PrimitiveType};
 use crate::ngsim;
+use crate::plan::{self, JoinMode, Plan};
 use crate::primitive::Model;
 use crate::regen::{self, Request};
+use crate::scenario::{Protocol, Scenario};
+use crate::sequence::KernelWidth;
 use crate::Error;
 use clap::{Args, Parser, Subcommand};
 use serde_json::json;
@@ -38,9 +41,62 @@ enum Command {
     Learn(LearnArgs),
     /// Regenerate one primitive and write its trajectory as CSV (local frame).
     Regen(RegenArgs),
+    /// Plan a scenario file: join its primitives and write the trajectory, a summary and, on
+    /// request, a picture.
+    Plan(PlanArgs),
+    /// Write scenario files.
+    #[command(subcommand)]
+    Scenario(ScenarioCmd),
     /// Evaluate the library.
     #[command(subcommand)]
     Eval(EvalCmd),
+}
+
+#[derive(Args, Debug)]
+struct PlanArgs {
+    /// The scenario file (TOML).
+    scenario: PathBuf,
+    /// Write the samples here: CSV or JSON by the extension (.csv, .json).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Write an SVG picture here: the path with targets and obstacles, speed and acceleration.
+    #[arg(long)]
+    svg: Option<PathBuf>,
+    /// How to join the primitives.
+    #[arg(long, value_enum, default_value = "proposed")]
+    join: JoinArg,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum JoinArg {
+    /// The paper's method: one system, velocity continuous at the joins.
+    Proposed,
+    /// The paper's baseline: primitives chained one after the other.
+    Simple,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum WidthArg {
+    /// pbar = p (T'/T_k)^2 (SPEC).
+    Squared,
+    /// pbar = p T'/T_k (the paper's eq. 15).
+    Paper,
+}
+
+#[derive(Subcommand, Debug)]
+enum ScenarioCmd {
+    /// A scenario of the paper's Table 2 protocol for two (or more) types of the library.
+    Table2 {
+        /// The types, in order, comma-separated.
+        #[arg(long, value_delimiter = ',', required = true)]
+        types: Vec<String>,
+        /// Output scenario file.
+        #[arg(long)]
+        out: PathBuf,
+        /// Output interval, s.
+        #[arg(long, default_value_t = 0.1)]
+        dt: f64,
+    },
 }
 
 #[derive(Subcommand, Debug)]
@@ -56,6 +112,10 @@ enum DemosCmd {
         /// Output directory (files <type>.csv).
         #[arg(long)]
         out: PathBuf,
+        /// Also split lane keeping by start speed into lane_keep_low / lane_keep_high at this
+        /// speed, m/s (`none`: no split).
+        #[arg(long, default_value = "10")]
+        lane_keep_split: String,
     },
 }
 
@@ -141,6 +201,19 @@ enum EvalCmd {
         #[arg(long, value_delimiter = ',', default_value = "1,3,5")]
         j: Vec<usize>,
     },
+    /// The paper's Table 2 for scenarios: simple vs proposed joining.
+    Joining {
+        /// Scenario files.
+        #[arg(required = true)]
+        scenarios: Vec<PathBuf>,
+        /// Relearn the scenarios' types with the paper's gate (m = 0) from their
+        /// demonstrations first, as the paper's figures were made.
+        #[arg(long)]
+        paper_gate: bool,
+        /// Override the scenarios' kernel-width variant.
+        #[arg(long, value_enum)]
+        kernel_width: Option<WidthArg>,
+    },
 }
 
 fn list(s: &str) -> Result<Vec<f64>, String> {
@@ -200,12 +273,35 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
             segments,
             index,
             out,
-        }) => demos_ngsim(&cli, segments, index, out),
+            lane_keep_split,
+        }) => {
+            let split = match lane_keep_split.as_str() {
+                "none" => None,
+                v => match v.parse::<f64>() {
+                    Ok(x) if x.is_finite() && x > 0.0 => Some(x),
+                    _ => {
+                        return Err(fail(format!(
+                            "--lane-keep-split: {v:?} is neither `none` nor a positive speed"
+                        )))
+                    }
+                },
+            };
+            demos_ngsim(&cli, segments, index, out, split)
+        }
         Command::Learn(a) => learn_cmd(&cli, a),
         Command::Regen(a) => regen_cmd(&cli, a),
         Command::Eval(EvalCmd::Representation { demos, holdout, j }) => {
             eval_representation(&cli, demos, *holdout, j)
         }
+        Command::Plan(a) => plan_cmd(&cli, a),
+        Command::Scenario(ScenarioCmd::Table2 { types, out, dt }) => {
+            scenario_table2(&cli, types, out, *dt)
+        }
+        Command::Eval(EvalCmd::Joining {
+            scenarios,
+            paper_gate,
+            kernel_width,
+        }) => eval_joining(&cli, scenarios, *paper_gate, *kernel_width),
     }
 }
 
@@ -219,8 +315,14 @@ fn write_file(path: &Path, text: &str) -> Result<(), Failure> {
     })
 }
 
-fn demos_ngsim(cli: &Cli, segments: &Path, index: &Path, out: &Path) -> Result<(), Failure> {
-    let files = ngsim::demo_files(segments, index)?;
+fn demos_ngsim(
+    cli: &Cli,
+    segments: &Path,
+    index: &Path,
+    out: &Path,
+    split: Option<f64>,
+) -> Result<(), Failure> {
+    let files = ngsim::demo_files(segments, index, split)?;
     std::fs::create_dir_all(out).map_err(|source| Error::Write {
         path: out.display().to_string(),
         source,
@@ -521,6 +623,304 @@ fn eval_representation(
         };
         println!("{:<20} spectrum x: {}", "", fmt(&e["spectrum"]["x"]));
         println!("{:<20} spectrum y: {}", "", fmt(&e["spectrum"]["y"]));
+    }
+    Ok(())
+}
+
+fn load_scenario(cli: &Cli, path: &Path) -> Result<(Scenario, Library), Failure> {
+    let sc = Scenario::load(path)?;
+    let dir = sc.library_dir(Some(path), &cli.library);
+    let lib = Library::load(&dir)?;
+    Ok((sc, lib))
+}
+
+/// The plan's figures as JSON (the keys `primo plan --json` promises).
+fn plan_json(p: &Plan) -> serde_json::Value {
+    json!({
+        "join": p.join,
+        "a_max": p.metrics.a_max,
+        "a_max_t": p.metrics.a_max_t,
+        "a_max_join": p.metrics.a_max_join,
+        "a_max_per_join": p.metrics.a_max_per_join,
+        "a_lon_max": p.metrics.a_lon_max,
+        "a_lat_max": p.metrics.a_lat_max,
+        "dd": p.metrics.delta_d,
+        "compliant": p.compliance.as_ref().map(|c| c.compliant),
+        "violations": p.compliance.as_ref().map(|c| c.violations.clone()).unwrap_or_default(),
+        "iterations": p.iterations,
+        "deltas": p.deltas,
+        "samples": p.samples.len(),
+        "duration": p.samples.last().map(|s| s.t).unwrap_or(0.0),
+        "rounded": p.rounded,
+    })
+}
+
+fn samples_text(p: &Plan, path: &Path) -> Result<String, Failure> {
+    match path.extension().and_then(|e| e.to_str()) {
+        Some("csv") => Ok(crate::csv::to_string(
+            &plan::COLUMNS,
+            p.samples.iter().map(|s| s.values().to_vec()),
+        )),
+        Some("json") => {
+            let mut cols = serde_json::Map::new();
+            for (k, name) in plan::COLUMNS.iter().enumerate() {
+                let v: Vec<f64> = p.samples.iter().map(|s| s.values()[k]).collect();
+                cols.insert(name.to_string(), json!(v));
+            }
+            Ok(json!({"dt": p.dt, "join": p.join, "t0": p.t0, "targets": p.targets, "samples": cols})
+                .to_string())
+        }
+        _ => Err(fail(format!(
+            "--out {}: the extension must be .csv or .json",
+            path.display()
+        ))),
+    }
+}
+
+fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
+    let (sc, lib) = load_scenario(cli, &a.scenario)?;
+    let mode = match a.join {
+        JoinArg::Proposed => JoinMode::Proposed,
+        JoinArg::Simple => JoinMode::Simple,
+    };
+    let started = std::time::Instant::now();
+    let p = plan::plan(&sc, &lib, mode)?;
+    let run_time = started.elapsed().as_secs_f64();
+    // Check the output paths before writing anything.
+    let text = a.out.as_ref().map(|o| samples_text(&p, o)).transpose()?;
+    if let (Some(o), Some(t)) = (&a.out, &text) {
+        write_file(o, t)?;
+        eprintln!("wrote {}", o.display());
+    }
+    if let Some(svg) = &a.svg {
+        write_file(svg, &crate::svg::picture(&sc, &p))?;
+        eprintln!("wrote {}", svg.display());
+    }
+    if cli.json {
+        let mut v = plan_json(&p);
+        v["scenario"] = json!(a.scenario.display().to_string());
+        v["run_time_s"] = json!(run_time);
+        println!("{v}");
+        return Ok(());
+    }
+    let last = p.samples.last().map(|s| s.t).unwrap_or(0.0);
+    println!(
+        "{}: {} primitives, {} s, {} samples, {:?} joining, {} iterations, {:.2} ms",
+        a.scenario.display(),
+        sc.sequence.len(),
+        last,
+        p.samples.len(),
+        p.join,
+        p.iterations,
+        run_time * 1e3
+    );
+    println!(
+        "{:>6} {:<20} {:>14}",
+        "target", "primitive", "deviation (m)"
+    );
+    for (k, e) in sc.sequence.iter().enumerate() {
+        println!(
+            "{:>6} {:<20} {:>14.4}",
+            k + 1,
+            e.primitive,
+            p.metrics.delta_d[k]
+        );
+    }
+    println!(
+        "a_max {:.3} m/s^2 at {:.1} s; within 1 s of the joins {:.3} m/s^2 (per join: {})",
+        p.metrics.a_max,
+        p.metrics.a_max_t,
+        p.metrics.a_max_join,
+        p.metrics
+            .a_max_per_join
+            .iter()
+            .map(|v| format!("{v:.3}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    match (&sc.limits, &p.compliance) {
+        (Some(l), Some(c)) => {
+            if c.compliant {
+                println!("limits: accel {} m/s^2 kept", l.accel);
+            } else {
+                for v in &c.violations {
+                    println!(
+                        "limits: {} {} exceeded: {:.3} at {:.1} s",
+                        v.limit, v.bound, v.worst, v.t
+                    );
+                }
+            }
+        }
+        _ => println!("limits: none given"),
+    }
+    for r in &p.rounded {
+        println!(
+            "note: sequence entry {} duration {} s rounded to {} s (output interval {} s)",
+            r.entry + 1,
+            r.given,
+            r.used,
+            p.dt
+        );
+    }
+    Ok(())
+}
+
+/// `to` relative to the directory `from`, when both exist.
+fn relative(to: &Path, from: &Path) -> Option<String> {
+    let (to, from) = (
+        std::fs::canonicalize(to).ok()?,
+        std::fs::canonicalize(from).ok()?,
+    );
+    let (a, b): (Vec<_>, Vec<_>) = (to.components().collect(), from.components().collect());
+    let common = a.iter().zip(&b).take_while(|(x, y)| x == y).count();
+    let mut out = PathBuf::new();
+    for _ in common..b.len() {
+        out.push("..");
+    }
+    for c in &a[common..] {
+        out.push(c);
+    }
+    Some(out.display().to_string())
+}
+
+fn scenario_table2(cli: &Cli, types: &[String], out: &Path, dt: f64) -> Result<(), Failure> {
+    if !(dt.is_finite() && dt > 0.0 && dt <= 1.0) {
+        return Err(fail(format!("--dt must be in (0, 1] s, got {dt}")));
+    }
+    let lib = Library::load(&cli.library)?;
+    let ids: Vec<&str> = types.iter().map(|s| s.as_str()).collect();
+    let mut sc = plan::table2_scenario(&lib, &ids, dt)?;
+    let dir = match out.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    sc.library = relative(&cli.library, &dir);
+    let text = format!(
+        "# The paper's Table 2 protocol (SPEC.md §3) for {}, written by\n# `primo scenario table2 --types {} --out {}`: mean durations, the first type's mean\n# speed, targets at the ends of the simple chain of mean goals and mean s.\n{}",
+        ids.join(" then "),
+        ids.join(","),
+        out.display(),
+        sc.to_toml()
+    );
+    // The written file must read back as the same scenario.
+    Scenario::from_toml(&out.display().to_string(), &text)?;
+    write_file(out, &text)?;
+    eprintln!("wrote {}", out.display());
+    if cli.json {
+        println!(
+            "{}",
+            json!({"out": out.display().to_string(), "scenario": sc})
+        );
+    } else {
+        for (k, e) in sc.sequence.iter().enumerate() {
+            println!(
+                "{} {:<20} {:>5} s  target ({:.3}, {:.3})",
+                k + 1,
+                e.primitive,
+                e.duration,
+                e.target[0],
+                e.target[1]
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The types of a scenario relearned with the paper's gate (m = 0).
+fn paper_gate_library(lib: &Library, sc: &Scenario) -> Result<Library, Failure> {
+    let mut types = std::collections::BTreeMap::new();
+    for e in &sc.sequence {
+        if types.contains_key(&e.primitive) {
+            continue;
+        }
+        let ty = lib.get(&e.primitive)?;
+        let demos = type_demos(lib, ty)?;
+        let mut settings = learn::settings_of(ty, None);
+        settings.model.gate_delay = 0.0;
+        let learned = learn::learn(&ty.id, &demos, &ty.learning.demos, &settings)?;
+        types.insert(ty.id.clone(), learned.ty);
+    }
+    Ok(Library {
+        dir: lib.dir.clone(),
+        types,
+    })
+}
+
+fn eval_joining(
+    cli: &Cli,
+    scenarios: &[PathBuf],
+    paper_gate: bool,
+    width: Option<WidthArg>,
+) -> Result<(), Failure> {
+    let mut out = vec![];
+    for path in scenarios {
+        let (mut sc, lib) = load_scenario(cli, path)?;
+        if let Some(w) = width {
+            sc.planner.kernel_width = match w {
+                WidthArg::Squared => KernelWidth::Squared,
+                WidthArg::Paper => KernelWidth::Paper,
+            };
+        }
+        let lib = if paper_gate {
+            eprintln!("relearning the types of {} with m = 0", path.display());
+            let relearned = paper_gate_library(&lib, &sc)?;
+            if sc.protocol == Some(Protocol::Table2) {
+                // Re-apply the protocol, so that the simple joining meets the targets again.
+                let ids: Vec<&str> = sc.sequence.iter().map(|e| e.primitive.as_str()).collect();
+                let mut again = plan::table2_scenario(&relearned, &ids, sc.dt)?;
+                again.planner = sc.planner;
+                sc = again;
+            }
+            relearned
+        } else {
+            lib
+        };
+        let simple = plan::plan(&sc, &lib, JoinMode::Simple)?;
+        let proposed = plan::plan(&sc, &lib, JoinMode::Proposed)?;
+        let fig = |p: &Plan| {
+            json!({"a_max": p.metrics.a_max, "a_max_join": p.metrics.a_max_join,
+                   "dd": p.metrics.delta_d, "iterations": p.iterations})
+        };
+        let ratio = proposed.metrics.a_max_join / simple.metrics.a_max_join;
+        out.push(json!({
+            "scenario": path.display().to_string(),
+            "kernel_width": sc.planner.kernel_width,
+            "gate": if paper_gate { "paper (m = 0)" } else { "library" },
+            "simple": fig(&simple),
+            "proposed": fig(&proposed),
+            "ratio_join": ratio,
+        }));
+    }
+    if cli.json {
+        println!("{}", json!({ "scenarios": out }));
+        return Ok(());
+    }
+    println!(
+        "{:<40} {:<9} {:<24} {:>10} {:>12} {:>8}",
+        "scenario", "joining", "dd (m)", "a_max", "a_max_join", "ratio"
+    );
+    for e in &out {
+        for key in ["simple", "proposed"] {
+            let dd: Vec<String> = e[key]["dd"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .map(|v| format!("{:.3}", v.as_f64().unwrap_or(f64::NAN)))
+                .collect();
+            println!(
+                "{:<40} {:<9} {:<24} {:>10.3} {:>12.3} {:>8}",
+                e["scenario"].as_str().unwrap_or(""),
+                key,
+                dd.join(" "),
+                e[key]["a_max"].as_f64().unwrap_or(f64::NAN),
+                e[key]["a_max_join"].as_f64().unwrap_or(f64::NAN),
+                if key == "proposed" {
+                    format!("{:.3}", e["ratio_join"].as_f64().unwrap_or(f64::NAN))
+                } else {
+                    String::new()
+                }
+            );
+        }
     }
     Ok(())
 }

@@ -50,9 +50,12 @@ pub mod eval;
 pub mod learn;
 pub mod library;
 pub mod ngsim;
+pub mod plan;
 pub mod primitive;
 pub mod regen;
+pub mod scenario;
 pub mod sequence;
+pub mod svg;
 
 use std::fmt;
 
@@ -69,6 +72,10 @@ pub enum Error {
     Library(library::LibraryError),
     /// A regeneration request.
     Regen(regen::RegenError),
+    /// A scenario file.
+    Scenario(scenario::ScenarioError),
+    /// Planning.
+    Plan(plan::PlanError),
     /// Writing an output file.
     Write {
         /// The path.
@@ -86,6 +93,8 @@ impl fmt::Display for Error {
             Error::Learn(e) => e.fmt(f),
             Error::Library(e) => e.fmt(f),
             Error::Regen(e) => write!(f, "regeneration request: {e}"),
+            Error::Scenario(e) => e.fmt(f),
+            Error::Plan(e) => e.fmt(f),
             Error::Write { path, source } => write!(f, "{path}: cannot write: {source}"),
         }
     }
@@ -101,4 +110,5 @@ macro_rules! from_error {
     )*};
 }
 from_error!(csv::CsvError => Csv, demo::DemoError => Demo, learn::LearnError => Learn,
-    library::LibraryError => Library, regen::RegenError => Regen);
+    library::LibraryError => Library, regen::RegenError => Regen,
+    scenario::ScenarioError => Scenario, plan::PlanError => Plan);

@@ -1,0 +1,470 @@
+//! Planning a scenario: look up its primitives, round durations to the output interval, join
+//! (proposed or simple), and judge the output with the independent checker. The result carries
+//! every sample's kinematics and the Table 2 figures.
+
+use crate::check::{self, Metrics};
+use crate::dynamics::Integrator;
+use crate::library::{Library, LibraryError, PrimitiveType};
+use crate::scenario::{Limits, Protocol, Scenario};
+use crate::sequence::{self, Aim, Entry, JoinError, JoinSettings, Joined, Start};
+use serde::Serialize;
+use std::fmt;
+
+/// How primitives are joined.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JoinMode {
+    /// The paper's method (SPEC.md §3): one system, velocity continuous at the joins.
+    Proposed,
+    /// The paper's baseline: primitives regenerated alone and chained.
+    Simple,
+}
+
+/// An error of planning.
+#[derive(Debug)]
+pub enum PlanError {
+    /// The scenario names a type the library lacks.
+    Library(LibraryError),
+    /// The scenario is unusable (key path and problem).
+    Scenario(crate::scenario::Invalid),
+    /// Joining failed.
+    Join(JoinError),
+}
+
+impl fmt::Display for PlanError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            PlanError::Library(e) => e.fmt(f),
+            PlanError::Scenario(inv) => write!(
+                f,
+                "scenario: {}: {}",
+                crate::scenario::key_path(&inv.path),
+                inv.problem
+            ),
+            PlanError::Join(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for PlanError {}
+
+/// One output sample's kinematics.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Sample {
+    /// Time, s.
+    pub t: f64,
+    /// Position x, m.
+    pub x: f64,
+    /// Position y, m.
+    pub y: f64,
+    /// Direction of the velocity, rad.
+    pub heading: f64,
+    /// Speed, m/s.
+    pub speed: f64,
+    /// Velocity x (integrator state), m/s.
+    pub vx: f64,
+    /// Velocity y, m/s.
+    pub vy: f64,
+    /// Acceleration x (the equations' right-hand side), m/s^2.
+    pub ax: f64,
+    /// Acceleration y, m/s^2.
+    pub ay: f64,
+    /// Acceleration along the velocity, m/s^2.
+    pub a_lon: f64,
+    /// Acceleration across the velocity, positive to the left, m/s^2.
+    pub a_lat: f64,
+    /// Norm of the acceleration's rate of change (central differences of `ax`, `ay`), m/s^3.
+    pub jerk: f64,
+    /// Curvature of the path, 1/m (0 when standing still).
+    pub curvature: f64,
+}
+
+/// The names of [`Sample`]'s fields, in CSV column order.
+pub const COLUMNS: [&str; 13] = [
+    "t",
+    "x",
+    "y",
+    "heading",
+    "speed",
+    "vx",
+    "vy",
+    "ax",
+    "ay",
+    "a_lon",
+    "a_lat",
+    "jerk",
+    "curvature",
+];
+
+impl Sample {
+    /// The values in [`COLUMNS`] order.
+    pub fn values(&self) -> [f64; 13] {
+        [
+            self.t,
+            self.x,
+            self.y,
+            self.heading,
+            self.speed,
+            self.vx,
+            self.vy,
+            self.ax,
+            self.ay,
+            self.a_lon,
+            self.a_lat,
+            self.jerk,
+            self.curvature,
+        ]
+    }
+}
+
+/// Whether the checker's figures keep the limits (each within 1e-6 relative).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Compliance {
+    /// Every limit kept.
+    pub compliant: bool,
+    /// The limits that are exceeded, with the worst value and its time.
+    pub violations: Vec<Violation>,
+}
+
+/// One exceeded limit.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Violation {
+    /// `accel`, `lon`, `lat` or `jerk`.
+    pub limit: &'static str,
+    /// The limit, in its unit.
+    pub bound: f64,
+    /// The worst value.
+    pub worst: f64,
+    /// Its time, s.
+    pub t: f64,
+}
+
+/// Judges positions sampled every `h` with start velocity `v0` against `limits`, from the
+/// positions alone (SPEC.md §3): second-difference accelerations, their parts along and
+/// across the central-difference velocity, and jerk as the change of consecutive
+/// second-difference accelerations over `h`.
+pub fn compliance(p: &[[f64; 2]], h: f64, v0: [f64; 2], limits: &Limits) -> Compliance {
+    let acc = check::accelerations(p, h, v0);
+    let mut worst: [(f64, f64); 4] = [(0.0, 0.0); 4];
+    for c in 0..acc.t.len() {
+        let t = acc.t[c];
+        let vals = [
+            acc.a[c][0].hypot(acc.a[c][1]),
+            acc.lon[c].abs(),
+            acc.lat[c].abs(),
+            if c + 1 < acc.t.len() {
+                (acc.a[c + 1][0] - acc.a[c][0]).hypot(acc.a[c + 1][1] - acc.a[c][1]) / h
+            } else {
+                0.0
+            },
+        ];
+        for (w, v) in worst.iter_mut().zip(vals) {
+            if v > w.0 || v.is_nan() {
+                *w = (v, t);
+            }
+        }
+    }
+    let mut violations = vec![];
+    for (k, (name, bound)) in [
+        ("accel", Some(limits.accel)),
+        ("lon", limits.lon),
+        ("lat", limits.lat),
+        ("jerk", limits.jerk),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        if let Some(b) = bound {
+            let (w, t) = worst[k];
+            if w.is_nan() || w > b * (1.0 + 1e-6) {
+                violations.push(Violation {
+                    limit: name,
+                    bound: b,
+                    worst: w,
+                    t,
+                });
+            }
+        }
+    }
+    Compliance {
+        compliant: violations.is_empty(),
+        violations,
+    }
+}
+
+/// A duration the planner rounded to the output interval.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Rounded {
+    /// Sequence entry (0-based).
+    pub entry: usize,
+    /// As given, s.
+    pub given: f64,
+    /// As used, s.
+    pub used: f64,
+}
+
+/// A planned trajectory and its figures.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Plan {
+    /// How it was joined.
+    pub join: JoinMode,
+    /// Output interval, s.
+    pub dt: f64,
+    /// Samples on `[0, T']`, both ends included.
+    pub samples: Vec<Sample>,
+    /// Start times of the primitives, s.
+    pub t0: Vec<f64>,
+    /// Rotation angles, rad.
+    pub deltas: Vec<f64>,
+    /// Generations of the angle iteration (0 for the simple joining).
+    pub iterations: usize,
+    /// Targets, scenario frame, m.
+    pub targets: Vec<[f64; 2]>,
+    /// The checker's figures.
+    pub metrics: Metrics,
+    /// Limit compliance (when the scenario has limits).
+    pub compliance: Option<Compliance>,
+    /// Durations that were rounded.
+    pub rounded: Vec<Rounded>,
+}
+
+impl Plan {
+    /// Positions as points.
+    pub fn points(&self) -> Vec<[f64; 2]> {
+        self.samples.iter().map(|s| [s.x, s.y]).collect()
+    }
+}
+
+/// The resolved parts of a scenario.
+struct Resolved<'a> {
+    start: Start,
+    entries: Vec<Entry<'a>>,
+    rounded: Vec<Rounded>,
+}
+
+fn resolve<'a>(sc: &Scenario, lib: &'a Library) -> Result<Resolved<'a>, PlanError> {
+    sc.validate().map_err(PlanError::Scenario)?;
+    let mut entries = vec![];
+    let mut rounded = vec![];
+    for (i, e) in sc.sequence.iter().enumerate() {
+        let ty: &PrimitiveType = lib.get(&e.primitive).map_err(PlanError::Library)?;
+        let used = sequence::round_duration(e.duration, sc.dt);
+        if (used - e.duration).abs() > 1e-12 {
+            rounded.push(Rounded {
+                entry: i,
+                given: e.duration,
+                used,
+            });
+        }
+        let (s_x, s_y) = match &e.s {
+            Some(s) => (s.x.clone(), s.y.clone()),
+            None => (ty.shape.s_mean_x.clone(), ty.shape.s_mean_y.clone()),
+        };
+        entries.push(Entry {
+            ty,
+            duration: used,
+            goal: e.target,
+            s_x,
+            s_y,
+        });
+    }
+    let st = &sc.start;
+    let start = Start {
+        pos: [st.x, st.y],
+        vel: [st.speed * st.heading.cos(), st.speed * st.heading.sin()],
+        heading: st.heading,
+    };
+    Ok(Resolved {
+        start,
+        entries,
+        rounded,
+    })
+}
+
+/// Samples with kinematics from a joined trajectory.
+fn samples(j: &Joined, h: f64) -> Vec<Sample> {
+    let n = j.t.len();
+    (0..n)
+        .map(|i| {
+            let (vx, vy) = (j.v[0][i], j.v[1][i]);
+            let (ax, ay) = (j.a[0][i], j.a[1][i]);
+            let speed = vx.hypot(vy);
+            let (a_lon, a_lat, curvature) = if speed > 1e-9 {
+                let (ux, uy) = (vx / speed, vy / speed);
+                (
+                    ax * ux + ay * uy,
+                    -ax * uy + ay * ux,
+                    (vx * ay - vy * ax) / (speed * speed * speed),
+                )
+            } else {
+                (ax.hypot(ay), 0.0, 0.0)
+            };
+            let (lo, hi) = (i.saturating_sub(1), (i + 1).min(n - 1));
+            let span = (hi - lo) as f64 * h;
+            let jerk = if span > 0.0 {
+                (j.a[0][hi] - j.a[0][lo]).hypot(j.a[1][hi] - j.a[1][lo]) / span
+            } else {
+                0.0
+            };
+            Sample {
+                t: j.t[i],
+                x: j.p[0][i],
+                y: j.p[1][i],
+                heading: vy.atan2(vx),
+                speed,
+                vx,
+                vy,
+                ax,
+                ay,
+                a_lon,
+                a_lat,
+                jerk,
+                curvature,
+            }
+        })
+        .collect()
+}
+
+/// The simple joining of a scenario, as its baseline: for a Table 2 protocol scenario the
+/// protocol's own chain (each type's mean goal), otherwise every primitive aimed at its target.
+fn simple_of(sc: &Scenario, r: &Resolved, integrator: &Integrator) -> Result<Joined, JoinError> {
+    let aims: Vec<Aim> = match sc.protocol {
+        Some(Protocol::Table2) => r
+            .entries
+            .iter()
+            .map(|e| Aim::Local(e.ty.nominal.goal))
+            .collect(),
+        None => vec![Aim::Target; r.entries.len()],
+    };
+    let local_v0 = [sc.start.speed, 0.0];
+    sequence::simple(
+        &r.start,
+        &r.entries,
+        &aims,
+        Some(local_v0),
+        sc.dt,
+        integrator,
+    )
+}
+
+/// Plans a scenario with the primitives of `lib`.
+pub fn plan(sc: &Scenario, lib: &Library, mode: JoinMode) -> Result<Plan, PlanError> {
+    let integrator = Integrator::default();
+    let r = resolve(sc, lib)?;
+    let joined = match mode {
+        JoinMode::Simple => simple_of(sc, &r, &integrator).map_err(PlanError::Join)?,
+        JoinMode::Proposed => {
+            // The angle iteration starts from the simple joining aimed at the targets, every
+            // primitive with its type's mean initial velocity (SPEC.md §3).
+            let aims = vec![Aim::Target; r.entries.len()];
+            let init = sequence::simple(&r.start, &r.entries, &aims, None, sc.dt, &integrator)
+                .map_err(PlanError::Join)?;
+            let settings = JoinSettings {
+                width: sc.planner.kernel_width,
+                gate_delay: sc.planner.gate_delay,
+                ..JoinSettings::default()
+            };
+            sequence::join(
+                &r.start,
+                &r.entries,
+                &init.deltas,
+                sc.dt,
+                &settings,
+                &integrator,
+            )
+            .map_err(PlanError::Join)?
+        }
+    };
+    let pts = joined.points();
+    let targets: Vec<[f64; 2]> = r.entries.iter().map(|e| e.goal).collect();
+    let metrics = check::metrics(&pts, sc.dt, r.start.vel, &joined.t0[1..], &targets);
+    let compliance = sc
+        .limits
+        .as_ref()
+        .map(|l| compliance(&pts, sc.dt, r.start.vel, l));
+    Ok(Plan {
+        join: mode,
+        dt: sc.dt,
+        samples: samples(&joined, sc.dt),
+        t0: joined.t0.clone(),
+        deltas: joined.deltas.clone(),
+        iterations: joined.iterations,
+        targets,
+        metrics,
+        compliance,
+        rounded: r.rounded,
+    })
+}
+
+/// A scenario of the paper's Table 2 protocol (SPEC.md §3) for the types `ids` of `lib`:
+/// each primitive with its type's mean duration rounded to `dt`, the first started at the
+/// first type's mean initial speed (along the heading), and targets at the ends of the simple
+/// chain of each type's mean goal and mean `s`, so that the simple joining meets them exactly
+/// and the comparison is about the transitions alone.
+pub fn table2_scenario(lib: &Library, ids: &[&str], dt: f64) -> Result<Scenario, PlanError> {
+    use crate::scenario::{PlannerSettings, SequenceEntry, StartState, Vehicle};
+    if ids.is_empty() {
+        return Err(PlanError::Join(JoinError::Empty));
+    }
+    let mut tys = vec![];
+    for id in ids {
+        tys.push(lib.get(id).map_err(PlanError::Library)?);
+    }
+    let v0 = tys[0].nominal.v0;
+    let speed = v0[0].hypot(v0[1]);
+    let start = Start {
+        pos: [0.0, 0.0],
+        vel: [speed, 0.0],
+        heading: 0.0,
+    };
+    let entries: Vec<Entry> = tys
+        .iter()
+        .map(|ty| Entry {
+            ty,
+            duration: sequence::round_duration(ty.nominal.duration, dt),
+            goal: [0.0, 0.0],
+            s_x: ty.shape.s_mean_x.clone(),
+            s_y: ty.shape.s_mean_y.clone(),
+        })
+        .collect();
+    let aims: Vec<Aim> = tys.iter().map(|t| Aim::Local(t.nominal.goal)).collect();
+    let chain = sequence::simple(
+        &start,
+        &entries,
+        &aims,
+        Some([speed, 0.0]),
+        dt,
+        &Integrator::default(),
+    )
+    .map_err(PlanError::Join)?;
+    let mut t_end = 0.0;
+    let sequence = entries
+        .iter()
+        .map(|e| {
+            t_end += e.duration;
+            let i = (t_end / dt).round() as usize;
+            SequenceEntry {
+                primitive: e.ty.id.clone(),
+                duration: e.duration,
+                target: [chain.p[0][i], chain.p[1][i]],
+                s: None,
+            }
+        })
+        .collect();
+    Ok(Scenario {
+        library: None,
+        dt,
+        protocol: Some(Protocol::Table2),
+        start: StartState {
+            x: 0.0,
+            y: 0.0,
+            heading: 0.0,
+            speed,
+        },
+        sequence,
+        vehicle: Vehicle::default(),
+        limits: None,
+        planner: PlannerSettings::default(),
+        obstacles: vec![],
+    })
+}

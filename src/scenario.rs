@@ -1,0 +1,681 @@
+//! Scenario files (TOML): start state, the sequence of primitives with durations and targets,
+//! vehicle, limits, planner settings and obstacles. Every struct rejects unknown keys; a wrong
+//! type, an unknown key or a bad value is an error naming the key, its line and what is
+//! expected. The same types are built in code by library users; [`Scenario::validate`] checks
+//! them either way. `docs/scenario.md` is the annotated reference.
+
+use crate::sequence::KernelWidth;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// The longest primitive duration a scenario accepts, s.
+pub const MAX_DURATION: f64 = 120.0;
+
+fn default_dt() -> f64 {
+    0.1
+}
+
+/// A planning scenario.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// The primitive library directory, relative to the scenario file (default: the
+    /// `--library` of the command, `library/`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub library: Option<String>,
+    /// Output interval, s (default 0.1).
+    #[serde(default = "default_dt")]
+    pub dt: f64,
+    /// How the targets were made; `table2` marks a scenario of the paper's Table 2 protocol.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub protocol: Option<Protocol>,
+    /// The vehicle's start state.
+    pub start: StartState,
+    /// The primitives, in order.
+    pub sequence: Vec<SequenceEntry>,
+    /// The vehicle.
+    #[serde(default)]
+    pub vehicle: Vehicle,
+    /// Limits the plan must keep.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub limits: Option<Limits>,
+    /// Planner settings.
+    #[serde(default)]
+    pub planner: PlannerSettings,
+    /// Obstacles.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub obstacles: Vec<Obstacle>,
+}
+
+/// How a scenario's targets were made.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Protocol {
+    /// The paper's Table 2 protocol (SPEC.md §3): mean durations, the first type's mean
+    /// speed, targets at the ends of the simple chain of mean goals and mean `s`.
+    Table2,
+}
+
+/// The start state.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StartState {
+    /// Position x, m.
+    pub x: f64,
+    /// Position y, m.
+    pub y: f64,
+    /// Heading, rad, counter-clockwise from +x (the direction of travel).
+    pub heading: f64,
+    /// Speed along the heading, m/s.
+    pub speed: f64,
+}
+
+/// Fine-tuning parameters of one primitive.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShapeParams {
+    /// x axis (J values).
+    pub x: Vec<f64>,
+    /// y axis (J values).
+    pub y: Vec<f64>,
+}
+
+/// One primitive of the sequence.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SequenceEntry {
+    /// Primitive type id.
+    pub primitive: String,
+    /// Duration, s (rounded to the output interval).
+    pub duration: f64,
+    /// Target point (its goal), scenario frame, m.
+    pub target: [f64; 2],
+    /// Fine-tuning parameters (default: the type's mean).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub s: Option<ShapeParams>,
+}
+
+/// The vehicle's footprint.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Vehicle {
+    /// Length, m.
+    pub length: f64,
+    /// Width, m.
+    pub width: f64,
+    /// Safety margin around the footprint, m.
+    #[serde(default)]
+    pub margin: f64,
+}
+
+impl Default for Vehicle {
+    /// A mid-size car: 4.5 m x 1.8 m, no margin.
+    fn default() -> Self {
+        Vehicle {
+            length: 4.5,
+            width: 1.8,
+            margin: 0.0,
+        }
+    }
+}
+
+/// Limits.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Limits {
+    /// Euclidean acceleration limit, m/s^2.
+    pub accel: f64,
+    /// Longitudinal acceleration limit, m/s^2.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lon: Option<f64>,
+    /// Lateral acceleration limit, m/s^2.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lat: Option<f64>,
+    /// Jerk limit, m/s^3.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub jerk: Option<f64>,
+}
+
+/// Planner settings.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct PlannerSettings {
+    /// Kernel-width variant of the joined sequence: `squared` (SPEC) or `paper` (eq. 15).
+    #[serde(default)]
+    pub kernel_width: KernelWidth,
+    /// Gate delay of the joined gate, samples (default: the last primitive's `m`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gate_delay: Option<f64>,
+}
+
+/// Which side of a road boundary is free, seen along the polyline.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Side {
+    /// The left.
+    Left,
+    /// The right.
+    Right,
+}
+
+/// An obstacle: a shape, static or moving along a pose trajectory `[t, x, y, heading]` (then
+/// the shape is given in its own frame). A moving obstacle exists only between its first and
+/// last pose unless `hold` keeps it at its end poses.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "shape", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Obstacle {
+    /// An oriented box.
+    Box {
+        /// Name.
+        id: String,
+        /// Centre, m.
+        center: [f64; 2],
+        /// `[length, width]`, m.
+        size: [f64; 2],
+        /// Heading, rad.
+        #[serde(default)]
+        heading: f64,
+        /// Pose trajectory.
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
+        trajectory: Vec<[f64; 4]>,
+        /// Keep at the end poses before and after the trajectory.
+        #[serde(default)]
+        hold: bool,
+    },
+    /// A convex polygon (counter-clockwise or clockwise).
+    Polygon {
+        /// Name.
+        id: String,
+        /// Vertices, m.
+        points: Vec<[f64; 2]>,
+        /// Pose trajectory.
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
+        trajectory: Vec<[f64; 4]>,
+        /// Keep at the end poses.
+        #[serde(default)]
+        hold: bool,
+    },
+    /// A circle.
+    Circle {
+        /// Name.
+        id: String,
+        /// Centre, m.
+        center: [f64; 2],
+        /// Radius, m.
+        radius: f64,
+        /// Pose trajectory.
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
+        trajectory: Vec<[f64; 4]>,
+        /// Keep at the end poses.
+        #[serde(default)]
+        hold: bool,
+    },
+    /// A road boundary.
+    Polyline {
+        /// Name.
+        id: String,
+        /// Points, m.
+        points: Vec<[f64; 2]>,
+        /// The free side.
+        free_side: Side,
+        /// Pose trajectory.
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
+        trajectory: Vec<[f64; 4]>,
+        /// Keep at the end poses.
+        #[serde(default)]
+        hold: bool,
+    },
+}
+
+impl Obstacle {
+    /// The obstacle's name.
+    pub fn id(&self) -> &str {
+        match self {
+            Obstacle::Box { id, .. }
+            | Obstacle::Polygon { id, .. }
+            | Obstacle::Circle { id, .. }
+            | Obstacle::Polyline { id, .. } => id,
+        }
+    }
+
+    /// Its pose trajectory (empty when static).
+    pub fn trajectory(&self) -> &[[f64; 4]] {
+        match self {
+            Obstacle::Box { trajectory, .. }
+            | Obstacle::Polygon { trajectory, .. }
+            | Obstacle::Circle { trajectory, .. }
+            | Obstacle::Polyline { trajectory, .. } => trajectory,
+        }
+    }
+}
+
+/// One step of a key path: a table key or an array index.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Key {
+    /// A table key.
+    Name(&'static str),
+    /// An array index (0-based).
+    Index(usize),
+}
+
+/// A key path such as `sequence[1].duration`.
+pub fn key_path(path: &[Key]) -> String {
+    let mut s = String::new();
+    for k in path {
+        match k {
+            Key::Name(n) => {
+                if !s.is_empty() {
+                    s.push('.');
+                }
+                s.push_str(n);
+            }
+            Key::Index(i) => s.push_str(&format!("[{i}]")),
+        }
+    }
+    s
+}
+
+/// A bad value: its key path and what is expected.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Invalid {
+    /// Where.
+    pub path: Vec<Key>,
+    /// What is wrong and what is expected.
+    pub problem: String,
+}
+
+/// An error reading a scenario.
+#[derive(Debug)]
+pub enum ScenarioError {
+    /// The file cannot be read.
+    Io {
+        /// The file.
+        file: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// Malformed TOML, an unknown key or a wrong type.
+    Parse {
+        /// The file.
+        file: String,
+        /// 1-based line, when known.
+        line: Option<usize>,
+        /// The parser's message.
+        message: String,
+    },
+    /// A value is unusable.
+    Invalid {
+        /// The file (or `<scenario>` for one built in code).
+        file: String,
+        /// 1-based line, when known.
+        line: Option<usize>,
+        /// The key path.
+        key: String,
+        /// What is wrong and what is expected.
+        problem: String,
+    },
+}
+
+impl fmt::Display for ScenarioError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let at = |file: &str, line: &Option<usize>| match line {
+            Some(l) => format!("{file}:{l}"),
+            None => file.to_string(),
+        };
+        match self {
+            ScenarioError::Io { file, source } => write!(f, "{file}: cannot read: {source}"),
+            ScenarioError::Parse {
+                file,
+                line,
+                message,
+            } => write!(f, "{}: {message}", at(file, line)),
+            ScenarioError::Invalid {
+                file,
+                line,
+                key,
+                problem,
+            } => write!(f, "{}: {key}: {problem}", at(file, line)),
+        }
+    }
+}
+
+impl std::error::Error for ScenarioError {}
+
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+/// The line of a key path in TOML text, when the path exists there.
+fn line_of_path(text: &str, path: &[Key]) -> Option<usize> {
+    let root = toml::de::DeValue::parse(text).ok()?;
+    let mut cur = &root;
+    let mut last_span = None;
+    for k in path {
+        let next = match k {
+            Key::Name(n) => cur.get_ref().get(*n)?,
+            Key::Index(i) => cur.get_ref().get(*i)?,
+        };
+        last_span = Some(next.span());
+        cur = next;
+    }
+    last_span.map(|s| line_of(text, s.start))
+}
+
+fn finite(path: Vec<Key>, v: f64, what: &str) -> Result<(), Invalid> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(Invalid {
+            path,
+            problem: format!("{v} is not a finite number; expected {what}"),
+        })
+    }
+}
+
+fn positive(path: Vec<Key>, v: f64, what: &str) -> Result<(), Invalid> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(Invalid {
+            path,
+            problem: format!("{v}: expected {what} (a positive number)"),
+        })
+    }
+}
+
+use Key::{Index as I, Name as N};
+
+impl Scenario {
+    /// Checks every value; the error names the key path and what is expected.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        positive(vec![N("dt")], self.dt, "the output interval in seconds")?;
+        if self.dt > 1.0 {
+            return Err(Invalid {
+                path: vec![N("dt")],
+                problem: format!("{} s: expected an output interval of at most 1 s", self.dt),
+            });
+        }
+        let s = &self.start;
+        finite(vec![N("start"), N("x")], s.x, "metres")?;
+        finite(vec![N("start"), N("y")], s.y, "metres")?;
+        finite(vec![N("start"), N("heading")], s.heading, "radians")?;
+        finite(vec![N("start"), N("speed")], s.speed, "m/s")?;
+        if s.speed < 0.0 {
+            return Err(Invalid {
+                path: vec![N("start"), N("speed")],
+                problem: format!("{}: expected a speed >= 0 m/s", s.speed),
+            });
+        }
+        if self.sequence.is_empty() {
+            return Err(Invalid {
+                path: vec![N("sequence")],
+                problem: "expected at least one [[sequence]] entry".into(),
+            });
+        }
+        for (i, e) in self.sequence.iter().enumerate() {
+            let p = |k| vec![N("sequence"), I(i), N(k)];
+            if e.primitive.is_empty() {
+                return Err(Invalid {
+                    path: p("primitive"),
+                    problem: "expected a primitive type id".into(),
+                });
+            }
+            positive(p("duration"), e.duration, "a duration in seconds")?;
+            if e.duration > MAX_DURATION {
+                return Err(Invalid {
+                    path: p("duration"),
+                    problem: format!("{} s: expected at most {MAX_DURATION} s", e.duration),
+                });
+            }
+            if (e.duration / self.dt + 0.5).floor() < 1.0 {
+                return Err(Invalid {
+                    path: p("duration"),
+                    problem: format!(
+                        "{} s rounds to 0 at the output interval {} s; expected at least one interval",
+                        e.duration, self.dt
+                    ),
+                });
+            }
+            for (axis, v) in e.target.iter().enumerate() {
+                finite(
+                    vec![N("sequence"), I(i), N("target"), I(axis)],
+                    *v,
+                    "metres",
+                )?;
+            }
+            let prev = if i == 0 {
+                [s.x, s.y]
+            } else {
+                self.sequence[i - 1].target
+            };
+            if (e.target[0] - prev[0]).hypot(e.target[1] - prev[1]) < 1e-6 {
+                return Err(Invalid {
+                    path: p("target"),
+                    problem: "the target coincides with where the primitive starts (a zero-length segment)".into(),
+                });
+            }
+            if let Some(sp) = &e.s {
+                for (k, vals) in [("x", &sp.x), ("y", &sp.y)] {
+                    for (j, v) in vals.iter().enumerate() {
+                        finite(
+                            vec![N("sequence"), I(i), N("s"), N(k), I(j)],
+                            *v,
+                            "a fine-tuning parameter",
+                        )?;
+                    }
+                }
+            }
+        }
+        let v = &self.vehicle;
+        positive(vec![N("vehicle"), N("length")], v.length, "metres")?;
+        positive(vec![N("vehicle"), N("width")], v.width, "metres")?;
+        if !(v.margin.is_finite() && v.margin >= 0.0) {
+            return Err(Invalid {
+                path: vec![N("vehicle"), N("margin")],
+                problem: format!("{}: expected a margin >= 0 m", v.margin),
+            });
+        }
+        if let Some(l) = &self.limits {
+            positive(vec![N("limits"), N("accel")], l.accel, "m/s^2")?;
+            for (k, v) in [("lon", l.lon), ("lat", l.lat), ("jerk", l.jerk)] {
+                if let Some(v) = v {
+                    positive(vec![N("limits"), N(k)], v, "a limit")?;
+                }
+            }
+        }
+        if let Some(m) = self.planner.gate_delay {
+            if !(m.is_finite() && (0.0..=50.0).contains(&m)) {
+                return Err(Invalid {
+                    path: vec![N("planner"), N("gate_delay")],
+                    problem: format!("{m}: expected a gate delay in [0, 50] samples"),
+                });
+            }
+        }
+        for (i, o) in self.obstacles.iter().enumerate() {
+            validate_obstacle(i, o)?;
+        }
+        Ok(())
+    }
+
+    /// Parses and validates scenario TOML; `file` names it in errors.
+    pub fn from_toml(file: &str, text: &str) -> Result<Self, ScenarioError> {
+        let sc: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+            file: file.into(),
+            line: e.span().map(|s| line_of(text, s.start)),
+            message: e.message().trim_end().to_string(),
+        })?;
+        sc.validate().map_err(|inv| ScenarioError::Invalid {
+            file: file.into(),
+            line: line_of_path(text, &inv.path),
+            key: key_path(&inv.path),
+            problem: inv.problem,
+        })?;
+        Ok(sc)
+    }
+
+    /// Loads a scenario file.
+    pub fn load(path: &Path) -> Result<Self, ScenarioError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+            file: file.clone(),
+            source,
+        })?;
+        Self::from_toml(&file, &text)
+    }
+
+    /// The scenario as TOML text.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a scenario always serialises to TOML")
+    }
+
+    /// The library directory: the scenario's own `library` (relative to the scenario file's
+    /// directory), else `fallback`.
+    pub fn library_dir(&self, scenario_file: Option<&Path>, fallback: &Path) -> PathBuf {
+        match (&self.library, scenario_file) {
+            (Some(l), Some(f)) => {
+                let l = Path::new(l);
+                if l.is_absolute() {
+                    l.to_path_buf()
+                } else {
+                    f.parent().unwrap_or(Path::new(".")).join(l)
+                }
+            }
+            (Some(l), None) => PathBuf::from(l),
+            (None, _) => fallback.to_path_buf(),
+        }
+    }
+}
+
+fn validate_points(
+    path: &dyn Fn(&'static str) -> Vec<Key>,
+    pts: &[[f64; 2]],
+    min: usize,
+) -> Result<(), Invalid> {
+    if pts.len() < min {
+        return Err(Invalid {
+            path: path("points"),
+            problem: format!("{} points: expected at least {min}", pts.len()),
+        });
+    }
+    for (j, p) in pts.iter().enumerate() {
+        if p.iter().any(|v| !v.is_finite()) {
+            let mut k = path("points");
+            k.push(I(j));
+            return Err(Invalid {
+                path: k,
+                problem: "not a finite point".into(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Whether a polygon is convex with non-zero area (either orientation).
+pub fn is_convex(pts: &[[f64; 2]]) -> bool {
+    let n = pts.len();
+    if n < 3 {
+        return false;
+    }
+    let mut sign = 0.0;
+    let mut area = 0.0;
+    for i in 0..n {
+        let (a, b, c) = (pts[i], pts[(i + 1) % n], pts[(i + 2) % n]);
+        let cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0]);
+        area += a[0] * b[1] - b[0] * a[1];
+        if cross.abs() < 1e-12 {
+            continue;
+        }
+        if sign == 0.0 {
+            sign = cross.signum();
+        } else if cross.signum() != sign {
+            return false;
+        }
+    }
+    sign != 0.0 && area.abs() > 1e-12
+}
+
+fn validate_obstacle(i: usize, o: &Obstacle) -> Result<(), Invalid> {
+    let path = |k: &'static str| vec![N("obstacles"), I(i), N(k)];
+    let id = o.id();
+    if id.is_empty() {
+        return Err(Invalid {
+            path: path("id"),
+            problem: "expected a name".into(),
+        });
+    }
+    let named = |problem: String| format!("obstacle {id:?}: {problem}");
+    match o {
+        Obstacle::Box {
+            center,
+            size,
+            heading,
+            ..
+        } => {
+            if center.iter().chain([heading]).any(|v| !v.is_finite()) {
+                return Err(Invalid {
+                    path: path("center"),
+                    problem: named("center and heading must be finite".into()),
+                });
+            }
+            if !size.iter().all(|v| v.is_finite() && *v > 0.0) {
+                return Err(Invalid {
+                    path: path("size"),
+                    problem: named(format!("size {size:?}: expected [length, width] > 0")),
+                });
+            }
+        }
+        Obstacle::Polygon { points, .. } => {
+            validate_points(&path, points, 3).map_err(|mut e| {
+                e.problem = named(e.problem);
+                e
+            })?;
+            if !is_convex(points) {
+                return Err(Invalid {
+                    path: path("points"),
+                    problem: named("the polygon is not convex (or has no area)".into()),
+                });
+            }
+        }
+        Obstacle::Circle { center, radius, .. } => {
+            if center.iter().any(|v| !v.is_finite()) {
+                return Err(Invalid {
+                    path: path("center"),
+                    problem: named("center must be finite".into()),
+                });
+            }
+            if !(radius.is_finite() && *radius > 0.0) {
+                return Err(Invalid {
+                    path: path("radius"),
+                    problem: named(format!("radius {radius}: expected > 0")),
+                });
+            }
+        }
+        Obstacle::Polyline { points, .. } => {
+            validate_points(&path, points, 2).map_err(|mut e| {
+                e.problem = named(e.problem);
+                e
+            })?;
+        }
+    }
+    let traj = o.trajectory();
+    for (j, pose) in traj.iter().enumerate() {
+        if pose.iter().any(|v| !v.is_finite()) {
+            let mut k = path("trajectory");
+            k.push(I(j));
+            return Err(Invalid {
+                path: k,
+                problem: named("a pose [t, x, y, heading] is not finite".into()),
+            });
+        }
+        if j > 0 && pose[0] <= traj[j - 1][0] {
+            let mut k = path("trajectory");
+            k.push(I(j));
+            return Err(Invalid {
+                path: k,
+                problem: named("times must increase".into()),
+            });
+        }
+    }
+    Ok(())
+}
