@@ -348,18 +348,18 @@ fn line_of(text: &str, offset: usize) -> usize {
 
 /// The line of a key path in TOML text, when the path exists there.
 fn line_of_path(text: &str, path: &[Key]) -> Option<usize> {
-    let root = toml::de::DeValue::parse(text).ok()?;
-    let mut cur = &root;
-    let mut last_span = None;
-    for k in path {
-        let next = match k {
+    let root = toml::de::DeTable::parse(text).ok()?;
+    let Some(Key::Name(first)) = path.first() else {
+        return None;
+    };
+    let mut cur = root.get_ref().get(*first)?;
+    for k in &path[1..] {
+        cur = match k {
             Key::Name(n) => cur.get_ref().get(*n)?,
             Key::Index(i) => cur.get_ref().get(*i)?,
         };
-        last_span = Some(next.span());
-        cur = next;
     }
-    last_span.map(|s| line_of(text, s.start))
+    Some(line_of(text, cur.span().start))
 }
 
 fn finite(path: Vec<Key>, v: f64, what: &str) -> Result<(), Invalid> {
@@ -500,10 +500,19 @@ impl Scenario {
 
     /// Parses and validates scenario TOML; `file` names it in errors.
     pub fn from_toml(file: &str, text: &str) -> Result<Self, ScenarioError> {
-        let sc: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
-            file: file.into(),
-            line: e.span().map(|s| line_of(text, s.start)),
-            message: e.message().trim_end().to_string(),
+        let sc: Scenario = toml::from_str(text).map_err(|e| {
+            let line = e.span().map(|s| line_of(text, s.start));
+            // Quote the offending line: it names the key even where the parser's message
+            // does not (an unknown variant, a wrong type).
+            let quoted = line
+                .and_then(|l| text.lines().nth(l - 1))
+                .map(|l| format!("`{}`: ", l.trim()))
+                .unwrap_or_default();
+            ScenarioError::Parse {
+                file: file.into(),
+                line,
+                message: format!("{quoted}{}", e.message().trim_end()),
+            }
         })?;
         sc.validate().map_err(|inv| ScenarioError::Invalid {
             file: file.into(),
