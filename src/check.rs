@@ -6,6 +6,12 @@
 
 use serde::Serialize;
 
+/// `sqrt(x^2 + y^2)` for the checker's magnitudes (far from overflow; cheaper than `hypot`).
+#[inline]
+pub fn norm(x: f64, y: f64) -> f64 {
+    (x * x + y * y).sqrt()
+}
+
 /// Tolerance of time comparisons (join windows), s.
 const TIME_EPS: f64 = 1e-9;
 
@@ -57,13 +63,13 @@ pub fn accelerations(p: &[[f64; 2]], h: f64, v0: [f64; 2]) -> Accelerations {
                 ],
             )
         };
-        let speed = d[0].hypot(d[1]);
+        let speed = norm(d[0], d[1]);
         let (lon, lat) = if speed > 0.0 {
             let (ux, uy) = (d[0] / speed, d[1] / speed);
             (a[0] * ux + a[1] * uy, -a[0] * uy + a[1] * ux)
         } else {
             // Standing still: no direction of travel; all of it counts as longitudinal.
-            (a[0].hypot(a[1]), 0.0)
+            (norm(a[0], a[1]), 0.0)
         };
         out.t.push(c as f64 * h);
         out.a.push(a);
@@ -77,7 +83,7 @@ pub fn accelerations(p: &[[f64; 2]], h: f64, v0: [f64; 2]) -> Accelerations {
 pub fn distance_to_polyline(q: [f64; 2], p: &[[f64; 2]]) -> f64 {
     let mut best = f64::INFINITY;
     if p.len() == 1 {
-        return (q[0] - p[0][0]).hypot(q[1] - p[0][1]);
+        return norm(q[0] - p[0][0], q[1] - p[0][1]);
     }
     for w in p.windows(2) {
         let (a, b) = (w[0], w[1]);
@@ -89,7 +95,7 @@ pub fn distance_to_polyline(q: [f64; 2], p: &[[f64; 2]]) -> f64 {
             0.0
         };
         let (cx, cy) = (a[0] + s * dx, a[1] + s * dy);
-        best = best.min((q[0] - cx).hypot(q[1] - cy));
+        best = best.min(norm(q[0] - cx, q[1] - cy));
     }
     best
 }
@@ -145,7 +151,7 @@ pub fn metrics(
             .collect(),
     };
     for c in 0..acc.t.len() {
-        let (t, a) = (acc.t[c], acc.a[c][0].hypot(acc.a[c][1]));
+        let (t, a) = (acc.t[c], norm(acc.a[c][0], acc.a[c][1]));
         let (lon, lat) = (acc.lon[c].abs(), acc.lat[c].abs());
         if a > m.a_max {
             m.a_max = a;

@@ -138,6 +138,8 @@ pub struct Integrator {
     pub gate_fraction: f64,
     /// Cap on any step, s.
     pub max_step: f64,
+    /// Steps shorter than this fraction of the allowed length use two points fewer.
+    pub reduce_below: f64,
 }
 
 impl Default for Integrator {
@@ -151,6 +153,7 @@ impl Default for Integrator {
             kernel_fraction: 1.0,
             gate_fraction: 3.0,
             max_step: 0.1,
+            reduce_below: 0.5,
         }
     }
 }
@@ -291,9 +294,9 @@ impl Integrator {
                     let hmax = max_step(t, node);
                     let n = ((gap / hmax) - 1e-9).ceil().max(1.0) as usize;
                     let h = gap / n as f64;
-                    // A step of at most half the allowed length needs two points fewer for the
-                    // same accuracy (the quadrature error falls like (h / scale)^(2 points)).
-                    let pts = if h <= 0.5 * hmax {
+                    // A step well below the allowed length needs two points fewer for the same
+                    // accuracy (the quadrature error falls like (h / scale)^(2 points)).
+                    let pts = if h <= me.reduce_below * hmax {
                         npts.saturating_sub(2).max(2)
                     } else {
                         npts

@@ -2,7 +2,7 @@
 //! (proposed or simple), and judge the output with the independent checker. The result carries
 //! every sample's kinematics and the Table 2 figures.
 
-use crate::check::{self, Metrics};
+use crate::check::{self, norm, Metrics};
 use crate::dynamics::Integrator;
 use crate::library::{Library, LibraryError, PrimitiveType};
 use crate::scenario::{Limits, Protocol, Scenario};
@@ -149,11 +149,11 @@ pub fn compliance(p: &[[f64; 2]], h: f64, v0: [f64; 2], limits: &Limits) -> Comp
     for c in 0..acc.t.len() {
         let t = acc.t[c];
         let vals = [
-            acc.a[c][0].hypot(acc.a[c][1]),
+            norm(acc.a[c][0], acc.a[c][1]),
             acc.lon[c].abs(),
             acc.lat[c].abs(),
             if c + 1 < acc.t.len() {
-                (acc.a[c + 1][0] - acc.a[c][0]).hypot(acc.a[c + 1][1] - acc.a[c][1]) / h
+                norm(acc.a[c + 1][0] - acc.a[c][0], acc.a[c + 1][1] - acc.a[c][1]) / h
             } else {
                 0.0
             },
@@ -288,7 +288,7 @@ fn samples(j: &Joined, h: f64) -> Vec<Sample> {
         .map(|i| {
             let (vx, vy) = (j.v[0][i], j.v[1][i]);
             let (ax, ay) = (j.a[0][i], j.a[1][i]);
-            let speed = vx.hypot(vy);
+            let speed = norm(vx, vy);
             let (a_lon, a_lat, curvature) = if speed > 1e-9 {
                 let (ux, uy) = (vx / speed, vy / speed);
                 (
@@ -297,12 +297,12 @@ fn samples(j: &Joined, h: f64) -> Vec<Sample> {
                     (vx * ay - vy * ax) / (speed * speed * speed),
                 )
             } else {
-                (ax.hypot(ay), 0.0, 0.0)
+                (norm(ax, ay), 0.0, 0.0)
             };
             let (lo, hi) = (i.saturating_sub(1), (i + 1).min(n - 1));
             let span = (hi - lo) as f64 * h;
             let jerk = if span > 0.0 {
-                (j.a[0][hi] - j.a[0][lo]).hypot(j.a[1][hi] - j.a[1][lo]) / span
+                norm(j.a[0][hi] - j.a[0][lo], j.a[1][hi] - j.a[1][lo]) / span
             } else {
                 0.0
             };
@@ -357,22 +357,16 @@ pub fn plan(sc: &Scenario, lib: &Library, mode: JoinMode) -> Result<Plan, PlanEr
             // The angle iteration starts from the simple joining aimed at the targets, every
             // primitive with its type's mean initial velocity (SPEC.md §3).
             let aims = vec![Aim::Target; r.entries.len()];
-            let init = sequence::simple(&r.start, &r.entries, &aims, None, sc.dt, &integrator)
-                .map_err(PlanError::Join)?;
+            let init =
+                sequence::simple_angles(&r.start, &r.entries, &aims, None, sc.dt, &integrator)
+                    .map_err(PlanError::Join)?;
             let settings = JoinSettings {
                 width: sc.planner.kernel_width,
                 gate_delay: sc.planner.gate_delay,
                 ..JoinSettings::default()
             };
-            sequence::join(
-                &r.start,
-                &r.entries,
-                &init.deltas,
-                sc.dt,
-                &settings,
-                &integrator,
-            )
-            .map_err(PlanError::Join)?
+            sequence::join(&r.start, &r.entries, &init, sc.dt, &settings, &integrator)
+                .map_err(PlanError::Join)?
         }
     };
     let pts = joined.points();
@@ -411,7 +405,7 @@ pub fn table2_scenario(lib: &Library, ids: &[&str], dt: f64) -> Result<Scenario,
         tys.push(lib.get(id).map_err(PlanError::Library)?);
     }
     let v0 = tys[0].nominal.v0;
-    let speed = v0[0].hypot(v0[1]);
+    let speed = norm(v0[0], v0[1]);
     let start = Start {
         pos: [0.0, 0.0],
         vel: [speed, 0.0],

@@ -247,6 +247,31 @@ pub fn simple(
     h: f64,
     integrator: &Integrator,
 ) -> Result<Joined, JoinError> {
+    chain(start, entries, aims, first_velocity, h, integrator, true)
+}
+
+/// The simple joining's angles only (as [`simple`], without its samples): the start of the
+/// proposed joining's angle iteration.
+pub fn simple_angles(
+    start: &Start,
+    entries: &[Entry],
+    aims: &[Aim],
+    first_velocity: Option<[f64; 2]>,
+    h: f64,
+    integrator: &Integrator,
+) -> Result<Vec<f64>, JoinError> {
+    Ok(chain(start, entries, aims, first_velocity, h, integrator, false)?.deltas)
+}
+
+fn chain(
+    start: &Start,
+    entries: &[Entry],
+    aims: &[Aim],
+    first_velocity: Option<[f64; 2]>,
+    h: f64,
+    integrator: &Integrator,
+    samples: bool,
+) -> Result<Joined, JoinError> {
     check_entries(entries, h)?;
     let mut out = Joined::default();
     let mut delta = start.heading;
@@ -270,7 +295,11 @@ pub fn simple(
             s_x: e.s_x.clone(),
             s_y: e.s_y.clone(),
         };
-        let times = output_times(e.duration, h);
+        let times = if samples {
+            output_times(e.duration, h)
+        } else {
+            vec![e.duration]
+        };
         let tr =
             regen::regenerate(e.ty, &req, &times, integrator).map_err(|err| JoinError::Entry {
                 index: k,
@@ -279,7 +308,11 @@ pub fn simple(
         out.deltas.push(delta);
         out.t0.push(t0);
         let n = times.len();
-        let take = if k == k_last { n } else { n - 1 };
+        let take = match (samples, k == k_last) {
+            (false, _) => 0,
+            (true, true) => n,
+            (true, false) => n - 1,
+        };
         for (i, &ti) in times.iter().enumerate().take(take) {
             let p = rot(delta, [tr.p[0][i], tr.p[1][i]]);
             let v = rot(delta, [tr.v[0][i], tr.v[1][i]]);
@@ -296,8 +329,10 @@ pub fn simple(
         delta += tr.v[1][n - 1].atan2(tr.v[0][n - 1]);
         t0 += e.duration;
     }
-    // Exact output times (the sum of rounded durations is a multiple of h).
-    out.t = output_times(t0, h);
+    if samples {
+        // Exact output times (the sum of rounded durations is a multiple of h).
+        out.t = output_times(t0, h);
+    }
     Ok(out)
 }
 
@@ -306,6 +341,9 @@ struct Group {
     kernels: Kernels,
     t0: f64,
     duration: f64,
+    /// Outside `[t0 - reach, t0 + duration + reach]` every kernel of the group is below e^-42
+    /// of the nearest kernel of the group that holds `t`, so the group is skipped there.
+    reach: f64,
     alpha_w: f64,
     wx: Vec<f64>,
     wy: Vec<f64>,
@@ -322,6 +360,8 @@ struct JoinedInput {
     gate_dt: f64,
     alpha_z: f64,
     buf: Vec<Vec<f64>>,
+    /// The window of kernels that matter in each buffer.
+    win: Vec<std::ops::Range<usize>>,
     scale: Vec<f64>,
 }
 
@@ -346,23 +386,28 @@ impl JoinedInput {
         let z = primitive::sigmoid(self.alpha_z * (self.gate_at - t) / self.gate_dt);
         let mut emax = f64::NEG_INFINITY;
         for (k, g) in self.groups.iter().enumerate() {
+            if t < g.t0 - g.reach || t > g.t0 + g.duration + g.reach {
+                self.scale[k] = f64::NEG_INFINITY;
+                continue;
+            }
             let (win, e) = g
                 .kernels
                 .eval_raw((t - g.t0) / g.duration, &mut self.buf[k]);
+            self.win[k] = win;
             self.scale[k] = e;
             emax = emax.max(e);
-            // Kernels outside the window count as 0.
-            let b = &mut self.buf[k];
-            b[..win.start].iter_mut().for_each(|v| *v = 0.0);
-            b[win.end..].iter_mut().for_each(|v| *v = 0.0);
         }
         let mut sum = 0.0;
         for k in 0..self.groups.len() {
             let e = self.scale[k] - emax;
-            let sc = if e < -40.0 { 0.0 } else { e.exp() };
+            let sc = if e.is_nan() || e < -40.0 {
+                0.0
+            } else {
+                e.exp()
+            };
             self.scale[k] = sc;
             if sc != 0.0 {
-                sum += sc * self.buf[k].iter().sum::<f64>();
+                sum += sc * self.buf[k][self.win[k].clone()].iter().sum::<f64>();
             }
         }
         let inv = z / sum;
@@ -373,9 +418,10 @@ impl JoinedInput {
                 out[2 * k + 1] = 0.0;
                 continue;
             }
-            let b = &self.buf[k];
-            let fx: f64 = g.wx.iter().zip(b).map(|(w, v)| w * v).sum();
-            let fy: f64 = g.wy.iter().zip(b).map(|(w, v)| w * v).sum();
+            let w = self.win[k].clone();
+            let b = &self.buf[k][w.clone()];
+            let fx: f64 = g.wx[w.clone()].iter().zip(b).map(|(w, v)| w * v).sum();
+            let fy: f64 = g.wy[w].iter().zip(b).map(|(w, v)| w * v).sum();
             let c = g.alpha_w * sc * inv;
             out[2 * k] = c * fx;
             out[2 * k + 1] = c * fy;
@@ -464,7 +510,13 @@ pub fn join(
                 }
                 out
             };
+            // The group holding t has a kernel within half a spacing (exponent > -p D^2 / 4 >
+            // -1 for the default widths); beyond `reach` every kernel of this group is below
+            // e^-42 of that: p_min (d / T_k)^2 > 43.
+            let pmin = widths.iter().copied().fold(f64::INFINITY, f64::min);
+            let reach = e.duration * (43.0 / pmin).sqrt();
             Group {
+                reach,
                 kernels: Kernels::new(&e.ty.model.centres, &widths),
                 t0: t0k,
                 duration: e.duration,
@@ -480,6 +532,7 @@ pub fn join(
             .map(|e| vec![0.0; e.ty.model.kernels()])
             .collect(),
         scale: vec![0.0; kk],
+        win: vec![0..0; kk],
         groups,
         knots_t,
         knots_p,

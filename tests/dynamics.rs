@@ -158,6 +158,7 @@ fn halving_the_step_changes_a_lane_change_by_less_than_1e_5_m() {
             kernel_fraction: 1e-3,
             gate_fraction: 0.05,
             max_step: 1e-3,
+            reduce_below: 0.0,
         };
         let r = regen::regenerate(ty, &req, &times, &reference).unwrap();
         for axis in 0..2 {

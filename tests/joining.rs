@@ -83,8 +83,8 @@ fn one_primitive_sequence_is_the_standalone_regeneration() {
                 for i in 0..times.len() {
                     let (lx, ly) = (alone.p[0][i], alone.p[1][i]);
                     let want = [pos[0] + c * lx - s * ly, pos[1] + s * lx + c * ly];
-                    for axis in 0..2 {
-                        let d = (joined.p[axis][i] - want[axis]).abs();
+                    for (axis, w) in want.iter().enumerate() {
+                        let d = (joined.p[axis][i] - w).abs();
                         assert!(
                             d < 1e-9,
                             "{id} {width:?} heading {heading}: {d:e} m at sample {i}"
