@@ -176,35 +176,37 @@ impl Kernels {
             return (0..out.len(), emax);
         };
         let n = out.len();
-        let pos = ((u - un.mu0) / un.spacing).round();
-        let i0 = if pos.is_nan() || pos < 0.0 {
-            0
+        // Nearest kernel; `(v + 0.5) as usize` rounds for v > 0 (and saturates), NaN and
+        // v <= 0 give the first kernel.
+        let v = (u - un.mu0) / un.spacing;
+        let i0 = if v > 0.0 {
+            ((v + 0.5) as usize).min(n - 1)
         } else {
-            (pos as usize).min(n - 1)
+            0
         };
         let d0 = u - (un.mu0 + i0 as f64 * un.spacing);
-        let x = 2.0 * un.width * un.spacing * d0;
-        let r = x.exp();
+        let r = (2.0 * un.width * un.spacing * d0).exp();
         let rinv = 1.0 / r;
-        out[i0] = 1.0;
+        let (below, above) = out.split_at_mut(i0);
+        above[0] = 1.0;
         let mut term = 1.0;
         let mut hi = i0 + 1;
-        for k in 0..n - 1 - i0 {
-            term *= r * un.b[k];
+        for (o, bk) in above[1..].iter_mut().zip(&un.b) {
+            term *= r * bk;
             if term < 1e-18 {
                 break;
             }
-            out[i0 + k + 1] = term;
+            *o = term;
             hi += 1;
         }
         term = 1.0;
         let mut lo = i0;
-        for k in 0..i0 {
-            term *= rinv * un.b[k];
+        for (o, bk) in below.iter_mut().rev().zip(&un.b) {
+            term *= rinv * bk;
             if term < 1e-18 {
                 break;
             }
-            out[i0 - k - 1] = term;
+            *o = term;
             lo -= 1;
         }
         (lo..hi, -un.width * d0 * d0)
