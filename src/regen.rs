@@ -124,12 +124,19 @@ impl<'a> PrimitiveInput<'a> {
     /// The forcing term at `t`, both axes.
     pub(crate) fn forcing(&mut self, t: f64) -> [f64; 2] {
         let m = self.model;
-        let win = self.kernels.eval_window(t / self.duration, &mut self.k);
-        let z = m.alpha_w * m.gate(t, self.duration);
-        let k = &self.k[win.clone()];
-        let fx: f64 = self.wx[win.clone()].iter().zip(k).map(|(a, b)| a * b).sum();
-        let fy: f64 = self.wy[win].iter().zip(k).map(|(a, b)| a * b).sum();
-        [z * fx, z * fy]
+        let (win, _) = self.kernels.eval_raw(t / self.duration, &mut self.k);
+        let (mut s0, mut sx, mut sy) = (0.0, 0.0, 0.0);
+        for ((v, wx), wy) in self.k[win.clone()]
+            .iter()
+            .zip(&self.wx[win.clone()])
+            .zip(&self.wy[win])
+        {
+            s0 += v;
+            sx += v * wx;
+            sy += v * wy;
+        }
+        let z = m.alpha_w * m.gate(t, self.duration) / s0;
+        [z * sx, z * sy]
     }
 
     /// The goal function at `t`, both axes.

@@ -360,8 +360,8 @@ struct JoinedInput {
     gate_dt: f64,
     alpha_z: f64,
     buf: Vec<Vec<f64>>,
-    /// The window of kernels that matter in each buffer.
-    win: Vec<std::ops::Range<usize>>,
+    /// Per group: `(sum psi, sum psi wx, sum psi wy)` at the current time.
+    sums: Vec<[f64; 3]>,
     scale: Vec<f64>,
 }
 
@@ -384,6 +384,8 @@ impl JoinedInput {
     /// Each primitive's local forcing `(fx_k, fy_k)` at `t`, written to `out[2k], out[2k+1]`.
     fn forcing(&mut self, t: f64, out: &mut [f64]) {
         let z = primitive::sigmoid(self.alpha_z * (self.gate_at - t) / self.gate_dt);
+        // Per active group: ln of its largest kernel, and (sum psi, sum psi wx, sum psi wy)
+        // over its window, relative to that kernel.
         let mut emax = f64::NEG_INFINITY;
         for (k, g) in self.groups.iter().enumerate() {
             if t < g.t0 - g.reach || t > g.t0 + g.duration + g.reach {
@@ -393,38 +395,44 @@ impl JoinedInput {
             let (win, e) = g
                 .kernels
                 .eval_raw((t - g.t0) / g.duration, &mut self.buf[k]);
-            self.win[k] = win;
+            let (mut s0, mut sx, mut sy) = (0.0, 0.0, 0.0);
+            for ((v, wx), wy) in self.buf[k][win.clone()]
+                .iter()
+                .zip(&g.wx[win.clone()])
+                .zip(&g.wy[win])
+            {
+                s0 += v;
+                sx += v * wx;
+                sy += v * wy;
+            }
+            self.sums[k] = [s0, sx, sy];
             self.scale[k] = e;
             emax = emax.max(e);
         }
+        // One normalisation over all groups; a lone group's scale cancels (no exp).
         let mut sum = 0.0;
         for k in 0..self.groups.len() {
             let e = self.scale[k] - emax;
-            let sc = if e.is_nan() || e < -40.0 {
+            let sc = if e == 0.0 {
+                1.0
+            } else if e.is_nan() || e < -40.0 {
                 0.0
             } else {
                 e.exp()
             };
             self.scale[k] = sc;
-            if sc != 0.0 {
-                sum += sc * self.buf[k][self.win[k].clone()].iter().sum::<f64>();
-            }
+            sum += sc * self.sums[k][0];
         }
         let inv = z / sum;
         for (k, g) in self.groups.iter().enumerate() {
-            let sc = self.scale[k];
-            if sc == 0.0 {
+            let c = g.alpha_w * self.scale[k] * inv;
+            if c == 0.0 {
                 out[2 * k] = 0.0;
                 out[2 * k + 1] = 0.0;
-                continue;
+            } else {
+                out[2 * k] = c * self.sums[k][1];
+                out[2 * k + 1] = c * self.sums[k][2];
             }
-            let w = self.win[k].clone();
-            let b = &self.buf[k][w.clone()];
-            let fx: f64 = g.wx[w.clone()].iter().zip(b).map(|(w, v)| w * v).sum();
-            let fy: f64 = g.wy[w].iter().zip(b).map(|(w, v)| w * v).sum();
-            let c = g.alpha_w * sc * inv;
-            out[2 * k] = c * fx;
-            out[2 * k + 1] = c * fy;
         }
     }
 }
@@ -532,7 +540,7 @@ pub fn join(
             .map(|e| vec![0.0; e.ty.model.kernels()])
             .collect(),
         scale: vec![0.0; kk],
-        win: vec![0..0; kk],
+        sums: vec![[0.0; 3]; kk],
         groups,
         knots_t,
         knots_p,

@@ -323,3 +323,16 @@ fn plan_command_writes_samples_summary_and_picture() {
     assert!(String::from_utf8_lossy(&out.stderr).contains(".csv or .json"));
     assert!(!bad.exists());
 }
+
+#[test]
+fn the_documented_example_is_a_valid_scenario() {
+    let doc = std::fs::read_to_string(root().join("docs/scenario.md")).unwrap();
+    let start = doc.find("```toml\n").unwrap() + 8;
+    let end = start + doc[start..].find("```").unwrap();
+    let sc = Scenario::from_toml("docs/scenario.md", &doc[start..end]).unwrap();
+    assert_eq!(sc.sequence.len(), 2);
+    assert_eq!(sc.obstacles.len(), 5);
+    // It plans with the shipped library.
+    let p = plan::plan(&sc, &shipped(), JoinMode::Proposed).unwrap();
+    assert!(p.compliance.is_some());
+}
