@@ -144,9 +144,10 @@ pub struct Integrator {
 
 impl Default for Integrator {
     /// Six points, steps of at most one kernel standard deviation, three gate time constants, and
-    /// 0.1 s. Against 1 ms steps, every shipped type at its shortest, mean and longest duration
-    /// differs by less than 1e-10 m and 1e-10 m/s (measured; the tests check 1e-9 m), so the
-    /// equations, not the integrator, decide the numbers.
+    /// 0.1 s; five points below 0.9 and four below half of the allowed step. Against 1 ms steps,
+    /// every shipped type at its shortest, mean and longest duration differs by less than
+    /// 4e-10 m and 2e-9 m/s (measured; the tests check 1e-9 m and 1e-8 m/s), so the equations,
+    /// not the integrator, decide the numbers.
     fn default() -> Self {
         Integrator {
             points: 6,
@@ -294,10 +295,13 @@ impl Integrator {
                     let hmax = max_step(t, node);
                     let n = ((gap / hmax) - 1e-9).ceil().max(1.0) as usize;
                     let h = gap / n as f64;
-                    // A step well below the allowed length needs two points fewer for the same
-                    // accuracy (the quadrature error falls like (h / scale)^(2 points)).
+                    // A step well below the allowed length needs fewer points for the same
+                    // accuracy (the quadrature error falls like (h / scale)^(2 points)): one
+                    // fewer below 0.9 of it, two fewer below `reduce_below` of it.
                     let pts = if h <= me.reduce_below * hmax {
                         npts.saturating_sub(2).max(2)
+                    } else if h <= 0.9 * hmax && me.reduce_below > 0.0 {
+                        npts.saturating_sub(1).max(2)
                     } else {
                         npts
                     };
