@@ -501,7 +501,12 @@ impl Scenario {
     /// Parses and validates scenario TOML; `file` names it in errors.
     pub fn from_toml(file: &str, text: &str) -> Result<Self, ScenarioError> {
         let sc: Scenario = toml::from_str(text).map_err(|e| {
-            let line = e.span().map(|s| line_of(text, s.start));
+            let missing = e.message().starts_with("missing field");
+            // A missing key has no line of its own (the parser points at its table).
+            let line = e
+                .span()
+                .filter(|_| !missing)
+                .map(|s| line_of(text, s.start));
             // Quote the offending line: it names the key even where the parser's message
             // does not (an unknown variant, a wrong type).
             let quoted = line
