@@ -64,6 +64,8 @@ pub struct JoinSettings {
     pub tolerance: f64,
     /// Most generations of the angle iteration.
     pub max_iterations: usize,
+    /// Use the given angles as they are (one generation, no iteration).
+    pub fixed_angles: bool,
 }
 
 impl Default for JoinSettings {
@@ -73,6 +75,7 @@ impl Default for JoinSettings {
             gate_delay: None,
             tolerance: 1e-6,
             max_iterations: 100,
+            fixed_angles: false,
         }
     }
 }
@@ -345,27 +348,67 @@ struct Group {
     /// of the nearest kernel of the group that holds `t`, so the group is skipped there.
     reach: f64,
     alpha_w: f64,
-    wx: Vec<f64>,
-    wy: Vec<f64>,
+    /// Kernel weight rows; each gives one forcing channel (local frame, unrotated).
+    rows: Vec<Vec<f64>>,
 }
 
-/// The joined sequence's input: channels `[x, y, fx_1, fy_1, ..., fx_K, fy_K]`.
-struct JoinedInput {
+/// What the goal channels of a sequence input carry.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum GoalChannels {
+    /// Two channels: `alpha beta r(t)` per axis with the goal function of the given points.
+    Combined,
+    /// Two channels `alpha beta hat_0(t) b` per axis (the start knot) and one channel
+    /// `alpha beta hat_k(t)` per goal knot k = 1..K (unit goal), for the affine map.
+    Hats,
+}
+
+/// The joined sequence's input: goal channels, then every group's weight rows.
+struct SeqInput {
     groups: Vec<Group>,
     /// Goal function knots: times and points.
     knots_t: Vec<f64>,
     knots_p: Vec<[f64; 2]>,
+    goal: GoalChannels,
     ab: f64,
     gate_at: f64,
     gate_dt: f64,
     alpha_z: f64,
     buf: Vec<Vec<f64>>,
-    /// Per group: `(sum psi, sum psi wx, sum psi wy)` at the current time.
-    sums: Vec<[f64; 3]>,
+    /// Per group: `sum psi` and `sum psi w` for each row, at the current time.
+    sums: Vec<Vec<f64>>,
     scale: Vec<f64>,
 }
 
-impl JoinedInput {
+impl SeqInput {
+    fn goal_channels(&self) -> usize {
+        match self.goal {
+            GoalChannels::Combined => 2,
+            GoalChannels::Hats => 2 + self.groups.len(),
+        }
+    }
+
+    /// Weight of goal knot `j` (0 = start) at `t`: the piecewise-linear hat functions.
+    fn hat(&self, j: usize, t: f64) -> f64 {
+        let kt = &self.knots_t;
+        let n = kt.len();
+        if j + 1 == n && t >= kt[n - 1] {
+            return 1.0;
+        }
+        if j == 0 && t <= kt[0] {
+            return 1.0;
+        }
+        if j > 0 && t > kt[j - 1] && t <= kt[j] {
+            return (t - kt[j - 1]) / (kt[j] - kt[j - 1]);
+        }
+        if j + 1 < n && t > kt[j] && t < kt[j + 1] {
+            return (kt[j + 1] - t) / (kt[j + 1] - kt[j]);
+        }
+        if t == kt[j] {
+            return 1.0;
+        }
+        0.0
+    }
+
     fn goal(&self, t: f64) -> [f64; 2] {
         let n = self.knots_t.len();
         if t <= self.knots_t[0] {
@@ -374,18 +417,19 @@ impl JoinedInput {
         if t >= self.knots_t[n - 1] {
             return self.knots_p[n - 1];
         }
-        let k = self.knots_t.partition_point(|&v| v <= t).clamp(1, n - 1);
+        let mut k = 1;
+        while k < n - 1 && self.knots_t[k] <= t {
+            k += 1;
+        }
         let (t0, t1) = (self.knots_t[k - 1], self.knots_t[k]);
         let w = (t - t0) / (t1 - t0);
         let (a, b) = (self.knots_p[k - 1], self.knots_p[k]);
         [a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1])]
     }
 
-    /// Each primitive's local forcing `(fx_k, fy_k)` at `t`, written to `out[2k], out[2k+1]`.
+    /// Every group's forcing rows at `t`, group after group, written to `out`.
     fn forcing(&mut self, t: f64, out: &mut [f64]) {
         let z = primitive::sigmoid(self.alpha_z * (self.gate_at - t) / self.gate_dt);
-        // Per active group: ln of its largest kernel, and (sum psi, sum psi wx, sum psi wy)
-        // over its window, relative to that kernel.
         let mut emax = f64::NEG_INFINITY;
         for (k, g) in self.groups.iter().enumerate() {
             if t < g.t0 - g.reach || t > g.t0 + g.duration + g.reach {
@@ -395,17 +439,12 @@ impl JoinedInput {
             let (win, e) = g
                 .kernels
                 .eval_raw((t - g.t0) / g.duration, &mut self.buf[k]);
-            let (mut s0, mut sx, mut sy) = (0.0, 0.0, 0.0);
-            for ((v, wx), wy) in self.buf[k][win.clone()]
-                .iter()
-                .zip(&g.wx[win.clone()])
-                .zip(&g.wy[win])
-            {
-                s0 += v;
-                sx += v * wx;
-                sy += v * wy;
+            let v = &self.buf[k][win.clone()];
+            let sums = &mut self.sums[k];
+            sums[0] = v.iter().sum();
+            for (r, row) in g.rows.iter().enumerate() {
+                sums[r + 1] = v.iter().zip(&row[win.clone()]).map(|(a, b)| a * b).sum();
             }
-            self.sums[k] = [s0, sx, sy];
             self.scale[k] = e;
             emax = emax.max(e);
         }
@@ -421,68 +460,72 @@ impl JoinedInput {
                 e.exp()
             };
             self.scale[k] = sc;
-            sum += sc * self.sums[k][0];
+            if sc != 0.0 {
+                sum += sc * self.sums[k][0];
+            }
         }
         let inv = z / sum;
+        let mut o = 0;
         for (k, g) in self.groups.iter().enumerate() {
             let c = g.alpha_w * self.scale[k] * inv;
-            if c == 0.0 {
-                out[2 * k] = 0.0;
-                out[2 * k + 1] = 0.0;
-            } else {
-                out[2 * k] = c * self.sums[k][1];
-                out[2 * k + 1] = c * self.sums[k][2];
+            for r in 0..g.rows.len() {
+                out[o] = if c == 0.0 {
+                    0.0
+                } else {
+                    c * self.sums[k][r + 1]
+                };
+                o += 1;
             }
         }
     }
 }
 
-impl Input for JoinedInput {
+impl Input for SeqInput {
     fn channels(&self) -> usize {
-        2 + 2 * self.groups.len()
+        self.goal_channels() + self.groups.iter().map(|g| g.rows.len()).sum::<usize>()
     }
     fn eval(&mut self, t: f64, out: &mut [f64]) {
-        let r = self.goal(t);
-        out[0] = self.ab * r[0];
-        out[1] = self.ab * r[1];
-        self.forcing(t, &mut out[2..]);
+        let gc = self.goal_channels();
+        match self.goal {
+            GoalChannels::Combined => {
+                let r = self.goal(t);
+                out[0] = self.ab * r[0];
+                out[1] = self.ab * r[1];
+            }
+            GoalChannels::Hats => {
+                let h0 = self.ab * self.hat(0, t);
+                out[0] = h0 * self.knots_p[0][0];
+                out[1] = h0 * self.knots_p[0][1];
+                for j in 1..self.knots_t.len() {
+                    out[1 + j] = self.ab * self.hat(j, t);
+                }
+            }
+        }
+        self.forcing(t, &mut out[gc..]);
     }
 }
 
-/// The position at output `i` for the rotations `cs = (cos delta_k, sin delta_k)`.
-fn combine(y: &Response, i: usize, cs: &[[f64; 2]]) -> [f64; 2] {
-    let mut p = [y.x(i, 0), y.x(i, 1)];
-    for (k, c) in cs.iter().enumerate() {
-        let (fx, fy) = (y.x(i, 2 + 2 * k), y.x(i, 3 + 2 * k));
-        p[0] += c[0] * fx - c[1] * fy;
-        p[1] += c[1] * fx + c[0] * fy;
-    }
-    p
+/// A sequence set up for integration.
+struct System {
+    input: SeqInput,
+    times: Vec<f64>,
+    t0: Vec<f64>,
+    steps: crate::dynamics::Steps,
+    alpha: f64,
+    beta: f64,
+    init: Vec<[f64; 2]>,
 }
 
-/// The velocity at output `i` for the rotations `cs`.
-fn combine_v(y: &Response, i: usize, cs: &[[f64; 2]]) -> [f64; 2] {
-    let mut v = [y.v(i, 0), y.v(i, 1)];
-    for (k, c) in cs.iter().enumerate() {
-        let (fx, fy) = (y.v(i, 2 + 2 * k), y.v(i, 3 + 2 * k));
-        v[0] += c[0] * fx - c[1] * fy;
-        v[1] += c[1] * fx + c[0] * fy;
-    }
-    v
-}
-
-/// The proposed joining (SPEC.md §3) sampled every `h` on `[0, T']`: the rotation angles are
-/// iterated from `initial` (`delta_1` is always the start heading) until no angle changes by
-/// `settings.tolerance`; the output is the last generation.
-pub fn join(
+/// Sets up the joined system; `rows(k, entry)` gives primitive k's weight rows.
+fn system(
     start: &Start,
     entries: &[Entry],
-    initial: &[f64],
     h: f64,
     settings: &JoinSettings,
     integrator: &Integrator,
-) -> Result<Joined, JoinError> {
-    check_entries(entries, h)?;
+    goal: GoalChannels,
+    rows: impl Fn(&Entry) -> Vec<Vec<f64>>,
+) -> System {
     let kk = entries.len();
     let last = entries[kk - 1].ty;
     let mut t0 = Vec::with_capacity(kk);
@@ -509,66 +552,126 @@ pub fn join(
             };
             let widths: Vec<f64> = e.ty.model.widths.iter().map(|p| p * factor).collect();
             min_sigma = min_sigma.min(e.duration * primitive::kernel_sigma(&widths));
-            let combine = |w: &[Vec<f64>], s: &[f64]| -> Vec<f64> {
-                let mut out = vec![0.0; e.ty.model.kernels()];
-                for (wj, sj) in w.iter().zip(s) {
-                    for (o, v) in out.iter_mut().zip(wj) {
-                        *o += sj * v;
-                    }
-                }
-                out
-            };
             // The group holding t has a kernel within half a spacing (exponent > -p D^2 / 4 >
             // -1 for the default widths); beyond `reach` every kernel of this group is below
             // e^-42 of that: p_min (d / T_k)^2 > 43.
             let pmin = widths.iter().copied().fold(f64::INFINITY, f64::min);
-            let reach = e.duration * (43.0 / pmin).sqrt();
             Group {
-                reach,
+                reach: e.duration * (43.0 / pmin).sqrt(),
                 kernels: Kernels::new(&e.ty.model.centres, &widths),
                 t0: t0k,
                 duration: e.duration,
                 alpha_w: e.ty.model.alpha_w,
-                wx: combine(&e.ty.shape.w_x, &e.s_x),
-                wy: combine(&e.ty.shape.w_y, &e.s_y),
+                rows: rows(e),
             }
         })
         .collect();
-    let mut input = JoinedInput {
+    let gate = GateFall {
+        at: total + m * dt_k,
+        scale: dt_k / last.model.alpha_z,
+    };
+    let input = SeqInput {
         buf: entries
             .iter()
             .map(|e| vec![0.0; e.ty.model.kernels()])
             .collect(),
         scale: vec![0.0; kk],
-        sums: vec![[0.0; 3]; kk],
+        sums: groups.iter().map(|g| vec![0.0; g.rows.len() + 1]).collect(),
         groups,
         knots_t,
         knots_p,
+        goal,
         ab: last.model.alpha * last.model.beta,
-        gate_at: total + m * dt_k,
+        gate_at: gate.at,
         gate_dt: dt_k,
         alpha_z: last.model.alpha_z,
     };
-    let steps = integrator.steps(
-        min_sigma,
-        &[GateFall {
-            at: total + m * dt_k,
-            scale: dt_k / last.model.alpha_z,
-        }],
-    );
     let mut init = vec![[start.pos[0], start.vel[0]], [start.pos[1], start.vel[1]]];
-    init.extend(std::iter::repeat_n([0.0, 0.0], 2 * kk));
+    init.extend(std::iter::repeat_n([0.0, 0.0], input.channels() - 2));
+    System {
+        steps: integrator.steps(min_sigma, &[gate]),
+        input,
+        times,
+        t0,
+        alpha: last.model.alpha,
+        beta: last.model.beta,
+        init,
+    }
+}
+
+fn combined_rows(e: &Entry) -> Vec<Vec<f64>> {
+    let combine = |w: &[Vec<f64>], s: &[f64]| -> Vec<f64> {
+        let mut out = vec![0.0; e.ty.model.kernels()];
+        for (wj, sj) in w.iter().zip(s) {
+            for (o, v) in out.iter_mut().zip(wj) {
+                *o += sj * v;
+            }
+        }
+        out
+    };
+    vec![
+        combine(&e.ty.shape.w_x, &e.s_x),
+        combine(&e.ty.shape.w_y, &e.s_y),
+    ]
+}
+
+/// The position at output `i` for the rotations `cs = (cos delta_k, sin delta_k)`.
+fn combine(y: &Response, i: usize, cs: &[[f64; 2]]) -> [f64; 2] {
+    let mut p = [y.x(i, 0), y.x(i, 1)];
+    for (k, c) in cs.iter().enumerate() {
+        let (fx, fy) = (y.x(i, 2 + 2 * k), y.x(i, 3 + 2 * k));
+        p[0] += c[0] * fx - c[1] * fy;
+        p[1] += c[1] * fx + c[0] * fy;
+    }
+    p
+}
+
+/// The velocity at output `i` for the rotations `cs`.
+fn combine_v(y: &Response, i: usize, cs: &[[f64; 2]]) -> [f64; 2] {
+    let mut v = [y.v(i, 0), y.v(i, 1)];
+    for (k, c) in cs.iter().enumerate() {
+        let (fx, fy) = (y.v(i, 2 + 2 * k), y.v(i, 3 + 2 * k));
+        v[0] += c[0] * fx - c[1] * fy;
+        v[1] += c[1] * fx + c[0] * fy;
+    }
+    v
+}
+
+/// The proposed joining (SPEC.md §3) sampled every `h` on `[0, T']`: the rotation angles are
+/// iterated from `initial` (`delta_1` is always the start heading) until no angle changes by
+/// `settings.tolerance`; the output is the last generation. With `settings.max_iterations = 1`
+/// and `settings.fixed_angles`, the output is made with `initial` as given.
+pub fn join(
+    start: &Start,
+    entries: &[Entry],
+    initial: &[f64],
+    h: f64,
+    settings: &JoinSettings,
+    integrator: &Integrator,
+) -> Result<Joined, JoinError> {
+    check_entries(entries, h)?;
+    let kk = entries.len();
+    let mut sys = system(
+        start,
+        entries,
+        h,
+        settings,
+        integrator,
+        GoalChannels::Combined,
+        combined_rows,
+    );
     let mut resp = Response::default();
+    let kinks = sys.input.knots_t.clone();
     integrator.run(
-        last.model.alpha,
-        &init,
-        &times,
-        &input.knots_t.clone(),
-        &steps,
-        &mut input,
+        sys.alpha,
+        &sys.init,
+        &sys.times,
+        &kinks,
+        &sys.steps,
+        &mut sys.input,
         &mut resp,
     );
-    let join_idx: Vec<usize> = t0.iter().map(|&t| (t / h).round() as usize).collect();
+    let join_idx: Vec<usize> = sys.t0.iter().map(|&t| (t / h).round() as usize).collect();
     let mut deltas: Vec<f64> = (0..kk)
         .map(|k| {
             if k == 0 {
@@ -579,7 +682,7 @@ pub fn join(
         })
         .collect();
     let mut out = Joined {
-        t0: t0.clone(),
+        t0: sys.t0.clone(),
         ..Joined::default()
     };
     let mut cs: Vec<[f64; 2]>;
@@ -596,7 +699,7 @@ pub fn join(
         out.delta_history.push(deltas.clone());
         out.max_change.push(change);
         out.iterations += 1;
-        if change < settings.tolerance {
+        if change < settings.tolerance || settings.fixed_angles {
             break;
         }
         if out.iterations >= settings.max_iterations {
@@ -608,14 +711,14 @@ pub fn join(
         deltas = next;
     }
     out.deltas = deltas.clone();
-    let (al, be) = (last.model.alpha, last.model.beta);
+    let (al, be) = (sys.alpha, sys.beta);
     let mut f = vec![0.0; 2 * kk];
-    out.t = times.clone();
-    for (i, &t) in times.iter().enumerate() {
+    out.t = sys.times.clone();
+    for (i, &t) in sys.times.iter().enumerate() {
         let p = combine(&resp, i, &cs);
         let v = combine_v(&resp, i, &cs);
-        input.forcing(t, &mut f);
-        let r = input.goal(t);
+        sys.input.forcing(t, &mut f);
+        let r = sys.input.goal(t);
         let mut fr = [0.0, 0.0];
         for (k, c) in cs.iter().enumerate() {
             fr[0] += c[0] * f[2 * k] - c[1] * f[2 * k + 1];
@@ -628,4 +731,149 @@ pub fn join(
         }
     }
     Ok(out)
+}
+
+/// The affine map of a joined sequence with its angles fixed (SPEC.md §4): positions and
+/// velocities at the output samples are `p0 + M theta` with the decision vector
+/// `theta = (s^x_1, s^y_1, g_1, ..., s^x_K, s^y_K, g_K)`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Affine {
+    /// Output times, s.
+    pub t: Vec<f64>,
+    /// Start times of the primitives, s.
+    pub t0: Vec<f64>,
+    /// Number of decision variables.
+    pub n: usize,
+    /// Offset of each primitive's block in `theta` (`s^x`, then `s^y`, then `g`).
+    pub offsets: Vec<usize>,
+    /// `p0[i] = [x, y]` at output `i` (theta = 0).
+    pub p0: Vec<[f64; 2]>,
+    /// `v0[i]` likewise for the velocities.
+    pub v0: Vec<[f64; 2]>,
+    /// `mx[i * n + col]`: d x_i / d theta_col; `my` likewise.
+    pub mx: Vec<f64>,
+    /// d y_i / d theta.
+    pub my: Vec<f64>,
+    /// Velocity sensitivities, x.
+    pub mvx: Vec<f64>,
+    /// Velocity sensitivities, y.
+    pub mvy: Vec<f64>,
+}
+
+impl Affine {
+    /// Positions `p0 + M theta` at every output.
+    pub fn positions(&self, theta: &[f64]) -> Vec<[f64; 2]> {
+        (0..self.t.len())
+            .map(|i| {
+                let row = &self.mx[i * self.n..(i + 1) * self.n];
+                let rowy = &self.my[i * self.n..(i + 1) * self.n];
+                let x: f64 = row.iter().zip(theta).map(|(a, b)| a * b).sum();
+                let y: f64 = rowy.iter().zip(theta).map(|(a, b)| a * b).sum();
+                [self.p0[i][0] + x, self.p0[i][1] + y]
+            })
+            .collect()
+    }
+}
+
+/// The decision vector of a sequence's entries (their `s` and goals).
+pub fn theta_of(entries: &[Entry]) -> Vec<f64> {
+    let mut th = vec![];
+    for e in entries {
+        th.extend(&e.s_x);
+        th.extend(&e.s_y);
+        th.extend(e.goal);
+    }
+    th
+}
+
+/// Builds the affine map of the sequence at the angles `deltas` with the same integrator as
+/// [`join`]: one scalar response per basis shape and axis of every primitive, one per goal
+/// knot, and the start state.
+pub fn affine(
+    start: &Start,
+    entries: &[Entry],
+    deltas: &[f64],
+    h: f64,
+    settings: &JoinSettings,
+    integrator: &Integrator,
+) -> Result<Affine, JoinError> {
+    check_entries(entries, h)?;
+    let kk = entries.len();
+    let mut sys = system(
+        start,
+        entries,
+        h,
+        settings,
+        integrator,
+        GoalChannels::Hats,
+        |e| {
+            e.ty.shape
+                .w_x
+                .iter()
+                .chain(&e.ty.shape.w_y)
+                .cloned()
+                .collect()
+        },
+    );
+    let mut resp = Response::default();
+    let kinks = sys.input.knots_t.clone();
+    integrator.run(
+        sys.alpha,
+        &sys.init,
+        &sys.times,
+        &kinks,
+        &sys.steps,
+        &mut sys.input,
+        &mut resp,
+    );
+    let mut offsets = vec![];
+    let mut n = 0;
+    for e in entries {
+        offsets.push(n);
+        n += 2 * e.ty.j() + 2;
+    }
+    let nt = sys.times.len();
+    let mut a = Affine {
+        t: sys.times.clone(),
+        t0: sys.t0.clone(),
+        n,
+        offsets: offsets.clone(),
+        p0: vec![],
+        v0: vec![],
+        mx: vec![0.0; nt * n],
+        my: vec![0.0; nt * n],
+        mvx: vec![0.0; nt * n],
+        mvy: vec![0.0; nt * n],
+    };
+    let gc = 2 + kk;
+    for i in 0..nt {
+        a.p0.push([resp.x(i, 0), resp.x(i, 1)]);
+        a.v0.push([resp.v(i, 0), resp.v(i, 1)]);
+        let mut ch = gc;
+        for (k, e) in entries.iter().enumerate() {
+            let (c, s) = (deltas[k].cos(), deltas[k].sin());
+            let j = e.ty.j();
+            let o = offsets[k];
+            for jj in 0..j {
+                // s^x_kj rotates the local x forcing: (c, s); s^y_kj the local y: (-s, c).
+                let (fx, vx) = (resp.x(i, ch + jj), resp.v(i, ch + jj));
+                let (fy, vy) = (resp.x(i, ch + j + jj), resp.v(i, ch + j + jj));
+                a.mx[i * n + o + jj] = c * fx;
+                a.my[i * n + o + jj] = s * fx;
+                a.mvx[i * n + o + jj] = c * vx;
+                a.mvy[i * n + o + jj] = s * vx;
+                a.mx[i * n + o + j + jj] = -s * fy;
+                a.my[i * n + o + j + jj] = c * fy;
+                a.mvx[i * n + o + j + jj] = -s * vy;
+                a.mvy[i * n + o + j + jj] = c * vy;
+            }
+            ch += 2 * j;
+            let (hx, hv) = (resp.x(i, 2 + k), resp.v(i, 2 + k));
+            a.mx[i * n + o + 2 * j] = hx;
+            a.my[i * n + o + 2 * j + 1] = hx;
+            a.mvx[i * n + o + 2 * j] = hv;
+            a.mvy[i * n + o + 2 * j + 1] = hv;
+        }
+    }
+    Ok(a)
 }

@@ -1,0 +1,105 @@
+//! The affine map of SPEC.md §4: for random decision vectors, `p0 + M theta` equals the joined
+//! sequence regenerated with that theta (same angles) to 1e-9 m.
+
+use primo::dynamics::Integrator;
+use primo::library::Library;
+use primo::sequence::{self, Entry, JoinSettings, KernelWidth, Start};
+use std::path::Path;
+
+/// A small deterministic generator (xorshift), so the test needs no crate.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn sym(&mut self, a: f64) -> f64 {
+        a * (2.0 * self.next() - 1.0)
+    }
+}
+
+#[test]
+fn affine_map_equals_regeneration() {
+    let lib = Library::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("library")).unwrap();
+    let integ = Integrator::default();
+    let mut rng = Rng(0x9e3779b97f4a7c15);
+    let sequences: [&[(&str, f64, [f64; 2])]; 3] = [
+        &[
+            ("lane_change_left", 4.0, [60.0, 3.5]),
+            ("lane_keep_high", 5.0, [130.0, 3.6]),
+        ],
+        &[
+            ("turn_left", 5.4, [27.0, 18.5]),
+            ("lane_keep_low", 6.0, [42.0, 59.0]),
+        ],
+        &[
+            ("lane_keep_high", 3.0, [40.0, 0.0]),
+            ("lane_change_right", 4.5, [100.0, -3.5]),
+            ("lane_keep_high", 4.0, [160.0, -3.4]),
+        ],
+    ];
+    for (n, seq) in sequences.iter().enumerate() {
+        let start = Start {
+            pos: [5.0, -2.0],
+            vel: [14.0, 0.5],
+            heading: 0.03,
+        };
+        for width in [KernelWidth::Squared, KernelWidth::Paper] {
+            let settings = JoinSettings {
+                width,
+                ..Default::default()
+            };
+            let entries: Vec<Entry> = seq
+                .iter()
+                .map(|(id, d, g)| {
+                    let ty = lib.get(id).unwrap();
+                    Entry {
+                        ty,
+                        duration: *d,
+                        goal: [g[0] + start.pos[0], g[1] + start.pos[1]],
+                        s_x: ty.shape.s_mean_x.clone(),
+                        s_y: ty.shape.s_mean_y.clone(),
+                    }
+                })
+                .collect();
+            let deltas: Vec<f64> = (0..entries.len())
+                .map(|k| if k == 0 { start.heading } else { rng.sym(0.3) })
+                .collect();
+            let map = sequence::affine(&start, &entries, &deltas, 0.1, &settings, &integ).unwrap();
+            for trial in 0..4 {
+                // A random theta: s near the demonstrations' spread, goals moved by metres.
+                let moved: Vec<Entry> = entries
+                    .iter()
+                    .map(|e| Entry {
+                        s_x: e.s_x.iter().map(|v| v + rng.sym(0.3)).collect(),
+                        s_y: e.s_y.iter().map(|v| v + rng.sym(0.3)).collect(),
+                        goal: [e.goal[0] + rng.sym(5.0), e.goal[1] + rng.sym(2.0)],
+                        ..e.clone()
+                    })
+                    .collect();
+                let theta = sequence::theta_of(&moved);
+                assert_eq!(theta.len(), map.n);
+                let fixed = JoinSettings {
+                    fixed_angles: true,
+                    max_iterations: 1,
+                    ..settings
+                };
+                let joined = sequence::join(&start, &moved, &deltas, 0.1, &fixed, &integ).unwrap();
+                let p = map.positions(&theta);
+                let mut worst: f64 = 0.0;
+                for (i, q) in p.iter().enumerate() {
+                    worst = worst
+                        .max((q[0] - joined.p[0][i]).abs())
+                        .max((q[1] - joined.p[1][i]).abs());
+                }
+                assert!(
+                    worst < 1e-9,
+                    "sequence {n} {width:?} trial {trial}: {worst:e} m"
+                );
+                assert_eq!(joined.deltas, deltas);
+            }
+        }
+    }
+}
