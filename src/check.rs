@@ -177,3 +177,46 @@ pub fn metrics(
     }
     m
 }
+
+/// Positions of a plan read from a CSV file with columns `t, x, y` (others ignored), and its
+/// sample interval. The samples must be evenly spaced in time (to 1e-9 relative).
+pub fn read_positions(path: &std::path::Path) -> Result<(Vec<[f64; 2]>, f64), String> {
+    let table = crate::csv::read(path).map_err(|e| e.to_string())?;
+    let col = |n: &str| {
+        table
+            .column(n)
+            .ok_or_else(|| format!("{}: no column {n} (a plan CSV has t, x, y)", table.file))
+    };
+    let (tc, xc, yc) = (col("t")?, col("x")?, col("y")?);
+    if table.rows.len() < 3 {
+        return Err(format!(
+            "{}: {} samples; the checker needs at least 3",
+            table.file,
+            table.rows.len()
+        ));
+    }
+    let mut t = vec![];
+    let mut p = vec![];
+    for r in 0..table.rows.len() {
+        t.push(table.number(r, tc).map_err(|e| e.to_string())?);
+        p.push([
+            table.number(r, xc).map_err(|e| e.to_string())?,
+            table.number(r, yc).map_err(|e| e.to_string())?,
+        ]);
+    }
+    let h = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
+    if !(h > 0.0) {
+        return Err(format!("{}: times do not increase", table.file));
+    }
+    for (i, w) in t.windows(2).enumerate() {
+        if ((w[1] - w[0]) - h).abs() > 1e-9 * h.max(1.0) {
+            return Err(format!(
+                "{}:{}: samples are not evenly spaced (interval {} s, expected {h} s)",
+                table.file,
+                table.lines[i + 1],
+                w[1] - w[0]
+            ));
+        }
+    }
+    Ok((p, h))
+}

@@ -44,6 +44,9 @@ enum Command {
     /// Plan a scenario file: join its primitives and write the trajectory, a summary and, on
     /// request, a picture.
     Plan(PlanArgs),
+    /// Check a plan's samples against limits, from its positions and start state alone (the
+    /// independent checker). Exit 0 when compliant, 1 when not, 2 when the input is unusable.
+    Check(CheckArgs),
     /// Write scenario files.
     #[command(subcommand)]
     Scenario(ScenarioCmd),
@@ -65,6 +68,34 @@ struct PlanArgs {
     /// How to join the primitives.
     #[arg(long, value_enum, default_value = "proposed")]
     join: JoinArg,
+    /// The paper's joining as it is: no optimiser, even when the scenario has limits.
+    #[arg(long)]
+    no_optimise: bool,
+}
+
+#[derive(Args, Debug)]
+#[command(allow_negative_numbers = true)]
+struct CheckArgs {
+    /// The plan's samples (CSV with t, x, y; as `primo plan --out` writes).
+    plan: PathBuf,
+    /// Euclidean acceleration limit, m/s^2 (default: the scenario's).
+    #[arg(long)]
+    accel: Option<f64>,
+    /// Longitudinal acceleration limit, m/s^2.
+    #[arg(long)]
+    lon: Option<f64>,
+    /// Lateral acceleration limit, m/s^2.
+    #[arg(long)]
+    lat: Option<f64>,
+    /// Jerk limit, m/s^3.
+    #[arg(long)]
+    jerk: Option<f64>,
+    /// The scenario the plan was made for (start velocity and, unless given, limits).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// The start velocity VX,VY, m/s (instead of --scenario).
+    #[arg(long, value_parser = pair)]
+    v0: Option<[f64; 2]>,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -96,6 +127,9 @@ enum ScenarioCmd {
         /// Output interval, s.
         #[arg(long, default_value_t = 0.1)]
         dt: f64,
+        /// Write `[limits] accel` with this acceleration limit, m/s^2 (the protocol has none).
+        #[arg(long)]
+        accel: Option<f64>,
     },
 }
 
@@ -213,6 +247,9 @@ enum EvalCmd {
         /// Override the scenarios' kernel-width variant.
         #[arg(long, value_enum)]
         kernel_width: Option<WidthArg>,
+        /// The acceleration limit of the optimised entry, m/s^2 (default: the scenario's).
+        #[arg(long)]
+        accel: Option<f64>,
     },
 }
 
@@ -294,14 +331,19 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
             eval_representation(&cli, demos, *holdout, j)
         }
         Command::Plan(a) => plan_cmd(&cli, a),
-        Command::Scenario(ScenarioCmd::Table2 { types, out, dt }) => {
-            scenario_table2(&cli, types, out, *dt)
-        }
+        Command::Check(a) => check_cmd(&cli, a),
+        Command::Scenario(ScenarioCmd::Table2 {
+            types,
+            out,
+            dt,
+            accel,
+        }) => scenario_table2(&cli, types, out, *dt, *accel),
         Command::Eval(EvalCmd::Joining {
             scenarios,
             paper_gate,
             kernel_width,
-        }) => eval_joining(&cli, scenarios, *paper_gate, *kernel_width),
+            accel,
+        }) => eval_joining(&cli, scenarios, *paper_gate, *kernel_width, *accel),
     }
 }
 
@@ -677,14 +719,81 @@ fn samples_text(p: &Plan, path: &Path) -> Result<String, Failure> {
     }
 }
 
+fn print_plan_summary(p: &Plan, sc: &Scenario, label: &str) {
+    println!(
+        "{label}: {} samples over {} s, {:?} joining, {} angle iterations",
+        p.samples.len(),
+        p.samples.last().map(|s| s.t).unwrap_or(0.0),
+        p.join,
+        p.iterations,
+    );
+    println!(
+        "  {:>6} {:<20} {:>14}",
+        "target", "primitive", "deviation (m)"
+    );
+    for (k, e) in sc.sequence.iter().enumerate() {
+        println!(
+            "  {:>6} {:<20} {:>14.4}",
+            k + 1,
+            e.primitive,
+            p.metrics.delta_d[k]
+        );
+    }
+    println!(
+        "  a_max {:.3} m/s^2 at {:.1} s; within 1 s of the joins {:.3} m/s^2 (per join: {})",
+        p.metrics.a_max,
+        p.metrics.a_max_t,
+        p.metrics.a_max_join,
+        p.metrics
+            .a_max_per_join
+            .iter()
+            .map(|v| format!("{v:.3}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    match (&sc.limits, &p.compliance) {
+        (Some(l), Some(c)) => {
+            if c.compliant {
+                println!(
+                    "  limits: accel {} m/s^2 kept (checked on the output)",
+                    l.accel
+                );
+            } else {
+                for v in &c.violations {
+                    println!(
+                        "  limits: {} {} exceeded: {:.3} at {:.1} s",
+                        v.limit, v.bound, v.worst, v.t
+                    );
+                }
+            }
+        }
+        _ => println!("  limits: none given"),
+    }
+    if let Some(r) = &p.optimiser {
+        println!(
+            "  optimiser: {} outer iterations, {} solves, {} acceleration cones, setup {:.2} ms, solve {:.2} ms",
+            r.outer_iterations,
+            r.solves,
+            r.cones,
+            r.setup_time * 1e3,
+            r.solve_time * 1e3
+        );
+    }
+}
+
 fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
     let (sc, lib) = load_scenario(cli, &a.scenario)?;
-    let mode = match a.join {
-        JoinArg::Proposed => JoinMode::Proposed,
-        JoinArg::Simple => JoinMode::Simple,
-    };
     let started = std::time::Instant::now();
-    let p = plan::plan(&sc, &lib, mode)?;
+    let (p, unoptimised) = match a.join {
+        JoinArg::Simple => (plan::plan(&sc, &lib, JoinMode::Simple)?, None),
+        JoinArg::Proposed if a.no_optimise || sc.limits.is_none() => {
+            (plan::plan(&sc, &lib, JoinMode::Proposed)?, None)
+        }
+        JoinArg::Proposed => {
+            let (p, u) = plan::plan_optimised(&sc, &lib)?;
+            (p, Some(u))
+        }
+    };
     let run_time = started.elapsed().as_secs_f64();
     // Check the output paths before writing anything.
     let text = a.out.as_ref().map(|o| samples_text(&p, o)).transpose()?;
@@ -700,59 +809,33 @@ fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
         let mut v = plan_json(&p);
         v["scenario"] = json!(a.scenario.display().to_string());
         v["run_time_s"] = json!(run_time);
+        if let Some(u) = &unoptimised {
+            v["unoptimised"] = plan_json(u);
+        }
+        if let Some(r) = &p.optimiser {
+            v["optimiser"] = json!(r);
+        }
         println!("{v}");
         return Ok(());
     }
-    let last = p.samples.last().map(|s| s.t).unwrap_or(0.0);
     println!(
-        "{}: {} primitives, {} s, {} samples, {:?} joining, {} iterations, {:.2} ms",
+        "{}: {} primitives, {:.2} ms",
         a.scenario.display(),
         sc.sequence.len(),
-        last,
-        p.samples.len(),
-        p.join,
-        p.iterations,
         run_time * 1e3
     );
-    println!(
-        "{:>6} {:<20} {:>14}",
-        "target", "primitive", "deviation (m)"
-    );
-    for (k, e) in sc.sequence.iter().enumerate() {
-        println!(
-            "{:>6} {:<20} {:>14.4}",
-            k + 1,
-            e.primitive,
-            p.metrics.delta_d[k]
-        );
+    if let Some(u) = &unoptimised {
+        print_plan_summary(u, &sc, "unoptimised");
     }
-    println!(
-        "a_max {:.3} m/s^2 at {:.1} s; within 1 s of the joins {:.3} m/s^2 (per join: {})",
-        p.metrics.a_max,
-        p.metrics.a_max_t,
-        p.metrics.a_max_join,
-        p.metrics
-            .a_max_per_join
-            .iter()
-            .map(|v| format!("{v:.3}"))
-            .collect::<Vec<_>>()
-            .join(", ")
+    print_plan_summary(
+        &p,
+        &sc,
+        if unoptimised.is_some() {
+            "optimised"
+        } else {
+            "plan"
+        },
     );
-    match (&sc.limits, &p.compliance) {
-        (Some(l), Some(c)) => {
-            if c.compliant {
-                println!("limits: accel {} m/s^2 kept", l.accel);
-            } else {
-                for v in &c.violations {
-                    println!(
-                        "limits: {} {} exceeded: {:.3} at {:.1} s",
-                        v.limit, v.bound, v.worst, v.t
-                    );
-                }
-            }
-        }
-        _ => println!("limits: none given"),
-    }
     for r in &p.rounded {
         println!(
             "note: sequence entry {} duration {} s rounded to {} s (output interval {} s)",
@@ -783,7 +866,13 @@ fn relative(to: &Path, from: &Path) -> Option<String> {
     Some(out.display().to_string())
 }
 
-fn scenario_table2(cli: &Cli, types: &[String], out: &Path, dt: f64) -> Result<(), Failure> {
+fn scenario_table2(
+    cli: &Cli,
+    types: &[String],
+    out: &Path,
+    dt: f64,
+    accel: Option<f64>,
+) -> Result<(), Failure> {
     if !(dt.is_finite() && dt > 0.0 && dt <= 1.0) {
         return Err(fail(format!("--dt must be in (0, 1] s, got {dt}")));
     }
@@ -795,11 +884,18 @@ fn scenario_table2(cli: &Cli, types: &[String], out: &Path, dt: f64) -> Result<(
         _ => PathBuf::from("."),
     };
     sc.library = relative(&cli.library, &dir);
+    sc.limits = accel.map(|a| crate::scenario::Limits {
+        accel: a,
+        lon: None,
+        lat: None,
+        jerk: None,
+    });
     let text = format!(
-        "# The paper's Table 2 protocol (SPEC.md §3) for {}, written by\n# `primo scenario table2 --types {} --out {}`: mean durations, the first type's mean\n# speed, targets at the ends of the simple chain of mean goals and mean s.\n{}",
+        "# The paper's Table 2 protocol (SPEC.md §3) for {}, written by\n# `primo scenario table2 --types {} --out {}{}`: mean durations, the first\n# type's mean speed, targets at the ends of the simple chain of mean goals and mean s.\n{}",
         ids.join(" then "),
         ids.join(","),
         out.display(),
+        accel.map(|a| format!(" --accel {a}")).unwrap_or_default(),
         sc.to_toml()
     );
     // The written file must read back as the same scenario.
@@ -851,6 +947,7 @@ fn eval_joining(
     scenarios: &[PathBuf],
     paper_gate: bool,
     width: Option<WidthArg>,
+    accel: Option<f64>,
 ) -> Result<(), Failure> {
     let mut out = vec![];
     for path in scenarios {
@@ -869,27 +966,48 @@ fn eval_joining(
                 let ids: Vec<&str> = sc.sequence.iter().map(|e| e.primitive.as_str()).collect();
                 let mut again = plan::table2_scenario(&relearned, &ids, sc.dt)?;
                 again.planner = sc.planner;
+                again.limits = sc.limits;
+                again.optimiser = sc.optimiser;
                 sc = again;
             }
             relearned
         } else {
             lib
         };
+        if let Some(a) = accel {
+            let mut l = sc.limits.unwrap_or(crate::scenario::Limits {
+                accel: a,
+                lon: None,
+                lat: None,
+                jerk: None,
+            });
+            l.accel = a;
+            sc.limits = Some(l);
+        }
         let simple = plan::plan(&sc, &lib, JoinMode::Simple)?;
         let proposed = plan::plan(&sc, &lib, JoinMode::Proposed)?;
         let fig = |p: &Plan| {
             json!({"a_max": p.metrics.a_max, "a_max_join": p.metrics.a_max_join,
-                   "dd": p.metrics.delta_d, "iterations": p.iterations})
+                   "dd": p.metrics.delta_d, "iterations": p.iterations,
+                   "compliant": p.compliance.as_ref().map(|c| c.compliant)})
         };
         let ratio = proposed.metrics.a_max_join / simple.metrics.a_max_join;
-        out.push(json!({
+        let mut entry = json!({
             "scenario": path.display().to_string(),
             "kernel_width": sc.planner.kernel_width,
             "gate": if paper_gate { "paper (m = 0)" } else { "library" },
             "simple": fig(&simple),
             "proposed": fig(&proposed),
             "ratio_join": ratio,
-        }));
+        });
+        if let Some(l) = &sc.limits {
+            let (optimised, _) = plan::plan_optimised(&sc, &lib)?;
+            entry["optimised"] = fig(&optimised);
+            entry["accel_limit"] = json!(l.accel);
+            entry["ratio_join_optimised"] =
+                json!(optimised.metrics.a_max_join / simple.metrics.a_max_join);
+        }
+        out.push(entry);
     }
     if cli.json {
         println!("{}", json!({ "scenarios": out }));
@@ -900,7 +1018,15 @@ fn eval_joining(
         "scenario", "joining", "dd (m)", "a_max", "a_max_join", "ratio"
     );
     for e in &out {
-        for key in ["simple", "proposed"] {
+        for key in ["simple", "proposed", "optimised"] {
+            if e.get(key).is_none() {
+                continue;
+            }
+            let ratio_key = if key == "optimised" {
+                "ratio_join_optimised"
+            } else {
+                "ratio_join"
+            };
             let dd: Vec<String> = e[key]["dd"]
                 .as_array()
                 .into_iter()
@@ -914,13 +1040,87 @@ fn eval_joining(
                 dd.join(" "),
                 e[key]["a_max"].as_f64().unwrap_or(f64::NAN),
                 e[key]["a_max_join"].as_f64().unwrap_or(f64::NAN),
-                if key == "proposed" {
-                    format!("{:.3}", e["ratio_join"].as_f64().unwrap_or(f64::NAN))
-                } else {
+                if key == "simple" {
                     String::new()
+                } else {
+                    format!("{:.3}", e[ratio_key].as_f64().unwrap_or(f64::NAN))
                 }
             );
         }
     }
     Ok(())
+}
+
+fn check_cmd(cli: &Cli, a: &CheckArgs) -> Result<(), Failure> {
+    let sc = a.scenario.as_ref().map(|p| Scenario::load(p)).transpose()?;
+    let v0 = match (a.v0, &sc) {
+        (Some(v), _) => v,
+        (None, Some(s)) => [
+            s.start.speed * s.start.heading.cos(),
+            s.start.speed * s.start.heading.sin(),
+        ],
+        (None, None) => {
+            return Err(fail(
+                "the checker needs the start velocity: give --scenario FILE or --v0 VX,VY",
+            ))
+        }
+    };
+    let base = sc.as_ref().and_then(|s| s.limits);
+    let accel = a.accel.or(base.map(|l| l.accel)).ok_or_else(|| {
+        fail("no acceleration limit: give --accel A or a --scenario with [limits]")
+    })?;
+    let limits = crate::scenario::Limits {
+        accel,
+        lon: a.lon.or(base.and_then(|l| l.lon)),
+        lat: a.lat.or(base.and_then(|l| l.lat)),
+        jerk: a.jerk.or(base.and_then(|l| l.jerk)),
+    };
+    for (name, v) in [
+        ("--accel", Some(limits.accel)),
+        ("--lon", limits.lon),
+        ("--lat", limits.lat),
+        ("--jerk", limits.jerk),
+    ] {
+        if let Some(v) = v {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(fail(format!("{name} must be a positive limit, got {v}")));
+            }
+        }
+    }
+    let (p, h) = crate::check::read_positions(&a.plan).map_err(fail)?;
+    let c = plan::compliance(&p, h, v0, &limits);
+    if cli.json {
+        println!(
+            "{}",
+            json!({"plan": a.plan.display().to_string(), "compliant": c.compliant,
+                   "violations": c.violations, "samples": p.len(), "dt": h})
+        );
+    } else if c.compliant {
+        println!(
+            "{}: compliant ({} samples every {} s)",
+            a.plan.display(),
+            p.len(),
+            h
+        );
+    } else {
+        for v in &c.violations {
+            println!(
+                "{}: {} limit {} exceeded: {:.4} at t = {:.2} s (sample {})",
+                a.plan.display(),
+                v.limit,
+                v.bound,
+                v.worst,
+                v.t,
+                (v.t / h).round() as usize
+            );
+        }
+    }
+    if c.compliant {
+        Ok(())
+    } else {
+        Err(Failure {
+            message: "the plan is not compliant".into(),
+            code: 1,
+        })
+    }
 }

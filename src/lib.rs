@@ -50,6 +50,7 @@ pub mod eval;
 pub mod learn;
 pub mod library;
 pub mod ngsim;
+pub mod optimise;
 pub mod plan;
 pub mod primitive;
 pub mod regen;

@@ -18,6 +18,9 @@ pub enum JoinMode {
     Proposed,
     /// The paper's baseline: primitives regenerated alone and chained.
     Simple,
+    /// The proposed joining with `s` and goals chosen by the optimiser under the scenario's
+    /// limits (SPEC.md §4).
+    Optimised,
 }
 
 /// An error of planning.
@@ -29,6 +32,10 @@ pub enum PlanError {
     Scenario(crate::scenario::Invalid),
     /// Joining failed.
     Join(JoinError),
+    /// The optimiser found no compliant plan.
+    Optimise(crate::optimise::OptimiseError),
+    /// Optimising needs limits.
+    NoLimits,
 }
 
 impl fmt::Display for PlanError {
@@ -42,6 +49,11 @@ impl fmt::Display for PlanError {
                 inv.problem
             ),
             PlanError::Join(e) => e.fmt(f),
+            PlanError::Optimise(e) => e.fmt(f),
+            PlanError::NoLimits => write!(
+                f,
+                "optimising needs limits: add a [limits] table with accel to the scenario"
+            ),
         }
     }
 }
@@ -226,6 +238,8 @@ pub struct Plan {
     pub compliance: Option<Compliance>,
     /// Durations that were rounded.
     pub rounded: Vec<Rounded>,
+    /// The optimiser's report (optimised plans).
+    pub optimiser: Option<crate::optimise::Report>,
 }
 
 impl Plan {
@@ -347,47 +361,97 @@ fn simple_of(sc: &Scenario, r: &Resolved, integrator: &Integrator) -> Result<Joi
     )
 }
 
-/// Plans a scenario with the primitives of `lib`.
-pub fn plan(sc: &Scenario, lib: &Library, mode: JoinMode) -> Result<Plan, PlanError> {
-    let integrator = Integrator::default();
-    let r = resolve(sc, lib)?;
-    let joined = match mode {
-        JoinMode::Simple => simple_of(sc, &r, &integrator).map_err(PlanError::Join)?,
-        JoinMode::Proposed => {
-            // The angle iteration starts from the simple joining aimed at the targets, every
-            // primitive with its type's mean initial velocity (SPEC.md §3).
-            let aims = vec![Aim::Target; r.entries.len()];
-            let init =
-                sequence::simple_angles(&r.start, &r.entries, &aims, None, sc.dt, &integrator)
-                    .map_err(PlanError::Join)?;
-            let settings = JoinSettings {
-                width: sc.planner.kernel_width,
-                gate_delay: sc.planner.gate_delay,
-                ..JoinSettings::default()
-            };
-            sequence::join(&r.start, &r.entries, &init, sc.dt, &settings, &integrator)
-                .map_err(PlanError::Join)?
-        }
-    };
+fn finish(sc: &Scenario, r: &Resolved, joined: &Joined, mode: JoinMode) -> Plan {
     let pts = joined.points();
-    let targets: Vec<[f64; 2]> = r.entries.iter().map(|e| e.goal).collect();
+    let targets: Vec<[f64; 2]> = sc.sequence.iter().map(|e| e.target).collect();
     let metrics = check::metrics(&pts, sc.dt, r.start.vel, &joined.t0[1..], &targets);
     let compliance = sc
         .limits
         .as_ref()
         .map(|l| compliance(&pts, sc.dt, r.start.vel, l));
-    Ok(Plan {
+    Plan {
         join: mode,
         dt: sc.dt,
-        samples: samples(&joined, sc.dt),
+        samples: samples(joined, sc.dt),
         t0: joined.t0.clone(),
         deltas: joined.deltas.clone(),
         iterations: joined.iterations,
         targets,
         metrics,
         compliance,
-        rounded: r.rounded,
-    })
+        rounded: r.rounded.clone(),
+        optimiser: None,
+    }
+}
+
+fn proposed(sc: &Scenario, r: &Resolved, integrator: &Integrator) -> Result<Joined, PlanError> {
+    // The angle iteration starts from the simple joining aimed at the targets, every
+    // primitive with its type's mean initial velocity (SPEC.md §3).
+    let aims = vec![Aim::Target; r.entries.len()];
+    let init = sequence::simple_angles(&r.start, &r.entries, &aims, None, sc.dt, integrator)
+        .map_err(PlanError::Join)?;
+    sequence::join(
+        &r.start,
+        &r.entries,
+        &init,
+        sc.dt,
+        &join_settings(sc),
+        integrator,
+    )
+    .map_err(PlanError::Join)
+}
+
+fn join_settings(sc: &Scenario) -> JoinSettings {
+    JoinSettings {
+        width: sc.planner.kernel_width,
+        gate_delay: sc.planner.gate_delay,
+        ..JoinSettings::default()
+    }
+}
+
+/// Plans a scenario with the primitives of `lib`.
+pub fn plan(sc: &Scenario, lib: &Library, mode: JoinMode) -> Result<Plan, PlanError> {
+    match mode {
+        JoinMode::Optimised => Ok(plan_optimised(sc, lib)?.0),
+        JoinMode::Simple => {
+            let integrator = Integrator::default();
+            let r = resolve(sc, lib)?;
+            let joined = simple_of(sc, &r, &integrator).map_err(PlanError::Join)?;
+            Ok(finish(sc, &r, &joined, mode))
+        }
+        JoinMode::Proposed => {
+            let integrator = Integrator::default();
+            let r = resolve(sc, lib)?;
+            let joined = proposed(sc, &r, &integrator)?;
+            Ok(finish(sc, &r, &joined, mode))
+        }
+    }
+}
+
+/// Plans a scenario with the optimiser: returns the optimised plan, which the independent
+/// checker has passed, and the unoptimised proposed joining it started from.
+pub fn plan_optimised(sc: &Scenario, lib: &Library) -> Result<(Plan, Plan), PlanError> {
+    let integrator = Integrator::default();
+    let r = resolve(sc, lib)?;
+    let limits = sc.limits.as_ref().ok_or(PlanError::NoLimits)?;
+    let joined = proposed(sc, &r, &integrator)?;
+    let unoptimised = finish(sc, &r, &joined, JoinMode::Proposed);
+    let targets: Vec<[f64; 2]> = r.entries.iter().map(|e| e.goal).collect();
+    let opt = crate::optimise::optimise(
+        &r.start,
+        &r.entries,
+        &targets,
+        &joined,
+        limits,
+        sc.dt,
+        &join_settings(sc),
+        &sc.optimiser,
+        &integrator,
+    )
+    .map_err(PlanError::Optimise)?;
+    let mut plan = finish(sc, &r, &opt.joined, JoinMode::Optimised);
+    plan.optimiser = Some(opt.report);
+    Ok((plan, unoptimised))
 }
 
 /// A scenario of the paper's Table 2 protocol (SPEC.md §3) for the types `ids` of `lib`:
@@ -459,6 +523,7 @@ pub fn table2_scenario(lib: &Library, ids: &[&str], dt: f64) -> Result<Scenario,
         vehicle: Vehicle::default(),
         limits: None,
         planner: PlannerSettings::default(),
+        optimiser: Default::default(),
         obstacles: vec![],
     })
 }

@@ -16,6 +16,10 @@ fn default_dt() -> f64 {
     0.1
 }
 
+fn is_default_optimiser(o: &crate::optimise::OptimiseSettings) -> bool {
+    *o == crate::optimise::OptimiseSettings::default()
+}
+
 /// A planning scenario.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -43,6 +47,9 @@ pub struct Scenario {
     /// Planner settings.
     #[serde(default)]
     pub planner: PlannerSettings,
+    /// Weights and settings of the optimiser.
+    #[serde(default, skip_serializing_if = "is_default_optimiser")]
+    pub optimiser: crate::optimise::OptimiseSettings,
     /// Obstacles.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub obstacles: Vec<Obstacle>,

@@ -1,0 +1,589 @@
+//! The optimiser (SPEC.md §4, the project's extension of the paper): one convex program
+//! (clarabel) chooses every primitive's fine-tuning parameters `s` and goal point so that the
+//! joined plan passes as close to the targets as the limits allow and stays like the drivers'
+//! own demonstrations; an outer loop re-linearises the rotation angles and headings.
+//!
+//! With the angles fixed, every output position is affine in `theta`
+//! ([`crate::sequence::affine`]), so the second-difference accelerations the checker judges are
+//! affine too and the Euclidean limit is one second-order cone per sample. Cones are added
+//! lazily: the program starts with the samples whose acceleration is near the limit and
+//! re-solves with every sample it violates. Nothing is trusted from the solver: a plan is
+//! returned only when the independent checker passes its output.
+
+use crate::check::norm;
+use crate::dynamics::Integrator;
+use crate::library::PrimitiveType;
+use crate::scenario::Limits;
+use crate::sequence::{self, Affine, Entry, JoinSettings, Joined, Start};
+use clarabel::algebra::{CscMatrix, TriangularMatrixChecks};
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// Weights and settings of the program; the defaults and where they come from are in
+/// `docs/scenario.md` (`[optimiser]`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OptimiseSettings {
+    /// Weight of the squared target deviations, 1/m^2.
+    pub target: f64,
+    /// Weight of the Mahalanobis prior on `s` (distance from the demonstrations' mean).
+    pub prior: f64,
+    /// Weight of the squared distance of each goal point from its target, 1/m^2.
+    pub goal: f64,
+    /// Weight of the mean squared acceleration (comfort), s^4/m^2; 0 switches it off.
+    pub comfort: f64,
+    /// Regularisation of the demonstrations' covariance, `Cov + eps I`.
+    pub cov_eps: f64,
+    /// The planner aims at this fraction of every limit, so that re-linearisation and
+    /// round-off stay inside it.
+    pub margin: f64,
+    /// `s` stays within the demonstrations' range widened by this fraction of it on each side.
+    pub trust: f64,
+    /// Most outer iterations (re-linearisations).
+    pub max_outer: usize,
+    /// The outer loop stops when no angle moves by more than this, rad.
+    pub angle_tol: f64,
+    /// Time limit of one solve, s.
+    pub time_limit: f64,
+}
+
+impl Default for OptimiseSettings {
+    fn default() -> Self {
+        OptimiseSettings {
+            target: 1.0,
+            prior: 0.01,
+            goal: 0.01,
+            comfort: 0.0,
+            cov_eps: 1e-4,
+            margin: 0.98,
+            trust: 0.5,
+            max_outer: 20,
+            angle_tol: 1e-7,
+            time_limit: 1.0,
+        }
+    }
+}
+
+/// Why the optimiser returned no plan.
+#[derive(Clone, Debug, PartialEq)]
+pub enum OptimiseError {
+    /// No plan keeps the limit (with the sequence's durations and the trust region).
+    Infeasible {
+        /// The limit: `accel`, `lon`, `lat` or `jerk`.
+        limit: &'static str,
+        /// Its value.
+        bound: f64,
+        /// The smallest acceleration limit that is feasible, when it was found.
+        smallest: Option<f64>,
+        /// Where the smallest limit binds, s.
+        at: Option<f64>,
+    },
+    /// The solver stopped without a solution.
+    Solver {
+        /// clarabel's status.
+        status: String,
+    },
+    /// The outer loop did not settle, or its plan did not pass the checker.
+    NoConvergence {
+        /// Outer iterations run.
+        iterations: usize,
+        /// What was still wrong.
+        problem: String,
+    },
+    /// Joining failed while regenerating.
+    Join(sequence::JoinError),
+}
+
+impl fmt::Display for OptimiseError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            OptimiseError::Infeasible {
+                limit,
+                bound,
+                smallest,
+                at,
+            } => {
+                write!(
+                    f,
+                    "infeasible: no plan of this sequence keeps the {limit} limit {bound}"
+                )?;
+                if let (Some(s), Some(t)) = (smallest, at) {
+                    write!(
+                        f,
+                        "; the smallest feasible acceleration limit is {s:.3} m/s^2 (binding at t = {t:.1} s): raise the limit or lengthen the durations"
+                    )?;
+                }
+                Ok(())
+            }
+            OptimiseError::Solver { status } => write!(
+                f,
+                "the convex solver stopped without a solution (clarabel status {status})"
+            ),
+            OptimiseError::NoConvergence {
+                iterations,
+                problem,
+            } => write!(
+                f,
+                "the optimiser did not settle in {iterations} outer iterations: {problem}"
+            ),
+            OptimiseError::Join(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for OptimiseError {}
+
+/// What the optimiser did.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Report {
+    /// Outer iterations (re-linearisations).
+    pub outer_iterations: usize,
+    /// Convex solves in all.
+    pub solves: usize,
+    /// Acceleration cones in the last program.
+    pub cones: usize,
+    /// Time in setting up programs (affine maps and matrices), s.
+    pub setup_time: f64,
+    /// Time in the solver, s.
+    pub solve_time: f64,
+}
+
+/// The optimised sequence.
+#[derive(Clone, Debug)]
+pub struct Optimised {
+    /// The joined output with the optimised `theta`.
+    pub joined: Joined,
+    /// The optimised entries (their `s` and goals).
+    pub theta: Vec<f64>,
+    /// What it took.
+    pub report: Report,
+}
+
+/// Second-difference acceleration rows at sample `c` (SPEC.md §3): `a_c = a0 + G theta`.
+fn accel_rows(map: &Affine, v0: [f64; 2], h: f64, c: usize) -> ([f64; 2], Vec<f64>, Vec<f64>) {
+    let n = map.n;
+    let h2 = h * h;
+    let mut gx = vec![0.0; n];
+    let mut gy = vec![0.0; n];
+    let a0;
+    if c == 0 {
+        for col in 0..n {
+            gx[col] = 2.0 * (map.mx[n + col] - map.mx[col]) / h2;
+            gy[col] = 2.0 * (map.my[n + col] - map.my[col]) / h2;
+        }
+        a0 = [
+            2.0 * (map.p0[1][0] - map.p0[0][0] - v0[0] * h) / h2,
+            2.0 * (map.p0[1][1] - map.p0[0][1] - v0[1] * h) / h2,
+        ];
+    } else {
+        for col in 0..n {
+            gx[col] = (map.mx[(c + 1) * n + col] - 2.0 * map.mx[c * n + col]
+                + map.mx[(c - 1) * n + col])
+                / h2;
+            gy[col] = (map.my[(c + 1) * n + col] - 2.0 * map.my[c * n + col]
+                + map.my[(c - 1) * n + col])
+                / h2;
+        }
+        a0 = [
+            (map.p0[c + 1][0] - 2.0 * map.p0[c][0] + map.p0[c - 1][0]) / h2,
+            (map.p0[c + 1][1] - 2.0 * map.p0[c][1] + map.p0[c - 1][1]) / h2,
+        ];
+    }
+    (a0, gx, gy)
+}
+
+/// Inverse of a small symmetric positive definite matrix (J x J).
+fn inverse(m: &[Vec<f64>], eps: f64) -> Vec<Vec<f64>> {
+    let j = m.len();
+    let mat = nalgebra::DMatrix::from_fn(j, j, |a, b| m[a][b] + if a == b { eps } else { 0.0 });
+    let inv = mat
+        .clone()
+        .cholesky()
+        .map(|c| c.inverse())
+        .unwrap_or_else(|| nalgebra::DMatrix::identity(j, j) / eps);
+    (0..j)
+        .map(|a| (0..j).map(|b| inv[(a, b)]).collect())
+        .collect()
+}
+
+/// The quadratic objective `theta^T H theta + 2 g^T theta` and the trust box.
+struct Objective {
+    h: Vec<f64>,
+    g: Vec<f64>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+}
+
+fn objective(
+    map: &Affine,
+    entries: &[Entry],
+    targets: &[[f64; 2]],
+    v0: [f64; 2],
+    dt: f64,
+    st: &OptimiseSettings,
+) -> Objective {
+    let n = map.n;
+    let mut h = vec![0.0; n * n];
+    let mut g = vec![0.0; n];
+    let mut lo = vec![f64::NEG_INFINITY; n];
+    let mut hi = vec![f64::INFINITY; n];
+    // Target deviations at the end of each primitive.
+    let mut t_end = 0.0;
+    for (k, e) in entries.iter().enumerate() {
+        t_end += e.duration;
+        let i = (t_end / dt).round() as usize;
+        for (m, p0, tgt) in [
+            (&map.mx, map.p0[i][0], targets[k][0]),
+            (&map.my, map.p0[i][1], targets[k][1]),
+        ] {
+            let row = &m[i * n..(i + 1) * n];
+            for a in 0..n {
+                g[a] += st.target * row[a] * (p0 - tgt);
+                for b in 0..n {
+                    h[a * n + b] += st.target * row[a] * row[b];
+                }
+            }
+        }
+    }
+    // Prior on s and goal regulariser, per primitive; the trust box on s.
+    for (k, e) in entries.iter().enumerate() {
+        let ty: &PrimitiveType = e.ty;
+        let j = ty.j();
+        let o = map.offsets[k];
+        for (axis, (cov, mean, rows)) in [
+            (&ty.shape.s_cov_x, &ty.shape.s_mean_x, &ty.shape.s_x),
+            (&ty.shape.s_cov_y, &ty.shape.s_mean_y, &ty.shape.s_y),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let inv = inverse(cov, st.cov_eps);
+            let base = o + axis * j;
+            for a in 0..j {
+                for b in 0..j {
+                    h[(base + a) * n + base + b] += st.prior * inv[a][b];
+                    g[base + a] -= st.prior * inv[a][b] * mean[b];
+                }
+                let (mn, mx) = rows
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, u), r| {
+                        (l.min(r[a]), u.max(r[a]))
+                    });
+                let wide = st.trust * (mx - mn).max(1e-3);
+                lo[base + a] = mn - wide;
+                hi[base + a] = mx + wide;
+            }
+        }
+        for axis in 0..2 {
+            let c = o + 2 * j + axis;
+            h[c * n + c] += st.goal;
+            g[c] -= st.goal * targets[k][axis];
+        }
+    }
+    if st.comfort > 0.0 {
+        let m = map.t.len().saturating_sub(1).max(1);
+        let w = st.comfort / m as f64;
+        for c in 0..map.t.len() - 1 {
+            let (a0, gx, gy) = accel_rows(map, v0, dt, c);
+            for (row, a) in [(&gx, a0[0]), (&gy, a0[1])] {
+                for x in 0..n {
+                    g[x] += w * row[x] * a;
+                    for y in 0..n {
+                        h[x * n + y] += w * row[x] * row[y];
+                    }
+                }
+            }
+        }
+    }
+    Objective { h, g, lo, hi }
+}
+
+/// One convex program: the objective, the box, and acceleration cones at `samples`
+/// (`||a_c|| <= bound`), or with `bound = None` the smallest common bound `tau` (an extra
+/// variable, minimised) for the infeasibility report.
+fn solve(
+    map: &Affine,
+    obj: &Objective,
+    v0: [f64; 2],
+    dt: f64,
+    samples: &[usize],
+    bound: Option<f64>,
+    time_limit: f64,
+) -> Result<(Vec<f64>, SolverStatus, f64), OptimiseError> {
+    let n = map.n;
+    let nv = if bound.is_some() { n } else { n + 1 };
+    // P (upper triangle), q.
+    let (mut pi, mut pj, mut pv) = (vec![], vec![], vec![]);
+    let mut q = vec![0.0; nv];
+    if bound.is_some() {
+        for a in 0..n {
+            for b in a..n {
+                let v = 2.0 * obj.h[a * n + b];
+                if v != 0.0 {
+                    pi.push(a);
+                    pj.push(b);
+                    pv.push(v);
+                }
+            }
+            q[a] = 2.0 * obj.g[a];
+        }
+    } else {
+        // Minimise tau, with a tiny pull towards the objective to fix theta.
+        for a in 0..n {
+            for b in a..n {
+                let v = 2e-6 * obj.h[a * n + b];
+                if v != 0.0 {
+                    pi.push(a);
+                    pj.push(b);
+                    pv.push(v);
+                }
+            }
+            q[a] = 2e-6 * obj.g[a];
+        }
+        q[n] = 1.0;
+    }
+    let p = CscMatrix::new_from_triplets(nv, nv, pi, pj, pv);
+    // Only entries with a <= b were pushed: clarabel reads the upper triangle only.
+    debug_assert!(p.is_triu(), "P must be upper triangular for clarabel");
+    // Rows: box (nonnegative), then one 3-dimensional cone per sample.
+    let (mut ai, mut aj, mut av) = (vec![], vec![], vec![]);
+    let mut b = vec![];
+    let mut row = 0;
+    for col in 0..n {
+        if obj.hi[col].is_finite() {
+            ai.push(row);
+            aj.push(col);
+            av.push(1.0);
+            b.push(obj.hi[col]);
+            row += 1;
+        }
+        if obj.lo[col].is_finite() {
+            ai.push(row);
+            aj.push(col);
+            av.push(-1.0);
+            b.push(-obj.lo[col]);
+            row += 1;
+        }
+    }
+    let n_box = row;
+    let mut cones: Vec<SupportedConeT<f64>> = vec![SupportedConeT::NonnegativeConeT(n_box)];
+    for &c in samples {
+        let (a0, gx, gy) = accel_rows(map, v0, dt, c);
+        // (t; a0 + G theta) in SOC: rows [0; -G] theta + s = [bound; a0].
+        match bound {
+            Some(bd) => b.push(bd),
+            None => {
+                ai.push(row);
+                aj.push(n);
+                av.push(-1.0);
+                b.push(0.0);
+            }
+        }
+        row += 1;
+        for (grow, a) in [(&gx, a0[0]), (&gy, a0[1])] {
+            for (col, &v) in grow.iter().enumerate() {
+                if v != 0.0 {
+                    ai.push(row);
+                    aj.push(col);
+                    av.push(-v);
+                }
+            }
+            b.push(a);
+            row += 1;
+        }
+        cones.push(SupportedConeT::SecondOrderConeT(3));
+    }
+    let a = CscMatrix::new_from_triplets(row, nv, ai, aj, av);
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .time_limit(time_limit)
+        .max_iter(200)
+        .build()
+        .map_err(|e| OptimiseError::Solver {
+            status: format!("settings: {e:?}"),
+        })?;
+    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).map_err(|e| {
+        OptimiseError::Solver {
+            status: format!("setup: {e:?}"),
+        }
+    })?;
+    solver.solve();
+    let sol = &solver.solution;
+    Ok((sol.x.clone(), sol.status, sol.solve_time))
+}
+
+/// Accelerations `|a_c|` of `theta` at every judged sample (from the affine map).
+fn accel_norms(map: &Affine, theta: &[f64], v0: [f64; 2], dt: f64) -> Vec<f64> {
+    let p = map.positions(theta);
+    crate::check::accelerations(&p, dt, v0)
+        .a
+        .iter()
+        .map(|a| norm(a[0], a[1]))
+        .collect()
+}
+
+fn entries_of<'a>(entries: &[Entry<'a>], map: &Affine, theta: &[f64]) -> Vec<Entry<'a>> {
+    entries
+        .iter()
+        .enumerate()
+        .map(|(k, e)| {
+            let j = e.ty.j();
+            let o = map.offsets[k];
+            Entry {
+                s_x: theta[o..o + j].to_vec(),
+                s_y: theta[o + j..o + 2 * j].to_vec(),
+                goal: [theta[o + 2 * j], theta[o + 2 * j + 1]],
+                ..e.clone()
+            }
+        })
+        .collect()
+}
+
+fn status_ok(s: SolverStatus) -> bool {
+    matches!(s, SolverStatus::Solved | SolverStatus::AlmostSolved)
+}
+
+fn infeasible_status(s: SolverStatus) -> bool {
+    matches!(
+        s,
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible
+    )
+}
+
+/// Optimises a sequence under the acceleration limit of `limits` (SPEC.md §4). `joined` is the
+/// unoptimised proposed joining (its angles start the outer loop); `targets` are the targets.
+#[allow(clippy::too_many_arguments)]
+pub fn optimise(
+    start: &Start,
+    entries: &[Entry],
+    targets: &[[f64; 2]],
+    joined: &Joined,
+    limits: &Limits,
+    dt: f64,
+    join: &JoinSettings,
+    st: &OptimiseSettings,
+    integrator: &Integrator,
+) -> Result<Optimised, OptimiseError> {
+    let bound = limits.accel * st.margin;
+    let mut deltas = joined.deltas.clone();
+    let mut current: Vec<Entry> = entries.to_vec();
+    let mut report = Report {
+        outer_iterations: 0,
+        solves: 0,
+        cones: 0,
+        setup_time: 0.0,
+        solve_time: 0.0,
+    };
+    let mut active: Vec<usize> = vec![];
+    let mut last_problem = String::new();
+    for outer in 0..st.max_outer {
+        report.outer_iterations = outer + 1;
+        let t_setup = std::time::Instant::now();
+        let map = sequence::affine(start, &current, &deltas, dt, join, integrator)
+            .map_err(OptimiseError::Join)?;
+        let obj = objective(&map, entries, targets, start.vel, dt, st);
+        report.setup_time += t_setup.elapsed().as_secs_f64();
+        // Screen: start with the samples near or over the limit at the current theta.
+        let theta0 = sequence::theta_of(&current);
+        let norms0 = accel_norms(&map, &theta0, start.vel, dt);
+        for (c, &a) in norms0.iter().enumerate() {
+            if a > 0.7 * bound && !active.contains(&c) {
+                active.push(c);
+            }
+        }
+        active.sort_unstable();
+        let mut theta;
+        loop {
+            let (x, status, time) = solve(
+                &map,
+                &obj,
+                start.vel,
+                dt,
+                &active,
+                Some(bound),
+                st.time_limit,
+            )?;
+            report.solves += 1;
+            report.solve_time += time;
+            if infeasible_status(status) {
+                // The smallest feasible limit, at these angles, over every sample.
+                let all: Vec<usize> = (0..map.t.len() - 1).collect();
+                let (y, s2, _) = solve(&map, &obj, start.vel, dt, &all, None, st.time_limit)?;
+                let (smallest, at) = if status_ok(s2) {
+                    let norms = accel_norms(&map, &y[..map.n], start.vel, dt);
+                    let (c, &a) = norms
+                        .iter()
+                        .enumerate()
+                        .max_by(|a, b| a.1.total_cmp(b.1))
+                        .unwrap_or((0, &0.0));
+                    (Some(a.max(y[map.n]) / st.margin), Some(c as f64 * dt))
+                } else {
+                    (None, None)
+                };
+                return Err(OptimiseError::Infeasible {
+                    limit: "accel",
+                    bound: limits.accel,
+                    smallest,
+                    at,
+                });
+            }
+            if !status_ok(status) {
+                return Err(OptimiseError::Solver {
+                    status: format!("{status:?}"),
+                });
+            }
+            theta = x;
+            // Add every violated sample and solve again.
+            let norms = accel_norms(&map, &theta, start.vel, dt);
+            let mut added = false;
+            for (c, &a) in norms.iter().enumerate() {
+                if a > bound * (1.0 + 1e-9) && !active.contains(&c) {
+                    active.push(c);
+                    added = true;
+                }
+            }
+            if !added {
+                break;
+            }
+            active.sort_unstable();
+        }
+        report.cones = active.len();
+        // Regenerate exactly with the new theta and re-read the angles.
+        let next = entries_of(entries, &map, &theta);
+        let out = sequence::join(start, &next, &deltas, dt, join, integrator)
+            .map_err(OptimiseError::Join)?;
+        let moved = out
+            .deltas
+            .iter()
+            .zip(&deltas)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        current = next;
+        deltas = out.deltas.clone();
+        let pts = out.points();
+        let check = crate::plan::compliance(&pts, dt, start.vel, limits);
+        if moved <= st.angle_tol && check.compliant {
+            return Ok(Optimised {
+                joined: out,
+                theta: sequence::theta_of(&current),
+                report,
+            });
+        }
+        last_problem = if check.compliant {
+            format!("the angles still move by {moved:.2e} rad")
+        } else {
+            let v = &check.violations[0];
+            format!(
+                "{} {} exceeded: {:.4} at {:.1} s",
+                v.limit, v.bound, v.worst, v.t
+            )
+        };
+    }
+    Err(OptimiseError::NoConvergence {
+        iterations: st.max_outer,
+        problem: last_problem,
+    })
+}
