@@ -205,7 +205,7 @@ pub fn read_positions(path: &std::path::Path) -> Result<(Vec<[f64; 2]>, f64), St
         ]);
     }
     let h = (t[t.len() - 1] - t[0]) / (t.len() - 1) as f64;
-    if !(h > 0.0) {
+    if h.is_nan() || h <= 0.0 {
         return Err(format!("{}: times do not increase", table.file));
     }
     for (i, w) in t.windows(2).enumerate() {

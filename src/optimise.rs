@@ -277,10 +277,10 @@ fn objective(
                 hi[base + a] = mx + wide;
             }
         }
-        for axis in 0..2 {
+        for (axis, tgt) in targets[k].iter().enumerate() {
             let c = o + 2 * j + axis;
             h[c * n + c] += st.goal;
-            g[c] -= st.goal * targets[k][axis];
+            g[c] -= st.goal * tgt;
         }
     }
     if st.comfort > 0.0 {
@@ -315,34 +315,23 @@ fn solve(
 ) -> Result<(Vec<f64>, SolverStatus, f64), OptimiseError> {
     let n = map.n;
     let nv = if bound.is_some() { n } else { n + 1 };
-    // P (upper triangle), q.
+    // P (upper triangle), q. Minimising tau (bound = None) keeps a tiny pull towards the
+    // objective so that theta is determined.
+    let w = if bound.is_some() { 2.0 } else { 2e-6 };
     let (mut pi, mut pj, mut pv) = (vec![], vec![], vec![]);
     let mut q = vec![0.0; nv];
-    if bound.is_some() {
-        for a in 0..n {
-            for b in a..n {
-                let v = 2.0 * obj.h[a * n + b];
-                if v != 0.0 {
-                    pi.push(a);
-                    pj.push(b);
-                    pv.push(v);
-                }
+    for (a, qa) in q.iter_mut().enumerate().take(n) {
+        for b in a..n {
+            let v = w * obj.h[a * n + b];
+            if v != 0.0 {
+                pi.push(a);
+                pj.push(b);
+                pv.push(v);
             }
-            q[a] = 2.0 * obj.g[a];
         }
-    } else {
-        // Minimise tau, with a tiny pull towards the objective to fix theta.
-        for a in 0..n {
-            for b in a..n {
-                let v = 2e-6 * obj.h[a * n + b];
-                if v != 0.0 {
-                    pi.push(a);
-                    pj.push(b);
-                    pv.push(v);
-                }
-            }
-            q[a] = 2e-6 * obj.g[a];
-        }
+        *qa = w * obj.g[a];
+    }
+    if bound.is_none() {
         q[n] = 1.0;
     }
     let p = CscMatrix::new_from_triplets(nv, nv, pi, pj, pv);

@@ -293,7 +293,8 @@ fn plan_command_writes_samples_summary_and_picture() {
     );
     // The CSV holds the plan's numbers exactly (shortest round-trip form).
     let sc = Scenario::load(Path::new(&root().join("scenarios/double_lane_change.toml"))).unwrap();
-    let p = plan::plan(&sc, &shipped(), JoinMode::Proposed).unwrap();
+    // The scenario has limits: `primo plan` optimises by default.
+    let (p, _) = plan::plan_optimised(&sc, &shipped()).unwrap();
     for (r, s) in p.samples.iter().enumerate() {
         assert_eq!(table.number(r, 1).unwrap(), s.x);
         assert_eq!(table.number(r, 10).unwrap(), s.a_lat);
