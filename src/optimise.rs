@@ -149,6 +149,11 @@ pub struct Report {
     pub setup_time: f64,
     /// Time in the solver, s.
     pub solve_time: f64,
+    /// Whether the angles settled within the tolerance (else the cap was reached with a
+    /// compliant plan).
+    pub converged: bool,
+    /// The last outer iteration's largest angle change, rad.
+    pub angle_change: f64,
 }
 
 /// The optimised sequence.
@@ -304,6 +309,7 @@ fn objective(
 /// One convex program: the objective, the box, and acceleration cones at `samples`
 /// (`||a_c|| <= bound`), or with `bound = None` the smallest common bound `tau` (an extra
 /// variable, minimised) for the infeasibility report.
+#[allow(clippy::too_many_arguments)]
 fn solve(
     map: &Affine,
     obj: &Objective,
@@ -311,6 +317,7 @@ fn solve(
     dt: f64,
     samples: &[usize],
     bound: Option<f64>,
+    extra: &Extra,
     time_limit: f64,
 ) -> Result<(Vec<f64>, SolverStatus, f64), OptimiseError> {
     let n = map.n;
@@ -357,8 +364,40 @@ fn solve(
             row += 1;
         }
     }
+    // Linear rows r . theta <= rhs (longitudinal and lateral limits along fixed headings).
+    for (r, rhs) in &extra.linear {
+        for (col, &v) in r.iter().enumerate() {
+            if v != 0.0 {
+                ai.push(row);
+                aj.push(col);
+                av.push(v);
+            }
+        }
+        b.push(*rhs);
+        row += 1;
+    }
     let n_box = row;
     let mut cones: Vec<SupportedConeT<f64>> = vec![SupportedConeT::NonnegativeConeT(n_box)];
+    // Jerk cones: ||(a_{c+1} - a_c) / h|| <= bound.
+    for &c in &extra.jerk {
+        let (a0, gx, gy) = accel_rows(map, v0, dt, c);
+        let (a1, hx, hy) = accel_rows(map, v0, dt, c + 1);
+        b.push(extra.jerk_bound);
+        row += 1;
+        for (g0, g1, z0, z1) in [(&gx, &hx, a0[0], a1[0]), (&gy, &hy, a0[1], a1[1])] {
+            for col in 0..n {
+                let v = (g1[col] - g0[col]) / dt;
+                if v != 0.0 {
+                    ai.push(row);
+                    aj.push(col);
+                    av.push(-v);
+                }
+            }
+            b.push((z1 - z0) / dt);
+            row += 1;
+        }
+        cones.push(SupportedConeT::SecondOrderConeT(3));
+    }
     for &c in samples {
         let (a0, gx, gy) = accel_rows(map, v0, dt, c);
         // (t; a0 + G theta) in SOC: rows [0; -G] theta + s = [bound; a0].
@@ -402,6 +441,44 @@ fn solve(
     solver.solve();
     let sol = &solver.solution;
     Ok((sol.x.clone(), sol.status, sol.solve_time))
+}
+
+/// Constraints beyond the box and the acceleration cones.
+#[derive(Default)]
+struct Extra {
+    /// `r . theta <= rhs`.
+    linear: Vec<(Vec<f64>, f64)>,
+    /// Samples with a jerk cone.
+    jerk: Vec<usize>,
+    /// The jerk bound, m/s^3.
+    jerk_bound: f64,
+}
+
+/// The longitudinal and lateral rows at sample `c` for the heading `u` (unit vector):
+/// `|u . a_c| <= lon`, `|n . a_c| <= lat` with `n` = `u` turned left.
+fn lon_lat_rows(
+    map: &Affine,
+    v0: [f64; 2],
+    dt: f64,
+    c: usize,
+    u: [f64; 2],
+    lon: Option<f64>,
+    lat: Option<f64>,
+) -> Vec<(Vec<f64>, f64)> {
+    let (a0, gx, gy) = accel_rows(map, v0, dt, c);
+    let mut out = vec![];
+    for (dir, bound) in [(u, lon), ([-u[1], u[0]], lat)] {
+        let Some(bd) = bound else { continue };
+        let r: Vec<f64> = gx
+            .iter()
+            .zip(&gy)
+            .map(|(x, y)| dir[0] * x + dir[1] * y)
+            .collect();
+        let r0 = dir[0] * a0[0] + dir[1] * a0[1];
+        out.push((r.clone(), bd - r0));
+        out.push((r.iter().map(|v| -v).collect(), bd + r0));
+    }
+    out
 }
 
 /// Accelerations `|a_c|` of `theta` at every judged sample (from the affine map).
@@ -457,6 +534,11 @@ pub fn optimise(
     integrator: &Integrator,
 ) -> Result<Optimised, OptimiseError> {
     let bound = limits.accel * st.margin;
+    let lon = limits.lon.map(|v| v * st.margin);
+    let lat = limits.lat.map(|v| v * st.margin);
+    let jerk = limits.jerk.map(|v| v * st.margin);
+    let mut active_ll: Vec<usize> = vec![];
+    let mut active_jerk: Vec<usize> = vec![];
     let mut deltas = joined.deltas.clone();
     let mut current: Vec<Entry> = entries.to_vec();
     let mut report = Report {
@@ -465,6 +547,8 @@ pub fn optimise(
         cones: 0,
         setup_time: 0.0,
         solve_time: 0.0,
+        converged: false,
+        angle_change: f64::NAN,
     };
     let mut active: Vec<usize> = vec![];
     let mut last_problem = String::new();
@@ -484,8 +568,72 @@ pub fn optimise(
             }
         }
         active.sort_unstable();
+        // Headings for the longitudinal and lateral limits, from the current iterate (SPEC.md
+        // §3: the central-difference velocity, the start velocity at the first sample).
+        let pts0 = map.positions(&theta0);
+        let heads: Vec<[f64; 2]> = (0..map.t.len() - 1)
+            .map(|c| {
+                let d = if c == 0 {
+                    start.vel
+                } else {
+                    [
+                        pts0[c + 1][0] - pts0[c - 1][0],
+                        pts0[c + 1][1] - pts0[c - 1][1],
+                    ]
+                };
+                let l = norm(d[0], d[1]);
+                if l > 0.0 {
+                    [d[0] / l, d[1] / l]
+                } else {
+                    [1.0, 0.0]
+                }
+            })
+            .collect();
+        let extra_for = |ll: &[usize], jk: &[usize]| Extra {
+            linear: ll
+                .iter()
+                .flat_map(|&c| lon_lat_rows(&map, start.vel, dt, c, heads[c], lon, lat))
+                .collect(),
+            jerk: jk.to_vec(),
+            jerk_bound: jerk.unwrap_or(f64::INFINITY),
+        };
+        // Samples near or over the longitudinal, lateral and jerk limits.
+        let lon_lat_jerk = |theta: &[f64]| -> (Vec<usize>, Vec<usize>) {
+            let acc = crate::check::accelerations(&map.positions(theta), dt, start.vel);
+            let mut ll = vec![];
+            let mut jk = vec![];
+            for c in 0..acc.t.len() {
+                let a = acc.a[c];
+                let u = heads[c];
+                let (al, at) = (u[0] * a[0] + u[1] * a[1], -u[1] * a[0] + u[0] * a[1]);
+                if lon.is_some_and(|b| al.abs() > 0.7 * b)
+                    || lat.is_some_and(|b| at.abs() > 0.7 * b)
+                {
+                    ll.push(c);
+                }
+                if c + 1 < acc.t.len() {
+                    let j = norm(acc.a[c + 1][0] - a[0], acc.a[c + 1][1] - a[1]) / dt;
+                    if jerk.is_some_and(|b| j > 0.7 * b) {
+                        jk.push(c);
+                    }
+                }
+            }
+            (ll, jk)
+        };
+        let (ll0, jk0) = lon_lat_jerk(&theta0);
+        for c in ll0 {
+            if !active_ll.contains(&c) {
+                active_ll.push(c);
+            }
+        }
+        for c in jk0 {
+            if !active_jerk.contains(&c) {
+                active_jerk.push(c);
+            }
+        }
         let mut theta;
         loop {
+            let extra = extra_for(&active_ll, &active_jerk);
             let (x, status, time) = solve(
                 &map,
                 &obj,
@@ -493,14 +641,63 @@ pub fn optimise(
                 dt,
                 &active,
                 Some(bound),
+                &extra,
                 st.time_limit,
             )?;
             report.solves += 1;
             report.solve_time += time;
+            if infeasible_status(status) && !(active_ll.is_empty() && active_jerk.is_empty()) {
+                // Which limit makes it infeasible: the acceleration cones alone, or with one
+                // of the other limits.
+                let alone = |e: &Extra| -> Result<bool, OptimiseError> {
+                    let (_, s, _) = solve(
+                        &map,
+                        &obj,
+                        start.vel,
+                        dt,
+                        &active,
+                        Some(bound),
+                        e,
+                        st.time_limit,
+                    )?;
+                    Ok(infeasible_status(s))
+                };
+                if !alone(&Extra::default())? {
+                    let jerk_only = Extra {
+                        jerk: active_jerk.clone(),
+                        jerk_bound: jerk.unwrap_or(f64::INFINITY),
+                        ..Extra::default()
+                    };
+                    let (limit, value) = if !active_jerk.is_empty() && alone(&jerk_only)? {
+                        ("jerk", limits.jerk)
+                    } else if lat.is_some() && limits.lon.is_none() {
+                        ("lat", limits.lat)
+                    } else if limits.lat.is_none() {
+                        ("lon", limits.lon)
+                    } else {
+                        ("lon/lat", limits.lat)
+                    };
+                    return Err(OptimiseError::Infeasible {
+                        limit,
+                        bound: value.unwrap_or(f64::NAN),
+                        smallest: None,
+                        at: None,
+                    });
+                }
+            }
             if infeasible_status(status) {
                 // The smallest feasible limit, at these angles, over every sample.
                 let all: Vec<usize> = (0..map.t.len() - 1).collect();
-                let (y, s2, _) = solve(&map, &obj, start.vel, dt, &all, None, st.time_limit)?;
+                let (y, s2, _) = solve(
+                    &map,
+                    &obj,
+                    start.vel,
+                    dt,
+                    &all,
+                    None,
+                    &Extra::default(),
+                    st.time_limit,
+                )?;
                 let (smallest, at) = if status_ok(s2) {
                     let norms = accel_norms(&map, &y[..map.n], start.vel, dt);
                     let (c, &a) = norms
@@ -534,6 +731,19 @@ pub fn optimise(
                     added = true;
                 }
             }
+            let (ll, jk) = lon_lat_jerk(&theta);
+            for c in ll {
+                if !active_ll.contains(&c) {
+                    active_ll.push(c);
+                    added = true;
+                }
+            }
+            for c in jk {
+                if !active_jerk.contains(&c) {
+                    active_jerk.push(c);
+                    added = true;
+                }
+            }
             if !added {
                 break;
             }
@@ -554,7 +764,11 @@ pub fn optimise(
         deltas = out.deltas.clone();
         let pts = out.points();
         let check = crate::plan::compliance(&pts, dt, start.vel, limits);
-        if moved <= st.angle_tol && check.compliant {
+        report.angle_change = moved;
+        // Converged; or, at the cap, a plan the checker passes (the output is the exact
+        // joining of its theta whatever the angles did, so only optimality is at stake).
+        if check.compliant && (moved <= st.angle_tol || outer + 1 == st.max_outer) {
+            report.converged = moved <= st.angle_tol;
             return Ok(Optimised {
                 joined: out,
                 theta: sequence::theta_of(&current),
