@@ -602,9 +602,8 @@ pub fn optimise(
             let acc = crate::check::accelerations(&map.positions(theta), dt, start.vel);
             let mut ll = vec![];
             let mut jk = vec![];
-            for c in 0..acc.t.len() {
+            for (c, &u) in heads.iter().enumerate().take(acc.t.len()) {
                 let a = acc.a[c];
-                let u = heads[c];
                 let (al, at) = (u[0] * a[0] + u[1] * a[1], -u[1] * a[0] + u[0] * a[1]);
                 if lon.is_some_and(|b| al.abs() > 0.7 * b)
                     || lat.is_some_and(|b| at.abs() > 0.7 * b)
