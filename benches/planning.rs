@@ -46,6 +46,25 @@ fn benches(c: &mut Criterion) {
     c.bench_function("plan_3_primitives_151_samples_simple", |b| {
         b.iter(|| plan::plan(black_box(&sc), &lib, JoinMode::Simple).unwrap())
     });
+
+    // Issue 4: an optimised two-primitive plan, 101 samples, acceleration-norm limit (the
+    // shipped high-speed Table 2 scenario: lane change then lane keeping, limit 1.5 m/s^2).
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/table2_high_speed.toml");
+    let opt = Scenario::load(&path).unwrap();
+    let (p, _) = plan::plan_optimised(&opt, &lib).unwrap();
+    let r = p.optimiser.as_ref().unwrap();
+    eprintln!(
+        "optimised plan: {} samples, {} outer iterations, {} solves, {} cones, setup {:.3} ms, solve {:.3} ms",
+        p.samples.len(),
+        r.outer_iterations,
+        r.solves,
+        r.cones,
+        r.setup_time * 1e3,
+        r.solve_time * 1e3
+    );
+    c.bench_function("plan_2_primitives_101_samples_optimised", |b| {
+        b.iter(|| plan::plan_optimised(black_box(&opt), &lib).unwrap())
+    });
 }
 
 criterion_group!(group, benches);

@@ -61,7 +61,7 @@ impl Default for OptimiseSettings {
             margin: 0.98,
             trust: 0.5,
             max_outer: 20,
-            angle_tol: 1e-7,
+            angle_tol: 1e-6,
             time_limit: 1.0,
         }
     }
@@ -318,6 +318,7 @@ fn solve(
     samples: &[usize],
     bound: Option<f64>,
     extra: &Extra,
+    boxed: &[usize],
     time_limit: f64,
 ) -> Result<(Vec<f64>, SolverStatus, f64), OptimiseError> {
     let n = map.n;
@@ -348,7 +349,7 @@ fn solve(
     let (mut ai, mut aj, mut av) = (vec![], vec![], vec![]);
     let mut b = vec![];
     let mut row = 0;
-    for col in 0..n {
+    for &col in boxed {
         if obj.hi[col].is_finite() {
             ai.push(row);
             aj.push(col);
@@ -429,6 +430,11 @@ fn solve(
         .verbose(false)
         .time_limit(time_limit)
         .max_iter(200)
+        // The planner keeps a 2 % margin inside every limit and the checker has the final
+        // word, so 1e-7 is ample and saves iterations.
+        .tol_gap_abs(1e-7)
+        .tol_gap_rel(1e-7)
+        .tol_feas(1e-7)
         .build()
         .map_err(|e| OptimiseError::Solver {
             status: format!("settings: {e:?}"),
@@ -538,6 +544,8 @@ pub fn optimise(
     let lat = limits.lat.map(|v| v * st.margin);
     let jerk = limits.jerk.map(|v| v * st.margin);
     let mut active_ll: Vec<usize> = vec![];
+    // Trust-region bounds in the program: added when crossed (they rarely bind).
+    let mut active_box: Vec<usize> = vec![];
     let mut active_jerk: Vec<usize> = vec![];
     let mut deltas = joined.deltas.clone();
     let mut current: Vec<Entry> = entries.to_vec();
@@ -558,6 +566,7 @@ pub fn optimise(
         let map = sequence::affine(start, &current, &deltas, dt, join, integrator)
             .map_err(OptimiseError::Join)?;
         let obj = objective(&map, entries, targets, start.vel, dt, st);
+        let all_cols: Vec<usize> = (0..map.n).collect();
         report.setup_time += t_setup.elapsed().as_secs_f64();
         // Screen: start with the samples near or over the limit at the current theta.
         let theta0 = sequence::theta_of(&current);
@@ -641,6 +650,7 @@ pub fn optimise(
                 &active,
                 Some(bound),
                 &extra,
+                &active_box,
                 st.time_limit,
             )?;
             report.solves += 1;
@@ -657,6 +667,7 @@ pub fn optimise(
                         &active,
                         Some(bound),
                         e,
+                        &all_cols,
                         st.time_limit,
                     )?;
                     Ok(infeasible_status(s))
@@ -695,6 +706,7 @@ pub fn optimise(
                     &all,
                     None,
                     &Extra::default(),
+                    &all_cols,
                     st.time_limit,
                 )?;
                 let (smallest, at) = if status_ok(s2) {
@@ -727,6 +739,15 @@ pub fn optimise(
             for (c, &a) in norms.iter().enumerate() {
                 if a > bound * (1.0 + 1e-9) && !active.contains(&c) {
                     active.push(c);
+                    added = true;
+                }
+            }
+            // The trust region: add every bound theta crosses.
+            for col in 0..map.n {
+                if (theta[col] < obj.lo[col] - 1e-9 || theta[col] > obj.hi[col] + 1e-9)
+                    && !active_box.contains(&col)
+                {
+                    active_box.push(col);
                     added = true;
                 }
             }
