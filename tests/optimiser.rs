@@ -19,7 +19,10 @@ fn shipped() -> Library {
 #[test]
 fn table2_with_the_optimiser() {
     let lib = shipped();
-    for (file, target_ratio) in [("table2_high_speed.toml", Some(0.10)), ("table2_low_speed.toml", None)] {
+    for (file, target_ratio) in [
+        ("table2_high_speed.toml", Some(0.10)),
+        ("table2_low_speed.toml", None),
+    ] {
         let sc = Scenario::load(&root().join("scenarios").join(file)).unwrap();
         let simple = plan::plan(&sc, &lib, JoinMode::Simple).unwrap();
         let (opt, proposed) = plan::plan_optimised(&sc, &lib).unwrap();
@@ -28,11 +31,20 @@ fn table2_with_the_optimiser() {
             assert!(*d <= 0.35, "{file}: target deviation {d} m");
         }
         let ratio = opt.metrics.a_max_join / simple.metrics.a_max_join;
-        assert!(opt.metrics.a_max_join < proposed.metrics.a_max_join, "{file}: no better than the paper's joining");
+        assert!(
+            opt.metrics.a_max_join < proposed.metrics.a_max_join,
+            "{file}: no better than the paper's joining"
+        );
         if let Some(r) = target_ratio {
-            assert!(ratio <= r, "{file}: optimised / simple a_max near the join {ratio}");
+            assert!(
+                ratio <= r,
+                "{file}: optimised / simple a_max near the join {ratio}"
+            );
         }
-        eprintln!("{file}: optimised/simple {ratio:.3}, proposed/simple {:.3}", proposed.metrics.a_max_join / simple.metrics.a_max_join);
+        eprintln!(
+            "{file}: optimised/simple {ratio:.3}, proposed/simple {:.3}",
+            proposed.metrics.a_max_join / simple.metrics.a_max_join
+        );
     }
 }
 
@@ -42,12 +54,22 @@ fn infeasible_limits_name_the_smallest_feasible_one() {
     let mut sc = Scenario::load(&root().join("scenarios/table2_low_speed.toml")).unwrap();
     sc.limits.as_mut().unwrap().accel = 0.6;
     let e = plan::plan(&sc, &lib, JoinMode::Optimised).unwrap_err();
-    let PlanError::Optimise(OptimiseError::Infeasible { limit, smallest: Some(s), at: Some(t), .. }) = &e else {
+    let PlanError::Optimise(OptimiseError::Infeasible {
+        limit,
+        smallest: Some(s),
+        at: Some(t),
+        ..
+    }) = &e
+    else {
         panic!("expected the infeasible error, got {e}");
     };
     assert_eq!(*limit, "accel");
     assert!(*s > 0.6 && t.is_finite(), "{e}");
-    assert!(e.to_string().contains("smallest feasible acceleration limit"), "{e}");
+    assert!(
+        e.to_string()
+            .contains("smallest feasible acceleration limit"),
+        "{e}"
+    );
     // Just above the reported limit a plan exists and complies.
     sc.limits.as_mut().unwrap().accel = s * 1.05;
     let p = plan::plan(&sc, &lib, JoinMode::Optimised).unwrap();
@@ -70,35 +92,75 @@ fn longitudinal_and_lateral_limits_are_kept() {
     sc.limits.as_mut().unwrap().lon = Some(0.8);
     let p = plan::plan(&sc, &lib, JoinMode::Optimised).unwrap();
     assert!(p.compliance.as_ref().unwrap().compliant);
-    assert!(p.metrics.a_lon_max <= 0.8 * (1.0 + 1e-6), "{}", p.metrics.a_lon_max);
+    assert!(
+        p.metrics.a_lon_max <= 0.8 * (1.0 + 1e-6),
+        "{}",
+        p.metrics.a_lon_max
+    );
 }
 
 #[test]
 fn check_command_exit_statuses() {
     let dir = std::env::temp_dir().join(format!("primo-check-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let run = |args: &[&str]| Command::new(env!("CARGO_BIN_EXE_primo")).args(args).current_dir(root()).output().unwrap();
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_primo"))
+            .args(args)
+            .current_dir(root())
+            .output()
+            .unwrap()
+    };
     let (good, bad) = (dir.join("good.csv"), dir.join("bad.csv"));
     let sc = "scenarios/turn_then_lane_change.toml";
-    assert!(run(&["plan", sc, "--out", good.to_str().unwrap()]).status.success());
-    assert!(run(&["plan", sc, "--no-optimise", "--out", bad.to_str().unwrap()]).status.success());
+    assert!(run(&["plan", sc, "--out", good.to_str().unwrap()])
+        .status
+        .success());
+    assert!(
+        run(&["plan", sc, "--no-optimise", "--out", bad.to_str().unwrap()])
+            .status
+            .success()
+    );
     let out = run(&["check", good.to_str().unwrap(), "--scenario", sc]);
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stdout));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
     let out = run(&["--json", "check", bad.to_str().unwrap(), "--scenario", sc]);
     assert_eq!(out.status.code(), Some(1));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["compliant"], false);
     assert_eq!(v["violations"][0]["limit"], "accel");
     // The start velocity from --v0 gives the same verdict.
-    let out = run(&["check", bad.to_str().unwrap(), "--accel", "4", "--v0", "6.6,0"]);
+    let out = run(&[
+        "check",
+        bad.to_str().unwrap(),
+        "--accel",
+        "4",
+        "--v0",
+        "6.6,0",
+    ]);
     assert_eq!(out.status.code(), Some(1));
     for args in [
         vec!["check", bad.to_str().unwrap(), "--accel", "4"],
         vec!["check", "/nonexistent.csv", "--accel", "4", "--v0", "1,0"],
         vec!["check", "Cargo.toml", "--accel", "4", "--v0", "1,0"],
-        vec!["check", good.to_str().unwrap(), "--accel", "-1", "--v0", "1,0"],
+        vec![
+            "check",
+            good.to_str().unwrap(),
+            "--accel",
+            "-1",
+            "--v0",
+            "1,0",
+        ],
     ] {
         let out = run(&args);
-        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+        assert_eq!(
+            out.status.code(),
+            Some(2),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
     }
 }
