@@ -743,9 +743,8 @@ pub fn optimise(
                 }
             }
             // The trust region: add every bound theta crosses.
-            for col in 0..map.n {
-                if (theta[col] < obj.lo[col] - 1e-9 || theta[col] > obj.hi[col] + 1e-9)
-                    && !active_box.contains(&col)
+            for (col, &v) in theta.iter().enumerate().take(map.n) {
+                if (v < obj.lo[col] - 1e-9 || v > obj.hi[col] + 1e-9) && !active_box.contains(&col)
                 {
                     active_box.push(col);
                     added = true;
