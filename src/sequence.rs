@@ -599,6 +599,24 @@ fn system(
     }
 }
 
+impl System {
+    /// Integrates every channel at the output times; the goal function's knots are the kinks.
+    fn run(&mut self, integrator: &Integrator) -> Response {
+        let mut resp = Response::default();
+        let kinks = self.input.knots_t.clone();
+        integrator.run(
+            self.alpha,
+            &self.init,
+            &self.times,
+            &kinks,
+            &self.steps,
+            &mut self.input,
+            &mut resp,
+        );
+        resp
+    }
+}
+
 fn combined_rows(e: &Entry) -> Vec<Vec<f64>> {
     let combine = |w: &[Vec<f64>], s: &[f64]| -> Vec<f64> {
         let mut out = vec![0.0; e.ty.model.kernels()];
@@ -660,17 +678,7 @@ pub fn join(
         GoalChannels::Combined,
         combined_rows,
     );
-    let mut resp = Response::default();
-    let kinks = sys.input.knots_t.clone();
-    integrator.run(
-        sys.alpha,
-        &sys.init,
-        &sys.times,
-        &kinks,
-        &sys.steps,
-        &mut sys.input,
-        &mut resp,
-    );
+    let resp = sys.run(integrator);
     let join_idx: Vec<usize> = sys.t0.iter().map(|&t| (t / h).round() as usize).collect();
     let mut deltas: Vec<f64> = (0..kk)
         .map(|k| {
@@ -815,17 +823,7 @@ pub fn affine(
                 .collect()
         },
     );
-    let mut resp = Response::default();
-    let kinks = sys.input.knots_t.clone();
-    integrator.run(
-        sys.alpha,
-        &sys.init,
-        &sys.times,
-        &kinks,
-        &sys.steps,
-        &mut sys.input,
-        &mut resp,
-    );
+    let resp = sys.run(integrator);
     let mut offsets = vec![];
     let mut n = 0;
     for e in entries {

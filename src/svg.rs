@@ -77,7 +77,7 @@ fn axes(out: &mut String, f: &Frame, xlabel: &str, ylabel: &str) {
     );
 }
 
-/// Obstacle outlines in the scenario frame at time `t` (static ones at their place).
+/// An obstacle's outline in the scenario frame, as given (a moving obstacle in its own frame).
 fn outline(o: &Obstacle) -> Vec<(f64, f64)> {
     match o {
         Obstacle::Box {
