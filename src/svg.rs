@@ -34,11 +34,12 @@ fn polyline(out: &mut String, f: &Frame, pts: impl Iterator<Item = (f64, f64)>, 
     let d: Vec<String> = pts
         .map(|(x, y)| format!("{:.2},{:.2}", f.x(x), f.y(y)))
         .collect();
-    let _ = writeln!(
-        out,
-        r#"<polyline fill="none" {style} points="{}"/>"#,
-        d.join(" ")
-    );
+    let fill = if style.contains("fill=") {
+        ""
+    } else {
+        r#"fill="none" "#
+    };
+    let _ = writeln!(out, r#"<polyline {fill}{style} points="{}"/>"#, d.join(" "));
 }
 
 fn axes(out: &mut String, f: &Frame, xlabel: &str, ylabel: &str) {
@@ -108,6 +109,33 @@ fn outline(o: &Obstacle) -> Vec<(f64, f64)> {
     }
 }
 
+/// An obstacle's outlines in the scenario frame: once for a static one, at up to 8 poses of
+/// its trajectory (first and last included) for a moving one.
+fn placed(o: &Obstacle) -> Vec<Vec<(f64, f64)>> {
+    let shape = outline(o);
+    let traj = o.trajectory();
+    if traj.is_empty() {
+        return vec![shape];
+    }
+    let n = traj.len();
+    let picks: Vec<usize> = if n <= 8 {
+        (0..n).collect()
+    } else {
+        (0..8).map(|k| k * (n - 1) / 7).collect()
+    };
+    picks
+        .into_iter()
+        .map(|i| {
+            let [_, px, py, ph] = traj[i];
+            let (c, s) = (ph.cos(), ph.sin());
+            shape
+                .iter()
+                .map(|(x, y)| (px + c * x - s * y, py + s * x + c * y))
+                .collect()
+        })
+        .collect()
+}
+
 /// The SVG picture of a plan of `scenario`.
 pub fn picture(scenario: &Scenario, plan: &Plan) -> String {
     let mut out = String::new();
@@ -123,7 +151,7 @@ pub fn picture(scenario: &Scenario, plan: &Plan) -> String {
     xs.extend(plan.targets.iter().map(|t| t[0]));
     ys.extend(plan.targets.iter().map(|t| t[1]));
     for o in &scenario.obstacles {
-        for (x, y) in outline(o) {
+        for (x, y) in placed(o).into_iter().flatten() {
             xs.push(x);
             ys.push(y);
         }
@@ -162,12 +190,18 @@ pub fn picture(scenario: &Scenario, plan: &Plan) -> String {
         &format!("y (m): path ({:?} joining), targets", plan.join),
     );
     for o in &scenario.obstacles {
-        let style = if matches!(o, Obstacle::Polyline { .. }) {
-            r##"stroke="#555" stroke-width="2""##
-        } else {
-            r##"stroke="#a33" fill="#f3d0d0""##
+        let moving = !o.trajectory().is_empty();
+        let style = match (o, moving) {
+            (Obstacle::Polyline { .. }, _) => r##"stroke="#555" stroke-width="2""##,
+            (_, false) => r##"stroke="#a33" fill="#f3d0d0""##,
+            // A moving obstacle: ghosted at its poses.
+            (_, true) => {
+                r##"stroke="#a33" stroke-opacity="0.5" fill="#f3d0d0" fill-opacity="0.25""##
+            }
         };
-        polyline(&mut out, &f, outline(o).into_iter(), style);
+        for shape in placed(o) {
+            polyline(&mut out, &f, shape.into_iter(), style);
+        }
     }
     polyline(
         &mut out,
@@ -209,10 +243,16 @@ pub fn picture(scenario: &Scenario, plan: &Plan) -> String {
         plan.samples.iter().map(|s| (s.t, s.speed)),
         r##"stroke="#1f5fbf" stroke-width="2""##,
     );
-    let acc: Vec<(f64, f64)> = plan
-        .samples
+    // The accelerations the limits apply to: the checker's second differences of the output
+    // positions (the first sample with the start velocity), not the model's own.
+    let st = &scenario.start;
+    let v0 = [st.speed * st.heading.cos(), st.speed * st.heading.sin()];
+    let judged = crate::check::accelerations(&plan.points(), plan.dt, v0);
+    let acc: Vec<(f64, f64)> = judged
+        .t
         .iter()
-        .map(|s| (s.t, s.ax.hypot(s.ay)))
+        .zip(&judged.a)
+        .map(|(&t, a)| (t, a[0].hypot(a[1])))
         .collect();
     let limit = scenario.limits.map(|l| l.accel);
     let amax = acc
@@ -235,7 +275,7 @@ pub fn picture(scenario: &Scenario, plan: &Plan) -> String {
         &mut out,
         &f3,
         "t (s)",
-        "|a| (m/s^2), lon and lat dashed; limit in red",
+        "|a| from second differences (m/s^2), lon and lat dashed; limit in red",
     );
     polyline(
         &mut out,
@@ -246,13 +286,13 @@ pub fn picture(scenario: &Scenario, plan: &Plan) -> String {
     polyline(
         &mut out,
         &f3,
-        plan.samples.iter().map(|s| (s.t, s.a_lon.abs())),
+        judged.t.iter().zip(&judged.lon).map(|(&t, v)| (t, v.abs())),
         r##"stroke="#3a3" stroke-dasharray="4 3""##,
     );
     polyline(
         &mut out,
         &f3,
-        plan.samples.iter().map(|s| (s.t, s.a_lat.abs())),
+        judged.t.iter().zip(&judged.lat).map(|(&t, v)| (t, v.abs())),
         r##"stroke="#a3a" stroke-dasharray="4 3""##,
     );
     if let Some(l) = limit {

@@ -299,7 +299,21 @@ fn plan_command_writes_samples_summary_and_picture() {
         assert_eq!(table.number(r, 1).unwrap(), s.x);
         assert_eq!(table.number(r, 10).unwrap(), s.a_lat);
     }
-    assert!(std::fs::read_to_string(&svg).unwrap().starts_with("<svg"));
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"));
+    // Well-formed enough for a viewer: no element repeats an attribute.
+    for element in text.split('<').skip(1) {
+        let head = element.split('>').next().unwrap();
+        let mut names: Vec<&str> = head
+            .split_whitespace()
+            .skip(1)
+            .filter_map(|a| a.split_once('=').map(|(n, _)| n))
+            .collect();
+        let n = names.len();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), n, "repeated attribute in <{head}>");
+    }
     let out = run(&[
         "plan",
         "scenarios/double_lane_change.toml",
