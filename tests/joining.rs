@@ -347,7 +347,22 @@ fn the_documented_example_is_a_valid_scenario() {
     let sc = Scenario::from_toml("docs/scenario.md", &doc[start..end]).unwrap();
     assert_eq!(sc.sequence.len(), 2);
     assert_eq!(sc.obstacles.len(), 5);
-    // It plans with the shipped library.
+    // It plans with the shipped library, and its picture draws the obstacles once each (the
+    // moving one at its two poses) with no attribute repeated.
     let p = plan::plan(&sc, &shipped(), JoinMode::Proposed).unwrap();
     assert!(p.compliance.is_some());
+    let svg = primo::svg::picture(&sc, &p);
+    assert_eq!(svg.matches("fill=\"#f3d0d0\"").count(), 3 + 2);
+    for element in svg.split('<').skip(1) {
+        let head = element.split('>').next().unwrap();
+        let mut names: Vec<&str> = head
+            .split_whitespace()
+            .skip(1)
+            .filter_map(|a| a.split_once('=').map(|(n, _)| n))
+            .collect();
+        let n = names.len();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), n, "repeated attribute in <{head}>");
+    }
 }
