@@ -12,6 +12,10 @@ use std::path::{Path, PathBuf};
 /// The longest primitive duration a scenario accepts, s.
 pub const MAX_DURATION: f64 = 120.0;
 
+/// The shortest output interval a scenario accepts, s (with [`MAX_DURATION`] it bounds a
+/// plan's samples).
+pub const MIN_DT: f64 = 0.001;
+
 fn default_dt() -> f64 {
     0.1
 }
@@ -397,10 +401,13 @@ impl Scenario {
     /// Checks every value; the error names the key path and what is expected.
     pub fn validate(&self) -> Result<(), Invalid> {
         positive(vec![N("dt")], self.dt, "the output interval in seconds")?;
-        if self.dt > 1.0 {
+        if !(MIN_DT..=1.0).contains(&self.dt) {
             return Err(Invalid {
                 path: vec![N("dt")],
-                problem: format!("{} s: expected an output interval of at most 1 s", self.dt),
+                problem: format!(
+                    "{} s: expected an output interval between {MIN_DT} s and 1 s",
+                    self.dt
+                ),
             });
         }
         let s = &self.start;

@@ -219,6 +219,7 @@ fn scenario_errors_name_the_key_and_line() {
         (GOOD.replace("target = [140.0, 3.5]", "target = [60.0, 3.5]"), "zero-length segment"),
         (GOOD.replace("speed = 15.0", "speed = -1.0"), "s.toml:7: start.speed"),
         (GOOD.replace("dt = 0.1", "dt = 0"), "s.toml:2: dt"),
+        (GOOD.replace("dt = 0.1", "dt = 1e-9"), "between 0.001 s and 1 s"),
         (format!("{GOOD}\n[limits]\naccel = -2.0\n"), "limits.accel"),
         (format!("{GOOD}\n[limits]\nlon = 2.0\n"), "missing field `accel`"),
         (format!("{GOOD}\n[planner]\nkernel_width = \"cubic\"\n"), "kernel_width"),
