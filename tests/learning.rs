@@ -134,6 +134,8 @@ fn shipped_types_meet_the_table1_targets() {
         "turn_left",
         "turn_right",
         "lane_keep",
+        "lane_keep_low",
+        "lane_keep_high",
     ] {
         let ty = lib.get(id).unwrap();
         assert_eq!(ty.j(), 5, "{id}: shipped with J = 5");
