@@ -694,6 +694,7 @@ fn plan_json(p: &Plan) -> serde_json::Value {
         "samples": p.samples.len(),
         "duration": p.samples.last().map(|s| s.t).unwrap_or(0.0),
         "rounded": p.rounded,
+        "collision": p.collision,
     })
 }
 
@@ -768,6 +769,15 @@ fn print_plan_summary(p: &Plan, sc: &Scenario, label: &str) {
             }
         }
         _ => println!("  limits: none given"),
+    }
+    if !sc.obstacles.is_empty() {
+        match &p.collision {
+            None => println!("  obstacles: {} checked, no contact", sc.obstacles.len()),
+            Some(h) => println!(
+                "  obstacles: touches {:?} at t = {:.2} s by {:.3} m",
+                h.obstacle, h.t, h.depth
+            ),
+        }
     }
     if let Some(r) = &p.optimiser {
         println!(

@@ -43,6 +43,7 @@
 
 pub mod check;
 pub mod cli;
+pub mod collision;
 pub mod csv;
 pub mod demo;
 pub mod dynamics;

@@ -95,6 +95,15 @@ pub enum OptimiseError {
     },
     /// Joining failed while regenerating.
     Join(sequence::JoinError),
+    /// The plan cannot avoid an obstacle within the limits.
+    Collision {
+        /// The obstacle.
+        obstacle: String,
+        /// When the plan touches it, s.
+        t: f64,
+        /// Why it cannot avoid it.
+        problem: String,
+    },
 }
 
 impl fmt::Display for OptimiseError {
@@ -130,6 +139,14 @@ impl fmt::Display for OptimiseError {
                 "the optimiser did not settle in {iterations} outer iterations: {problem}"
             ),
             OptimiseError::Join(e) => e.fmt(f),
+            OptimiseError::Collision {
+                obstacle,
+                t,
+                problem,
+            } => write!(
+                f,
+                "the plan cannot avoid obstacle {obstacle:?} at t = {t:.1} s: {problem}"
+            ),
         }
     }
 }
@@ -154,6 +171,8 @@ pub struct Report {
     pub converged: bool,
     /// The last outer iteration's largest angle change, rad.
     pub angle_change: f64,
+    /// Collision half-planes in the last program.
+    pub collision_planes: usize,
 }
 
 /// The optimised sequence.
@@ -538,12 +557,17 @@ pub fn optimise(
     join: &JoinSettings,
     st: &OptimiseSettings,
     integrator: &Integrator,
+    world: Option<&crate::collision::World>,
 ) -> Result<Optimised, OptimiseError> {
     let bound = limits.accel * st.margin;
     let lon = limits.lon.map(|v| v * st.margin);
     let lat = limits.lat.map(|v| v * st.margin);
     let jerk = limits.jerk.map(|v| v * st.margin);
     let mut active_ll: Vec<usize> = vec![];
+    // Collision half-planes: sample c must move along `away` to at least `reach`
+    // (`away . p_c >= reach`), from contacts found at earlier iterates.
+    let mut planes: Vec<(usize, [f64; 2], f64)> = vec![];
+    let mut last_hit: Option<crate::collision::Hit> = None;
     // Trust-region bounds in the program: added when crossed (they rarely bind).
     let mut active_box: Vec<usize> = vec![];
     let mut active_jerk: Vec<usize> = vec![];
@@ -557,6 +581,7 @@ pub fn optimise(
         solve_time: 0.0,
         converged: false,
         angle_change: f64::NAN,
+        collision_planes: 0,
     };
     let mut active: Vec<usize> = vec![];
     let mut last_problem = String::new();
@@ -602,6 +627,14 @@ pub fn optimise(
             linear: ll
                 .iter()
                 .flat_map(|&c| lon_lat_rows(&map, start.vel, dt, c, heads[c], lon, lat))
+                .chain(planes.iter().map(|&(c, away, reach)| {
+                    // -(away . M_c) theta <= away . p0_c - reach
+                    let n = map.n;
+                    let row: Vec<f64> = (0..n)
+                        .map(|col| -(away[0] * map.mx[c * n + col] + away[1] * map.my[c * n + col]))
+                        .collect();
+                    (row, away[0] * map.p0[c][0] + away[1] * map.p0[c][1] - reach)
+                }))
                 .collect(),
             jerk: jk.to_vec(),
             jerk_bound: jerk.unwrap_or(f64::INFINITY),
@@ -655,6 +688,18 @@ pub fn optimise(
             )?;
             report.solves += 1;
             report.solve_time += time;
+            if infeasible_status(status) && !planes.is_empty() {
+                if let Some(h) = &last_hit {
+                    return Err(OptimiseError::Collision {
+                        obstacle: h.obstacle.clone(),
+                        t: h.t,
+                        problem: format!(
+                            "every plan that clears it breaks the limits (accel {})",
+                            limits.accel
+                        ),
+                    });
+                }
+            }
             if infeasible_status(status) && !(active_ll.is_empty() && active_jerk.is_empty()) {
                 // Which limit makes it infeasible: the acceleration cones alone, or with one
                 // of the other limits.
@@ -784,9 +829,33 @@ pub fn optimise(
         let pts = out.points();
         let check = crate::plan::compliance(&pts, dt, start.vel, limits);
         report.angle_change = moved;
+        // Collisions of the exact output: a half-plane on each touching sample's position.
+        let mut colliding = false;
+        if let Some(w) = world {
+            let poses: Vec<[f64; 4]> = (0..out.t.len())
+                .map(|i| {
+                    [
+                        out.t[i],
+                        out.p[0][i],
+                        out.p[1][i],
+                        out.v[1][i].atan2(out.v[0][i]),
+                    ]
+                })
+                .collect();
+            let hits = w.contacts(&poses);
+            colliding = !hits.is_empty();
+            for (c, h) in &hits {
+                let reach = h.away[0] * pts[*c][0] + h.away[1] * pts[*c][1] + h.depth + 0.05;
+                planes.push((*c, h.away, reach));
+            }
+            if let Some((_, h)) = hits.first() {
+                last_hit = Some(h.clone());
+            }
+            report.collision_planes = planes.len();
+        }
         // Converged; or, at the cap, a plan the checker passes (the output is the exact
         // joining of its theta whatever the angles did, so only optimality is at stake).
-        if check.compliant && (moved <= st.angle_tol || outer + 1 == st.max_outer) {
+        if check.compliant && !colliding && (moved <= st.angle_tol || outer + 1 == st.max_outer) {
             report.converged = moved <= st.angle_tol;
             return Ok(Optimised {
                 joined: out,
@@ -794,7 +863,13 @@ pub fn optimise(
                 report,
             });
         }
-        last_problem = if check.compliant {
+        last_problem = if colliding {
+            let h = last_hit.as_ref().expect("colliding has a hit");
+            format!(
+                "still touches obstacle {:?} at {:.1} s by {:.3} m",
+                h.obstacle, h.t, h.depth
+            )
+        } else if check.compliant {
             format!("the angles still move by {moved:.2e} rad")
         } else {
             let v = &check.violations[0];
@@ -803,6 +878,13 @@ pub fn optimise(
                 v.limit, v.bound, v.worst, v.t
             )
         };
+    }
+    if let Some(h) = last_hit.filter(|_| last_problem.starts_with("still touches")) {
+        return Err(OptimiseError::Collision {
+            obstacle: h.obstacle,
+            t: h.t,
+            problem: format!("not cleared in {} outer iterations", st.max_outer),
+        });
     }
     Err(OptimiseError::NoConvergence {
         iterations: st.max_outer,

@@ -240,6 +240,8 @@ pub struct Plan {
     pub rounded: Vec<Rounded>,
     /// The optimiser's report (optimised plans).
     pub optimiser: Option<crate::optimise::Report>,
+    /// The first contact with an obstacle (None: collision-free, or no obstacles).
+    pub collision: Option<crate::collision::Hit>,
 }
 
 impl Plan {
@@ -254,6 +256,7 @@ struct Resolved<'a> {
     start: Start,
     entries: Vec<Entry<'a>>,
     rounded: Vec<Rounded>,
+    world: crate::collision::World,
 }
 
 fn resolve<'a>(sc: &Scenario, lib: &'a Library) -> Result<Resolved<'a>, PlanError> {
@@ -288,10 +291,29 @@ fn resolve<'a>(sc: &Scenario, lib: &'a Library) -> Result<Resolved<'a>, PlanErro
         vel: [st.speed * st.heading.cos(), st.speed * st.heading.sin()],
         heading: st.heading,
     };
+    let world = crate::collision::World::new(sc).map_err(PlanError::Scenario)?;
+    if let Some(h) = world.at(0.0, [st.x, st.y, st.heading]) {
+        let i = sc
+            .obstacles
+            .iter()
+            .position(|o| o.id() == h.obstacle)
+            .unwrap_or(0);
+        return Err(PlanError::Scenario(crate::scenario::Invalid {
+            path: vec![
+                crate::scenario::Key::Name("obstacles"),
+                crate::scenario::Key::Index(i),
+            ],
+            problem: format!(
+                "obstacle {:?} overlaps the vehicle at its start pose (by {:.2} m)",
+                h.obstacle, h.depth
+            ),
+        }));
+    }
     Ok(Resolved {
         start,
         entries,
         rounded,
+        world,
     })
 }
 
@@ -362,6 +384,12 @@ fn simple_of(sc: &Scenario, r: &Resolved, integrator: &Integrator) -> Result<Joi
 }
 
 fn finish(sc: &Scenario, r: &Resolved, joined: &Joined, mode: JoinMode) -> Plan {
+    let mut p = finish_kinematics(sc, r, joined, mode);
+    p.collision = r.world.first_contact(&crate::collision::poses(&p));
+    p
+}
+
+fn finish_kinematics(sc: &Scenario, r: &Resolved, joined: &Joined, mode: JoinMode) -> Plan {
     let pts = joined.points();
     let targets: Vec<[f64; 2]> = sc.sequence.iter().map(|e| e.target).collect();
     let metrics = check::metrics(&pts, sc.dt, r.start.vel, &joined.t0[1..], &targets);
@@ -381,6 +409,7 @@ fn finish(sc: &Scenario, r: &Resolved, joined: &Joined, mode: JoinMode) -> Plan 
         compliance,
         rounded: r.rounded.clone(),
         optimiser: None,
+        collision: None,
     }
 }
 
@@ -447,6 +476,7 @@ pub fn plan_optimised(sc: &Scenario, lib: &Library) -> Result<(Plan, Plan), Plan
         &join_settings(sc),
         &sc.optimiser,
         &integrator,
+        (!r.world.is_empty()).then_some(&r.world),
     )
     .map_err(PlanError::Optimise)?;
     let mut plan = finish(sc, &r, &opt.joined, JoinMode::Optimised);

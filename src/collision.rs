@@ -1,0 +1,394 @@
+//! Collision checks (SPEC.md §5, parry2d): the vehicle's footprint, an oriented rectangle
+//! grown by the safety margin, against the scenario's static and moving obstacles at the right
+//! time, at every output sample and between samples.
+//!
+//! Between two samples the pose is interpolated linearly and checked at sub-samples no more
+//! than [`SUBSAMPLE`] apart (in position, and in the footprint corners' motion for turning), so a
+//! contact is missed only where an obstacle's part inside the grown footprint is thinner than
+//! half that spacing. A moving obstacle exists between its first and last pose (linear
+//! interpolation of `[t, x, y, heading]`), or always with `hold`. A road boundary (polyline)
+//! collides where the footprint touches it or where the footprint's centre lies on its
+//! non-free side. A per-obstacle bounding-box test at each time is the broad phase.
+
+use crate::scenario::{Invalid, Key, Obstacle, Scenario, Side, Vehicle};
+use parry2d_f64::math::{Pose2, Vec2};
+use parry2d_f64::query;
+use parry2d_f64::shape::{Ball, ConvexPolygon, Cuboid, Polyline, Shape};
+
+/// Sample poses `(t, x, y, heading)` of a plan.
+pub fn poses(plan: &crate::plan::Plan) -> Vec<[f64; 4]> {
+    plan.samples
+        .iter()
+        .map(|s| [s.t, s.x, s.y, s.heading])
+        .collect()
+}
+use serde::Serialize;
+
+/// Largest spacing of the sub-samples between two output samples, m.
+pub const SUBSAMPLE: f64 = 0.1;
+
+enum Geometry {
+    Ball(Ball),
+    Polygon(ConvexPolygon),
+    Polyline(Polyline, Side),
+}
+
+impl Geometry {
+    fn shape(&self) -> &dyn Shape {
+        match self {
+            Geometry::Ball(s) => s,
+            Geometry::Polygon(s) => s,
+            Geometry::Polyline(s, _) => s,
+        }
+    }
+}
+
+struct Body {
+    id: String,
+    geometry: Geometry,
+    /// Pose trajectory (empty: static at the identity pose, the shape given in the scenario
+    /// frame).
+    trajectory: Vec<[f64; 4]>,
+    hold: bool,
+    /// Radius of a disc around the pose's origin that holds the shape (broad phase).
+    reach: f64,
+    /// Centre of that disc in the shape's frame.
+    centre: [f64; 2],
+}
+
+/// A contact of the footprint with an obstacle.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Hit {
+    /// Time, s.
+    pub t: f64,
+    /// The obstacle.
+    pub obstacle: String,
+    /// Penetration depth, m (0 for a footprint whose centre crossed a road boundary but that
+    /// does not overlap its line).
+    pub depth: f64,
+    /// Direction (unit, scenario frame) that moves the footprint out of the obstacle.
+    pub away: [f64; 2],
+    /// The footprint's centre at the contact.
+    pub at: [f64; 2],
+}
+
+/// The obstacles of a scenario, ready for checks.
+pub struct World {
+    bodies: Vec<Body>,
+    footprint: Cuboid,
+    half_diagonal: f64,
+    half_width: f64,
+}
+
+fn v(p: [f64; 2]) -> Vec2 {
+    Vec2::new(p[0], p[1])
+}
+
+/// The pose of a trajectory at `t` (None where the obstacle does not exist).
+fn pose_at(traj: &[[f64; 4]], hold: bool, t: f64) -> Option<[f64; 3]> {
+    let n = traj.len();
+    let first = traj[0];
+    let last = traj[n - 1];
+    if t < first[0] - 1e-9 {
+        return hold.then_some([first[1], first[2], first[3]]);
+    }
+    if t > last[0] + 1e-9 {
+        return hold.then_some([last[1], last[2], last[3]]);
+    }
+    let k = traj.partition_point(|p| p[0] <= t).clamp(1, n.max(2) - 1);
+    if n == 1 {
+        return Some([first[1], first[2], first[3]]);
+    }
+    let (a, b) = (traj[k - 1], traj[k]);
+    let w = ((t - a[0]) / (b[0] - a[0])).clamp(0.0, 1.0);
+    Some([
+        a[1] + w * (b[1] - a[1]),
+        a[2] + w * (b[2] - a[2]),
+        a[3] + w * (b[3] - a[3]),
+    ])
+}
+
+impl World {
+    /// Builds the obstacles of a scenario (validated: see [`Scenario::validate`]).
+    pub fn new(sc: &Scenario) -> Result<World, Invalid> {
+        sc.validate()?;
+        let mut bodies = vec![];
+        for (i, o) in sc.obstacles.iter().enumerate() {
+            let path = |k: &'static str| vec![Key::Name("obstacles"), Key::Index(i), Key::Name(k)];
+            let (geometry, reach, centre) = match o {
+                Obstacle::Box {
+                    center,
+                    size,
+                    heading,
+                    ..
+                } => {
+                    // A box is a polygon of its corners, so that centre and heading apply.
+                    let (c, s) = (heading.cos(), heading.sin());
+                    let (hl, hw) = (size[0] / 2.0, size[1] / 2.0);
+                    let pts: Vec<Vec2> = [(hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)]
+                        .iter()
+                        .map(|(x, y)| {
+                            Vec2::new(center[0] + c * x - s * y, center[1] + s * x + c * y)
+                        })
+                        .collect();
+                    let poly = ConvexPolygon::from_convex_polyline(pts).ok_or(Invalid {
+                        path: path("size"),
+                        problem: format!("obstacle {:?}: degenerate box", o.id()),
+                    })?;
+                    (Geometry::Polygon(poly), hl.hypot(hw), *center)
+                }
+                Obstacle::Polygon { points, .. } => {
+                    let poly =
+                        ConvexPolygon::from_convex_polyline(points.iter().map(|p| v(*p)).collect())
+                            .ok_or(Invalid {
+                                path: path("points"),
+                                problem: format!("obstacle {:?}: degenerate polygon", o.id()),
+                            })?;
+                    let n = points.len() as f64;
+                    let c = [
+                        points.iter().map(|p| p[0]).sum::<f64>() / n,
+                        points.iter().map(|p| p[1]).sum::<f64>() / n,
+                    ];
+                    let r = points
+                        .iter()
+                        .map(|p| (p[0] - c[0]).hypot(p[1] - c[1]))
+                        .fold(0.0, f64::max);
+                    (Geometry::Polygon(poly), r, c)
+                }
+                Obstacle::Circle { center, radius, .. } => {
+                    // A ball is centred at its own pose: the centre is applied at query time.
+                    (Geometry::Ball(Ball::new(*radius)), *radius, *center)
+                }
+                Obstacle::Polyline {
+                    points, free_side, ..
+                } => {
+                    let pl = Polyline::new(points.iter().map(|p| v(*p)).collect(), None);
+                    (
+                        Geometry::Polyline(pl, *free_side),
+                        f64::INFINITY,
+                        [0.0, 0.0],
+                    )
+                }
+            };
+            bodies.push(Body {
+                id: o.id().to_string(),
+                geometry,
+                trajectory: o.trajectory().to_vec(),
+                hold: match o {
+                    Obstacle::Box { hold, .. }
+                    | Obstacle::Polygon { hold, .. }
+                    | Obstacle::Circle { hold, .. }
+                    | Obstacle::Polyline { hold, .. } => *hold,
+                },
+                reach,
+                centre,
+            });
+        }
+        Ok(World::with_bodies(bodies, &sc.vehicle))
+    }
+
+    fn with_bodies(bodies: Vec<Body>, vehicle: &Vehicle) -> World {
+        let (hl, hw) = (
+            vehicle.length / 2.0 + vehicle.margin,
+            vehicle.width / 2.0 + vehicle.margin,
+        );
+        World {
+            bodies,
+            footprint: Cuboid::new(Vec2::new(hl, hw)),
+            half_diagonal: hl.hypot(hw),
+            half_width: hw,
+        }
+    }
+
+    /// Number of obstacles.
+    pub fn len(&self) -> usize {
+        self.bodies.len()
+    }
+
+    /// Whether there are no obstacles.
+    pub fn is_empty(&self) -> bool {
+        self.bodies.is_empty()
+    }
+
+    /// The first contact of the footprint at pose `(x, y, heading)` and time `t`, if any.
+    pub fn at(&self, t: f64, pose: [f64; 3]) -> Option<Hit> {
+        let car = Pose2::new(Vec2::new(pose[0], pose[1]), pose[2]);
+        let mut worst: Option<Hit> = None;
+        for b in &self.bodies {
+            // The obstacle's pose at t (identity for a static one).
+            let obs = if b.trajectory.is_empty() {
+                [0.0, 0.0, 0.0]
+            } else {
+                match pose_at(&b.trajectory, b.hold, t) {
+                    Some(p) => p,
+                    None => continue,
+                }
+            };
+            let op = Pose2::new(Vec2::new(obs[0], obs[1]), obs[2]);
+            // The disc centre in the scenario frame.
+            let (c, s) = (obs[2].cos(), obs[2].sin());
+            let dc = [
+                obs[0] + c * b.centre[0] - s * b.centre[1],
+                obs[1] + s * b.centre[0] + c * b.centre[1],
+            ];
+            if b.reach.is_finite()
+                && (dc[0] - pose[0]).hypot(dc[1] - pose[1]) > b.reach + self.half_diagonal
+            {
+                continue;
+            }
+            let shape_pose = match b.geometry {
+                // A ball sits at its centre.
+                Geometry::Ball(_) => Pose2::new(Vec2::new(dc[0], dc[1]), obs[2]),
+                _ => op,
+            };
+            // A boundary whose non-free side holds the centre: back across it by the centre's
+            // distance plus the footprint's half width.
+            if let Geometry::Polyline(pl, side) = &b.geometry {
+                if let Some((away, dist)) = beyond(pl, *side, &op, pose) {
+                    let h = Hit {
+                        t,
+                        obstacle: b.id.clone(),
+                        depth: dist + self.half_width,
+                        away,
+                        at: [pose[0], pose[1]],
+                    };
+                    if worst.as_ref().is_none_or(|w| h.depth > w.depth) {
+                        worst = Some(h);
+                    }
+                    continue;
+                }
+            }
+            let hit =
+                match query::contact(&car, &self.footprint, &shape_pose, b.geometry.shape(), 0.0) {
+                    Ok(Some(ct)) if ct.dist <= 0.0 => Some(Hit {
+                        t,
+                        obstacle: b.id.clone(),
+                        depth: -ct.dist,
+                        away: [-ct.normal1.x, -ct.normal1.y],
+                        at: [pose[0], pose[1]],
+                    }),
+                    _ => None,
+                };
+            if let Some(h) = hit {
+                if worst.as_ref().is_none_or(|w| h.depth > w.depth) {
+                    worst = Some(h);
+                }
+            }
+        }
+        worst
+    }
+
+    /// Every contact along sampled poses `(t, x, y, heading)`, with the index of the output
+    /// sample it belongs to (a contact between samples i-1 and i belongs to both: it is reported
+    /// at the nearer one), checking between samples at sub-samples no more than [`SUBSAMPLE`]
+    /// apart.
+    pub fn contacts(&self, poses: &[[f64; 4]]) -> Vec<(usize, Hit)> {
+        let mut out = vec![];
+        if self.bodies.is_empty() {
+            return out;
+        }
+        for (i, p) in poses.iter().enumerate() {
+            if i > 0 {
+                let q = poses[i - 1];
+                let dh = angle_diff(p[3], q[3]);
+                let travel = (p[1] - q[1]).hypot(p[2] - q[2]) + dh.abs() * self.half_diagonal;
+                let k = (travel / SUBSAMPLE).ceil().max(1.0) as usize;
+                for j in 1..k {
+                    let w = j as f64 / k as f64;
+                    let pose = [
+                        q[1] + w * (p[1] - q[1]),
+                        q[2] + w * (p[2] - q[2]),
+                        q[3] + w * dh,
+                    ];
+                    if let Some(h) = self.at(q[0] + w * (p[0] - q[0]), pose) {
+                        out.push((if w < 0.5 { i - 1 } else { i }, h));
+                    }
+                }
+            }
+            if let Some(h) = self.at(p[0], [p[1], p[2], p[3]]) {
+                out.push((i, h));
+            }
+        }
+        out
+    }
+
+    /// The first contact along sampled poses `(t, x, y, heading)`, checking between samples at
+    /// sub-samples no more than [`SUBSAMPLE`] apart.
+    pub fn first_contact(&self, poses: &[[f64; 4]]) -> Option<Hit> {
+        if self.bodies.is_empty() {
+            return None;
+        }
+        for (i, p) in poses.iter().enumerate() {
+            if i > 0 {
+                let q = poses[i - 1];
+                let dh = angle_diff(p[3], q[3]);
+                let travel = (p[1] - q[1]).hypot(p[2] - q[2]) + dh.abs() * self.half_diagonal;
+                let k = (travel / SUBSAMPLE).ceil().max(1.0) as usize;
+                for j in 1..k {
+                    let w = j as f64 / k as f64;
+                    let pose = [
+                        q[1] + w * (p[1] - q[1]),
+                        q[2] + w * (p[2] - q[2]),
+                        q[3] + w * dh,
+                    ];
+                    if let Some(h) = self.at(q[0] + w * (p[0] - q[0]), pose) {
+                        return Some(h);
+                    }
+                }
+            }
+            if let Some(h) = self.at(p[0], [p[1], p[2], p[3]]) {
+                return Some(h);
+            }
+        }
+        None
+    }
+}
+
+fn angle_diff(a: f64, b: f64) -> f64 {
+    let d = a - b;
+    d - std::f64::consts::TAU * (d / std::f64::consts::TAU).round()
+}
+
+/// Whether the footprint's centre lies on the non-free side of a boundary: the direction back
+/// to the free side when it does.
+fn beyond(
+    pl: &Polyline,
+    side: Side,
+    pose_of_line: &Pose2,
+    car: [f64; 3],
+) -> Option<([f64; 2], f64)> {
+    let verts = pl.vertices();
+    // The boundary in the scenario frame.
+    let pts: Vec<[f64; 2]> = verts
+        .iter()
+        .map(|p| {
+            let q = pose_of_line * *p;
+            [q.x, q.y]
+        })
+        .collect();
+    let mut best = (f64::INFINITY, 0.0, [0.0, 0.0]);
+    for w in pts.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let d = [b[0] - a[0], b[1] - a[1]];
+        let len2 = d[0] * d[0] + d[1] * d[1];
+        if len2 == 0.0 {
+            continue;
+        }
+        let s = (((car[0] - a[0]) * d[0] + (car[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0);
+        let c = [a[0] + s * d[0], a[1] + s * d[1]];
+        let dist = (car[0] - c[0]).hypot(car[1] - c[1]);
+        if dist < best.0 {
+            // Left of the segment: positive cross product.
+            let cross = d[0] * (car[1] - a[1]) - d[1] * (car[0] - a[0]);
+            let l = len2.sqrt();
+            let left = [-d[1] / l, d[0] / l];
+            best = (dist, cross, left);
+        }
+    }
+    let (dist, cross, left) = best;
+    match side {
+        Side::Left if cross < 0.0 => Some((left, dist)),
+        Side::Right if cross > 0.0 => Some(([-left[0], -left[1]], dist)),
+        _ => None,
+    }
+}
