@@ -178,10 +178,38 @@ pub fn metrics(
     m
 }
 
+/// Poses `(t, x, y, heading)` of a plan CSV: the `heading` column where there is one, else the
+/// direction of the central-difference velocity (one-sided at the ends).
+pub fn read_poses(path: &std::path::Path) -> Result<Vec<[f64; 4]>, String> {
+    let table = crate::csv::read(path).map_err(|e| e.to_string())?;
+    let (p, h) = positions_of(&table)?;
+    let hc = table.column("heading");
+    let t0 = table
+        .number(0, table.column("t").expect("checked"))
+        .map_err(|e| e.to_string())?;
+    let n = p.len();
+    (0..n)
+        .map(|i| {
+            let heading = match hc {
+                Some(c) => table.number(i, c).map_err(|e| e.to_string())?,
+                None => {
+                    let (a, b) = (i.saturating_sub(1), (i + 1).min(n - 1));
+                    (p[b][1] - p[a][1]).atan2(p[b][0] - p[a][0])
+                }
+            };
+            Ok([t0 + i as f64 * h, p[i][0], p[i][1], heading])
+        })
+        .collect()
+}
+
 /// Positions of a plan read from a CSV file with columns `t, x, y` (others ignored), and its
 /// sample interval. The samples must be evenly spaced in time (to 1e-9 relative).
 pub fn read_positions(path: &std::path::Path) -> Result<(Vec<[f64; 2]>, f64), String> {
     let table = crate::csv::read(path).map_err(|e| e.to_string())?;
+    positions_of(&table)
+}
+
+fn positions_of(table: &crate::csv::Table) -> Result<(Vec<[f64; 2]>, f64), String> {
     let col = |n: &str| {
         table
             .column(n)

@@ -1099,18 +1099,48 @@ fn check_cmd(cli: &Cli, a: &CheckArgs) -> Result<(), Failure> {
     }
     let (p, h) = crate::check::read_positions(&a.plan).map_err(fail)?;
     let c = plan::compliance(&p, h, v0, &limits);
+    // With a scenario that has obstacles: the collision check of the plan's poses too.
+    let mut contact = None;
+    if let Some(s) = sc.as_ref().filter(|s| !s.obstacles.is_empty()) {
+        let world = crate::collision::World::new(s).map_err(|inv| {
+            fail(format!(
+                "scenario: {}: {}",
+                crate::scenario::key_path(&inv.path),
+                inv.problem
+            ))
+        })?;
+        let poses = crate::check::read_poses(&a.plan).map_err(fail)?;
+        contact = world.first_contact(&poses);
+    }
+    if let (false, Some(hit)) = (cli.json, &contact) {
+        println!(
+            "{}: touches obstacle {:?} at t = {:.2} s (penetration {:.3} m)",
+            a.plan.display(),
+            hit.obstacle,
+            hit.t,
+            hit.depth
+        );
+    }
+    let ok = c.compliant && contact.is_none();
     if cli.json {
         println!(
             "{}",
             json!({"plan": a.plan.display().to_string(), "compliant": c.compliant,
-                   "violations": c.violations, "samples": p.len(), "dt": h})
+                   "violations": c.violations, "collision": contact,
+                   "collision_free": contact.is_none(), "samples": p.len(), "dt": h})
         );
     } else if c.compliant {
+        let obstacles = sc.as_ref().map(|s| s.obstacles.len()).unwrap_or(0);
         println!(
-            "{}: compliant ({} samples every {} s)",
+            "{}: compliant ({} samples every {} s){}",
             a.plan.display(),
             p.len(),
-            h
+            h,
+            match (obstacles, &contact) {
+                (0, _) => String::new(),
+                (n, None) => format!(", collision-free against {n} obstacles"),
+                (_, Some(_)) => String::new(),
+            }
         );
     } else {
         for v in &c.violations {
@@ -1125,11 +1155,15 @@ fn check_cmd(cli: &Cli, a: &CheckArgs) -> Result<(), Failure> {
             );
         }
     }
-    if c.compliant {
+    if ok {
         Ok(())
     } else {
         Err(Failure {
-            message: "the plan is not compliant".into(),
+            message: if c.compliant {
+                "the plan touches an obstacle".into()
+            } else {
+                "the plan is not compliant".into()
+            },
             code: 1,
         })
     }

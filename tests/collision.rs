@@ -168,7 +168,7 @@ fn dense(sc: &Scenario, p: &plan::Plan) -> Option<(f64, String)> {
 fn shipped_obstacle_scenarios_plan_collision_free() {
     let lib = Library::load(&root().join("library")).unwrap();
     let mut avoided = 0;
-    for file in ["parked_car.toml", "overtaking.toml"] {
+    for file in ["parked_car.toml", "overtaking.toml", "turn_with_kerb.toml"] {
         let sc = Scenario::load(&root().join("scenarios").join(file)).unwrap();
         let (p, before) = plan::plan_optimised(&sc, &lib).unwrap();
         assert!(p.collision.is_none(), "{file}: {:?}", p.collision);
@@ -189,9 +189,28 @@ fn shipped_obstacle_scenarios_plan_collision_free() {
         }
     }
     assert!(
-        avoided >= 1,
-        "at least one scenario needs the optimiser to avoid an obstacle"
+        avoided >= 2,
+        "scenarios that need the optimiser to avoid an obstacle: {avoided}"
     );
+}
+
+#[test]
+fn an_unavoidable_obstacle_names_itself() {
+    let lib = Library::load(&root().join("library")).unwrap();
+    let sc = Scenario::load(&root().join("scenarios/blocked_lane.toml")).unwrap();
+    let e = plan::plan(&sc, &lib, JoinMode::Optimised).unwrap_err();
+    let PlanError::Optimise(primo::optimise::OptimiseError::Collision { obstacle, t, .. }) = &e
+    else {
+        panic!("expected the collision error, got {e}");
+    };
+    assert_eq!(obstacle, "stopped_car");
+    assert!(*t > 0.0 && *t < 3.0, "{e}");
+    // With a limit that allows the swerve, the same request plans collision-free.
+    let mut easier = sc.clone();
+    easier.limits.as_mut().unwrap().accel = 6.0;
+    let (p, _) = plan::plan_optimised(&easier, &lib).unwrap();
+    assert!(p.collision.is_none());
+    assert_eq!(dense(&easier, &p), None);
 }
 
 #[test]
