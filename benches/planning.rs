@@ -65,6 +65,42 @@ fn benches(c: &mut Criterion) {
     c.bench_function("plan_2_primitives_101_samples_optimised", |b| {
         b.iter(|| plan::plan_optimised(black_box(&opt), &lib).unwrap())
     });
+
+    // Issue 5: the collision check of a 101-sample plan against 50 moving cars (in the lanes
+    // beside and behind, never touching), and an optimised plan among 20 obstacles.
+    let mut traffic = opt.clone();
+    traffic.limits = Some(primo::scenario::Limits {
+        accel: 3.0,
+        lon: None,
+        lat: None,
+        jerk: None,
+    });
+    for k in 0..50 {
+        let lane = [-3.5, 7.0, 10.5, -7.0][k % 4];
+        let x0 = -60.0 + 9.0 * k as f64;
+        let v = 8.0 + (k % 7) as f64;
+        traffic.obstacles.push(primo::scenario::Obstacle::Box {
+            id: format!("car{k}"),
+            center: [0.0, 0.0],
+            size: [4.5, 1.8],
+            heading: 0.0,
+            trajectory: vec![[0.0, x0, lane, 0.0], [12.0, x0 + 12.0 * v, lane, 0.0]],
+            hold: true,
+        });
+    }
+    let world = primo::collision::World::new(&traffic).unwrap();
+    let poses = primo::collision::poses(&p);
+    assert!(world.contacts(&poses).is_empty());
+    c.bench_function("collision_check_101_samples_50_moving", |b| {
+        b.iter(|| world.first_contact(black_box(&poses)))
+    });
+    let mut twenty = traffic.clone();
+    twenty.obstacles.truncate(20);
+    let (p20, _) = plan::plan_optimised(&twenty, &lib).unwrap();
+    assert!(p20.collision.is_none());
+    c.bench_function("plan_optimised_20_obstacles", |b| {
+        b.iter(|| plan::plan_optimised(black_box(&twenty), &lib).unwrap())
+    });
 }
 
 criterion_group!(group, benches);

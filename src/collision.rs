@@ -212,9 +212,89 @@ impl World {
 
     /// The first contact of the footprint at pose `(x, y, heading)` and time `t`, if any.
     pub fn at(&self, t: f64, pose: [f64; 3]) -> Option<Hit> {
+        self.at_among(t, pose, &mut self.bodies.iter())
+    }
+
+    /// The pose of every body at `t` (None where it does not exist).
+    fn body_poses(&self, t: f64) -> Vec<Option<[f64; 3]>> {
+        self.bodies
+            .iter()
+            .map(|b| {
+                if b.trajectory.is_empty() {
+                    Some([0.0, 0.0, 0.0])
+                } else {
+                    pose_at(&b.trajectory, b.hold, t)
+                }
+            })
+            .collect()
+    }
+
+    /// Broad phase over one interval between poses `q` and `p` (`[t, x, y, heading]`), with
+    /// the bodies' poses at both ends: the bodies that may touch the footprint at some time of
+    /// it. A body is skipped when the distance between the footprint's centre and its disc,
+    /// both moving linearly over the interval, stays above the sum of the radii (with a slack
+    /// for the disc centre's turn).
+    fn candidates<'a>(
+        &'a self,
+        q: [f64; 4],
+        p: [f64; 4],
+        at_q: &[Option<[f64; 3]>],
+        at_p: &[Option<[f64; 3]>],
+    ) -> Vec<&'a Body> {
+        let disc = |b: &Body, o: [f64; 3]| -> [f64; 2] {
+            if b.centre == [0.0, 0.0] {
+                [o[0], o[1]]
+            } else {
+                let (c, s) = (o[2].cos(), o[2].sin());
+                [
+                    o[0] + c * b.centre[0] - s * b.centre[1],
+                    o[1] + s * b.centre[0] + c * b.centre[1],
+                ]
+            }
+        };
+        self.bodies
+            .iter()
+            .enumerate()
+            .filter(|(k, b)| {
+                if !b.reach.is_finite() {
+                    return true;
+                }
+                let knot_inside = b.trajectory.iter().any(|kn| kn[0] > q[0] && kn[0] < p[0]);
+                let (Some(oq), Some(op)) = (at_q[*k], at_p[*k]) else {
+                    // It appears or vanishes within the interval: check it.
+                    return knot_inside || at_q[*k].is_some() || at_p[*k].is_some();
+                };
+                if knot_inside {
+                    return true;
+                }
+                let (dq, dp) = (disc(b, oq), disc(b, op));
+                let slack = b.centre[0].hypot(b.centre[1]) * (op[2] - oq[2]).abs() + 1e-9;
+                let r0 = [q[1] - dq[0], q[2] - dq[1]];
+                let r1 = [p[1] - dp[0], p[2] - dp[1]];
+                let d = [r1[0] - r0[0], r1[1] - r0[1]];
+                let dd = d[0] * d[0] + d[1] * d[1];
+                let u = if dd > 0.0 {
+                    (-(r0[0] * d[0] + r0[1] * d[1]) / dd).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                let (mx, my) = (r0[0] + u * d[0], r0[1] + u * d[1]);
+                let r = b.reach + self.half_diagonal + slack;
+                mx * mx + my * my <= r * r
+            })
+            .map(|(_, b)| b)
+            .collect()
+    }
+
+    fn at_among<'a>(
+        &self,
+        t: f64,
+        pose: [f64; 3],
+        bodies: &mut dyn Iterator<Item = &'a Body>,
+    ) -> Option<Hit> {
         let car = Pose2::new(Vec2::new(pose[0], pose[1]), pose[2]);
         let mut worst: Option<Hit> = None;
-        for b in &self.bodies {
+        for b in bodies {
             // The obstacle's pose at t (identity for a static one).
             let obs = if b.trajectory.is_empty() {
                 [0.0, 0.0, 0.0]
@@ -224,18 +304,24 @@ impl World {
                     None => continue,
                 }
             };
-            let op = Pose2::new(Vec2::new(obs[0], obs[1]), obs[2]);
-            // The disc centre in the scenario frame.
-            let (c, s) = (obs[2].cos(), obs[2].sin());
-            let dc = [
-                obs[0] + c * b.centre[0] - s * b.centre[1],
-                obs[1] + s * b.centre[0] + c * b.centre[1],
-            ];
-            if b.reach.is_finite()
-                && (dc[0] - pose[0]).hypot(dc[1] - pose[1]) > b.reach + self.half_diagonal
-            {
-                continue;
+            // The disc centre in the scenario frame (no rotation for a centred shape).
+            let dc = if b.centre == [0.0, 0.0] {
+                [obs[0], obs[1]]
+            } else {
+                let (c, s) = (obs[2].cos(), obs[2].sin());
+                [
+                    obs[0] + c * b.centre[0] - s * b.centre[1],
+                    obs[1] + s * b.centre[0] + c * b.centre[1],
+                ]
+            };
+            if b.reach.is_finite() {
+                let (dx, dy) = (dc[0] - pose[0], dc[1] - pose[1]);
+                let r = b.reach + self.half_diagonal;
+                if dx * dx + dy * dy > r * r {
+                    continue;
+                }
             }
+            let op = Pose2::new(Vec2::new(obs[0], obs[1]), obs[2]);
             let shape_pose = match b.geometry {
                 // A ball sits at its centre.
                 Geometry::Ball(_) => Pose2::new(Vec2::new(dc[0], dc[1]), obs[2]),
@@ -279,68 +365,64 @@ impl World {
     }
 
     /// Every contact along sampled poses `(t, x, y, heading)`, with the index of the output
-    /// sample it belongs to (a contact between samples i-1 and i belongs to both: it is reported
-    /// at the nearer one), checking between samples at sub-samples no more than [`SUBSAMPLE`]
-    /// apart.
+    /// sample it belongs to (a contact between two samples is reported at the nearer one),
+    /// checking between samples at sub-samples no more than [`SUBSAMPLE`] apart.
     pub fn contacts(&self, poses: &[[f64; 4]]) -> Vec<(usize, Hit)> {
-        let mut out = vec![];
-        if self.bodies.is_empty() {
-            return out;
-        }
-        for (i, p) in poses.iter().enumerate() {
-            if i > 0 {
-                let q = poses[i - 1];
-                let dh = angle_diff(p[3], q[3]);
-                let travel = (p[1] - q[1]).hypot(p[2] - q[2]) + dh.abs() * self.half_diagonal;
-                let k = (travel / SUBSAMPLE).ceil().max(1.0) as usize;
-                for j in 1..k {
-                    let w = j as f64 / k as f64;
-                    let pose = [
-                        q[1] + w * (p[1] - q[1]),
-                        q[2] + w * (p[2] - q[2]),
-                        q[3] + w * dh,
-                    ];
-                    if let Some(h) = self.at(q[0] + w * (p[0] - q[0]), pose) {
-                        out.push((if w < 0.5 { i - 1 } else { i }, h));
-                    }
-                }
-            }
-            if let Some(h) = self.at(p[0], [p[1], p[2], p[3]]) {
-                out.push((i, h));
-            }
-        }
-        out
+        self.scan(poses, false)
     }
 
     /// The first contact along sampled poses `(t, x, y, heading)`, checking between samples at
     /// sub-samples no more than [`SUBSAMPLE`] apart.
     pub fn first_contact(&self, poses: &[[f64; 4]]) -> Option<Hit> {
-        if self.bodies.is_empty() {
-            return None;
+        self.scan(poses, true).into_iter().next().map(|(_, h)| h)
+    }
+
+    fn scan(&self, poses: &[[f64; 4]], first_only: bool) -> Vec<(usize, Hit)> {
+        let mut out = vec![];
+        if self.bodies.is_empty() || poses.is_empty() {
+            return out;
         }
-        for (i, p) in poses.iter().enumerate() {
-            if i > 0 {
-                let q = poses[i - 1];
-                let dh = angle_diff(p[3], q[3]);
-                let travel = (p[1] - q[1]).hypot(p[2] - q[2]) + dh.abs() * self.half_diagonal;
-                let k = (travel / SUBSAMPLE).ceil().max(1.0) as usize;
-                for j in 1..k {
-                    let w = j as f64 / k as f64;
-                    let pose = [
-                        q[1] + w * (p[1] - q[1]),
-                        q[2] + w * (p[2] - q[2]),
-                        q[3] + w * dh,
-                    ];
-                    if let Some(h) = self.at(q[0] + w * (p[0] - q[0]), pose) {
-                        return Some(h);
+        let p0 = poses[0];
+        if let Some(h) = self.at(p0[0], [p0[1], p0[2], p0[3]]) {
+            out.push((0, h));
+            if first_only {
+                return out;
+            }
+        }
+        let mut at_q = self.body_poses(p0[0]);
+        for i in 1..poses.len() {
+            let (q, p) = (poses[i - 1], poses[i]);
+            let at_p = self.body_poses(p[0]);
+            let near = self.candidates(q, p, &at_q, &at_p);
+            at_q = at_p;
+            if near.is_empty() {
+                continue;
+            }
+            let dh = angle_diff(p[3], q[3]);
+            let travel = (p[1] - q[1]).hypot(p[2] - q[2]) + dh.abs() * self.half_diagonal;
+            let k = (travel / SUBSAMPLE).ceil().max(1.0) as usize;
+            // Sub-samples j = 1..k-1 between the samples, and j = k: the sample itself.
+            for j in 1..=k {
+                let w = j as f64 / k as f64;
+                let pose = [
+                    q[1] + w * (p[1] - q[1]),
+                    q[2] + w * (p[2] - q[2]),
+                    q[3] + w * dh,
+                ];
+                let t = if j == k {
+                    p[0]
+                } else {
+                    q[0] + w * (p[0] - q[0])
+                };
+                if let Some(h) = self.at_among(t, pose, &mut near.iter().copied()) {
+                    out.push((if w < 0.5 { i - 1 } else { i }, h));
+                    if first_only {
+                        return out;
                     }
                 }
             }
-            if let Some(h) = self.at(p[0], [p[1], p[2], p[3]]) {
-                return Some(h);
-            }
         }
-        None
+        out
     }
 }
 

@@ -117,8 +117,8 @@ fn velocity_jump(p: &[[f64; 2]], h: f64, tj: f64) -> f64 {
 fn velocity_is_continuous_at_every_join_and_angles_are_the_courses() {
     let lib = shipped();
     // The joining scenarios of issue 3. (The criterion compares with the simple joining's jump;
-    // where that jump is no larger than ordinary driving's velocity change over 0.1 s, as in
-    // turn_with_kerb, whose types' speeds fit, a ratio says nothing about continuity.)
+    // where that jump is only about twice ordinary driving's velocity change over 0.1 s, as in
+    // turn_with_kerb, whose types' speeds nearly fit, the ratio says little about continuity.)
     let joining = [
         "table2_low_speed.toml",
         "table2_high_speed.toml",
