@@ -286,11 +286,11 @@ impl World {
             .collect()
     }
 
-    fn at_among<'a>(
+    fn at_among(
         &self,
         t: f64,
         pose: [f64; 3],
-        bodies: &mut dyn Iterator<Item = &'a Body>,
+        bodies: &mut dyn Iterator<Item = &Body>,
     ) -> Option<Hit> {
         let car = Pose2::new(Vec2::new(pose[0], pose[1]), pose[2]);
         let mut worst: Option<Hit> = None;
