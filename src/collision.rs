@@ -116,26 +116,19 @@ impl World {
         for (i, o) in sc.obstacles.iter().enumerate() {
             let path = |k: &'static str| vec![Key::Name("obstacles"), Key::Index(i), Key::Name(k)];
             let (geometry, reach, centre) = match o {
-                Obstacle::Box {
-                    center,
-                    size,
-                    heading,
-                    ..
-                } => {
+                Obstacle::Box { center, size, .. } => {
                     // A box is a polygon of its corners, so that centre and heading apply.
-                    let (c, s) = (heading.cos(), heading.sin());
-                    let (hl, hw) = (size[0] / 2.0, size[1] / 2.0);
-                    let pts: Vec<Vec2> = [(hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)]
-                        .iter()
-                        .map(|(x, y)| {
-                            Vec2::new(center[0] + c * x - s * y, center[1] + s * x + c * y)
-                        })
-                        .collect();
+                    let corners = o.box_corners().expect("a box has corners");
+                    let pts: Vec<Vec2> = corners.iter().map(|p| v(*p)).collect();
                     let poly = ConvexPolygon::from_convex_polyline(pts).ok_or(Invalid {
                         path: path("size"),
                         problem: format!("obstacle {:?}: degenerate box", o.id()),
                     })?;
-                    (Geometry::Polygon(poly), hl.hypot(hw), *center)
+                    (
+                        Geometry::Polygon(poly),
+                        (size[0] / 2.0).hypot(size[1] / 2.0),
+                        *center,
+                    )
                 }
                 Obstacle::Polygon { points, .. } => {
                     let poly =
@@ -174,12 +167,7 @@ impl World {
                 id: o.id().to_string(),
                 geometry,
                 trajectory: o.trajectory().to_vec(),
-                hold: match o {
-                    Obstacle::Box { hold, .. }
-                    | Obstacle::Polygon { hold, .. }
-                    | Obstacle::Circle { hold, .. }
-                    | Obstacle::Polyline { hold, .. } => *hold,
-                },
+                hold: o.hold(),
                 reach,
                 centre,
             });

@@ -250,6 +250,36 @@ impl Obstacle {
         }
     }
 
+    /// Whether it is kept at its end poses before and after its trajectory.
+    pub fn hold(&self) -> bool {
+        match self {
+            Obstacle::Box { hold, .. }
+            | Obstacle::Polygon { hold, .. }
+            | Obstacle::Circle { hold, .. }
+            | Obstacle::Polyline { hold, .. } => *hold,
+        }
+    }
+
+    /// The corners of a box (counter-clockwise, in the frame its `center` is given in); `None`
+    /// for the other shapes.
+    pub fn box_corners(&self) -> Option<[[f64; 2]; 4]> {
+        let Obstacle::Box {
+            center,
+            size,
+            heading,
+            ..
+        } = self
+        else {
+            return None;
+        };
+        let (c, s) = (heading.cos(), heading.sin());
+        let (hl, hw) = (size[0] / 2.0, size[1] / 2.0);
+        Some(
+            [(hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)]
+                .map(|(x, y)| [center[0] + c * x - s * y, center[1] + s * x + c * y]),
+        )
+    }
+
     /// Its pose trajectory (empty when static).
     pub fn trajectory(&self) -> &[[f64; 4]] {
         match self {

@@ -81,18 +81,9 @@ fn axes(out: &mut String, f: &Frame, xlabel: &str, ylabel: &str) {
 /// An obstacle's outline in the scenario frame, as given (a moving obstacle in its own frame).
 fn outline(o: &Obstacle) -> Vec<(f64, f64)> {
     match o {
-        Obstacle::Box {
-            center,
-            size,
-            heading,
-            ..
-        } => {
-            let (c, s) = (heading.cos(), heading.sin());
-            let (hl, hw) = (size[0] / 2.0, size[1] / 2.0);
-            [(hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw), (hl, hw)]
-                .iter()
-                .map(|(x, y)| (center[0] + c * x - s * y, center[1] + s * x + c * y))
-                .collect()
+        Obstacle::Box { .. } => {
+            let c = o.box_corners().expect("a box has corners");
+            c.iter().chain(&c[..1]).map(|p| (p[0], p[1])).collect()
         }
         Obstacle::Polygon { points, .. } => {
             let mut v: Vec<(f64, f64)> = points.iter().map(|p| (p[0], p[1])).collect();
