@@ -14,67 +14,63 @@
 //! responses at once (both axes, or one response per basis shape) integrates them together so
 //! that the input is evaluated once per quadrature point.
 
-/// Gauss–Legendre nodes and weights on `[-1, 1]` for 2 to 6 points (positive half and centre).
-fn gauss_legendre(points: usize) -> (&'static [f64], &'static [f64]) {
+/// Gauss–Lobatto nodes and weights on `[-1, 1]` for 3 to 7 points, both ends included: a step
+/// shares its first node with the previous step's last, so `n` points cost `n - 1` input
+/// evaluations (as many as Gauss–Legendre with `n - 1` points, of the same degree `2n - 3`), and
+/// the input at every node, output times included, comes for free.
+fn gauss_lobatto(points: usize) -> (&'static [f64], &'static [f64]) {
     match points {
-        2 => (
-            &[-0.577_350_269_189_625_8, 0.577_350_269_189_625_8],
-            &[1.0, 1.0],
-        ),
-        3 => (
-            &[-0.774_596_669_241_483_4, 0.0, 0.774_596_669_241_483_4],
-            &[
-                0.555_555_555_555_555_6,
-                0.888_888_888_888_889,
-                0.555_555_555_555_555_6,
-            ],
-        ),
+        3 => (&[-1.0, 0.0, 1.0], &[1.0 / 3.0, 4.0 / 3.0, 1.0 / 3.0]),
         4 => (
-            &[
-                -0.861_136_311_594_052_6,
-                -0.339_981_043_584_856_3,
-                0.339_981_043_584_856_3,
-                0.861_136_311_594_052_6,
-            ],
-            &[
-                0.347_854_845_137_453_8,
-                0.652_145_154_862_546_1,
-                0.652_145_154_862_546_1,
-                0.347_854_845_137_453_8,
-            ],
+            &[-1.0, -0.447_213_595_499_958, 0.447_213_595_499_958, 1.0],
+            &[1.0 / 6.0, 5.0 / 6.0, 5.0 / 6.0, 1.0 / 6.0],
         ),
         5 => (
             &[
-                -0.906_179_845_938_664,
-                -0.538_469_310_105_683_1,
+                -1.0,
+                -0.654_653_670_707_977_1,
                 0.0,
-                0.538_469_310_105_683_1,
-                0.906_179_845_938_664,
+                0.654_653_670_707_977_1,
+                1.0,
+            ],
+            &[0.1, 49.0 / 90.0, 32.0 / 45.0, 49.0 / 90.0, 0.1],
+        ),
+        6 => (
+            &[
+                -1.0,
+                -0.765_055_323_929_464_7,
+                -0.285_231_516_480_645_1,
+                0.285_231_516_480_645_1,
+                0.765_055_323_929_464_7,
+                1.0,
             ],
             &[
-                0.236_926_885_056_189_1,
-                0.478_628_670_499_366_5,
-                0.568_888_888_888_888_9,
-                0.478_628_670_499_366_5,
-                0.236_926_885_056_189_1,
+                1.0 / 15.0,
+                0.378_474_956_297_846_98,
+                0.554_858_377_035_486_4,
+                0.554_858_377_035_486_4,
+                0.378_474_956_297_846_98,
+                1.0 / 15.0,
             ],
         ),
         _ => (
             &[
-                -0.932_469_514_203_152,
-                -0.661_209_386_466_264_5,
-                -0.238_619_186_083_196_9,
-                0.238_619_186_083_196_9,
-                0.661_209_386_466_264_5,
-                0.932_469_514_203_152,
+                -1.0,
+                -0.830_223_896_278_567,
+                -0.468_848_793_470_714_2,
+                0.0,
+                0.468_848_793_470_714_2,
+                0.830_223_896_278_567,
+                1.0,
             ],
             &[
-                0.171_324_492_379_170_3,
-                0.360_761_573_048_138_6,
-                0.467_913_934_572_691,
-                0.467_913_934_572_691,
-                0.360_761_573_048_138_6,
-                0.171_324_492_379_170_3,
+                1.0 / 21.0,
+                0.276_826_047_361_565_9,
+                0.431_745_381_209_862_6,
+                0.487_619_047_619_047_6,
+                0.431_745_381_209_862_6,
+                0.276_826_047_361_565_9,
+                1.0 / 21.0,
             ],
         ),
     }
@@ -97,6 +93,8 @@ pub struct Response {
     pub x: Vec<f64>,
     /// Velocities (the integrator's state, not differences of positions).
     pub v: Vec<f64>,
+    /// The input `u` of every channel at the output times (evaluated there exactly).
+    pub u: Vec<f64>,
 }
 
 impl Response {
@@ -110,6 +108,11 @@ impl Response {
     pub fn v(&self, i: usize, ch: usize) -> f64 {
         self.v[i * self.channels + ch]
     }
+    /// Input of channel `ch` at output time `i`.
+    #[inline]
+    pub fn u(&self, i: usize, ch: usize) -> f64 {
+        self.u[i * self.channels + ch]
+    }
 }
 
 /// Step coefficients for one step length.
@@ -118,8 +121,8 @@ struct Step {
     h: f64,
     points: usize,
     e: [[f64; 2]; 2],
-    tau: [f64; 6],
-    c: [[f64; 2]; 6],
+    tau: [f64; 7],
+    c: [[f64; 2]; 7],
 }
 
 /// The exponential Gauss–Legendre integrator (see the module docs).
@@ -130,7 +133,7 @@ struct Step {
 /// primitive's duration, so the relative accuracy does not depend on it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Integrator {
-    /// Gauss–Legendre points per step (2 to 6).
+    /// Gauss–Lobatto points per step, both ends included (3 to 7).
     pub points: usize,
     /// Largest step as a fraction of the narrowest kernel's standard deviation in time.
     pub kernel_fraction: f64,
@@ -150,7 +153,7 @@ impl Default for Integrator {
     /// not the integrator, decide the numbers.
     fn default() -> Self {
         Integrator {
-            points: 6,
+            points: 7,
             kernel_fraction: 1.0,
             gate_fraction: 3.0,
             max_step: 0.1,
@@ -203,7 +206,7 @@ impl Integrator {
     }
 
     fn step(&self, w: f64, h: f64, points: usize) -> Step {
-        let (xi, wt) = gauss_legendre(points);
+        let (xi, wt) = gauss_lobatto(points);
         let eh = (-w * h).exp();
         let mut st = Step {
             h,
@@ -212,8 +215,8 @@ impl Integrator {
                 [eh * (1.0 + w * h), eh * h],
                 [-eh * w * w * h, eh * (1.0 - w * h)],
             ],
-            tau: [0.0; 6],
-            c: [[0.0; 2]; 6],
+            tau: [0.0; 7],
+            c: [[0.0; 2]; 7],
         };
         for g in 0..xi.len() {
             let tau = 0.5 * h * (1.0 + xi[g]);
@@ -247,16 +250,21 @@ impl Integrator {
         out.channels = nch;
         out.x.clear();
         out.v.clear();
+        out.u.clear();
         out.x.reserve(times.len() * nch);
         out.v.reserve(times.len() * nch);
+        out.u.reserve(times.len() * nch);
 
         let mut x: Vec<f64> = init.iter().map(|s| s[0]).collect();
         let mut v: Vec<f64> = init.iter().map(|s| s[1]).collect();
         let mut u = vec![0.0; nch];
+        // The input at the current time (t = 0 first).
+        let mut u_here = vec![0.0; nch];
+        input.eval(0.0, &mut u_here);
         let mut acc_x = vec![0.0; nch];
         let mut acc_v = vec![0.0; nch];
         let me = Integrator {
-            points: self.points.clamp(2, 6),
+            points: self.points.clamp(3, 7),
             ..*self
         };
         let npts = me.points;
@@ -299,9 +307,9 @@ impl Integrator {
                     // accuracy (the quadrature error falls like (h / scale)^(2 points)): one
                     // fewer below 0.9 of it, two fewer below `reduce_below` of it.
                     let pts = if h <= me.reduce_below * hmax {
-                        npts.saturating_sub(2).max(2)
+                        npts.saturating_sub(2).max(3)
                     } else if h <= 0.9 * hmax && me.reduce_below > 0.0 {
-                        npts.saturating_sub(1).max(2)
+                        npts.saturating_sub(1).max(3)
                     } else {
                         npts
                     };
@@ -315,16 +323,27 @@ impl Integrator {
                     };
                     for k in 0..n {
                         let t0 = t + gap * (k as f64) / (n as f64);
-                        acc_x.iter_mut().for_each(|a| *a = 0.0);
-                        acc_v.iter_mut().for_each(|a| *a = 0.0);
-                        for g in 0..st.points {
-                            input.eval(t0 + st.tau[g], &mut u);
+                        // The first node is the previous step's last: its input is known.
+                        let [cx, cv] = st.c[0];
+                        for ch in 0..nch {
+                            acc_x[ch] = cx * u_here[ch];
+                            acc_v[ch] = cv * u_here[ch];
+                        }
+                        for g in 1..st.points {
+                            // The last node falls exactly on the next step's start.
+                            let tg = if g + 1 == st.points {
+                                t + gap * ((k + 1) as f64) / (n as f64)
+                            } else {
+                                t0 + st.tau[g]
+                            };
+                            input.eval(tg, &mut u);
                             let [cx, cv] = st.c[g];
                             for ch in 0..nch {
                                 acc_x[ch] += cx * u[ch];
                                 acc_v[ch] += cv * u[ch];
                             }
                         }
+                        std::mem::swap(&mut u, &mut u_here);
                         for ch in 0..nch {
                             let (x0, v0) = (x[ch], v[ch]);
                             x[ch] = st.e[0][0] * x0 + st.e[0][1] * v0 + acc_x[ch];
@@ -339,6 +358,7 @@ impl Integrator {
             }
             out.x.extend_from_slice(&x);
             out.v.extend_from_slice(&v);
+            out.u.extend_from_slice(&u_here);
         }
     }
 }

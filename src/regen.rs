@@ -244,14 +244,14 @@ pub fn regenerate(
         a: [Vec::with_capacity(n), Vec::with_capacity(n)],
     };
     let (al, be) = (ty.model.alpha, ty.model.beta);
-    for (i, &t) in times.iter().enumerate() {
-        let f = input.forcing(t);
-        let r = input.goal_at(t);
+    for i in 0..times.len() {
         for axis in 0..2 {
-            let (x, v) = (resp.x(i, axis), resp.v(i, axis));
+            // x'' = alpha (beta (r - x) - x') + f = u - alpha beta x - alpha x', with the input
+            // u = alpha beta r + f the integrator evaluated at the output time.
+            let (x, v, u) = (resp.x(i, axis), resp.v(i, axis), resp.u(i, axis));
             tr.p[axis].push(x);
             tr.v[axis].push(v);
-            tr.a[axis].push(al * (be * (r[axis] - x) - v) + f[axis]);
+            tr.a[axis].push(u - al * be * x - al * v);
         }
     }
     Ok(tr)

@@ -720,22 +720,22 @@ pub fn join(
     }
     out.deltas = deltas.clone();
     let (al, be) = (sys.alpha, sys.beta);
-    let mut f = vec![0.0; 2 * kk];
     out.t = sys.times.clone();
-    for (i, &t) in sys.times.iter().enumerate() {
+    for i in 0..sys.times.len() {
         let p = combine(&resp, i, &cs);
         let v = combine_v(&resp, i, &cs);
-        sys.input.forcing(t, &mut f);
-        let r = sys.input.goal(t);
-        let mut fr = [0.0, 0.0];
+        // x'' = u_goal - alpha beta x - alpha x' + rotated forcing, from the inputs the
+        // integrator evaluated at the output time.
+        let mut a = [resp.u(i, 0), resp.u(i, 1)];
         for (k, c) in cs.iter().enumerate() {
-            fr[0] += c[0] * f[2 * k] - c[1] * f[2 * k + 1];
-            fr[1] += c[1] * f[2 * k] + c[0] * f[2 * k + 1];
+            let (fx, fy) = (resp.u(i, 2 + 2 * k), resp.u(i, 3 + 2 * k));
+            a[0] += c[0] * fx - c[1] * fy;
+            a[1] += c[1] * fx + c[0] * fy;
         }
         for axis in 0..2 {
             out.p[axis].push(p[axis]);
             out.v[axis].push(v[axis]);
-            out.a[axis].push(al * (be * (r[axis] - p[axis]) - v[axis]) + fr[axis]);
+            out.a[axis].push(a[axis] - al * be * p[axis] - al * v[axis]);
         }
     }
     Ok(out)
