@@ -4,7 +4,7 @@
 //! The system is linear with constant coefficients, so each step is solved in Duhamel form:
 //! `y(t + h) = E(h) y(t) + int_0^h E(h - tau) B u(t + tau) dtau` with the state `y = (x, x')`,
 //! the input `u = alpha beta r + f`, the exact matrix exponential `E` of the critically damped
-//! system, and the integral by Gauss–Legendre quadrature. The spring is therefore exact; only the
+//! system, and the integral by Gauss–Lobatto quadrature. The spring is therefore exact; only the
 //! quadrature of the input approximates, and the input is evaluated exactly at its quadrature
 //! times (never a step early or late). Internal nodes are the output times and every kink of the
 //! goal function, each gap split into equal steps no longer than the input's time scales allow
@@ -125,7 +125,7 @@ struct Step {
     c: [[f64; 2]; 7],
 }
 
-/// The exponential Gauss–Legendre integrator (see the module docs).
+/// The exponential Gauss–Lobatto integrator (see the module docs).
 ///
 /// Step lengths follow the input's own time scales: at most [`Integrator::kernel_fraction`]
 /// of the narrowest kernel's standard deviation in time, and inside the fall of a gate at most
@@ -146,11 +146,11 @@ pub struct Integrator {
 }
 
 impl Default for Integrator {
-    /// Six points, steps of at most one kernel standard deviation, three gate time constants, and
-    /// 0.1 s; five points below 0.9 and four below half of the allowed step. Against 1 ms steps,
-    /// every shipped type at its shortest, mean and longest duration differs by less than
-    /// 4e-10 m and 2e-9 m/s (measured; the tests check 1e-9 m and 1e-8 m/s), so the equations,
-    /// not the integrator, decide the numbers.
+    /// Seven Lobatto points (six new input evaluations), steps of at most one kernel standard
+    /// deviation, three gate time constants, and 0.1 s; six points below 0.9 and five below half
+    /// of the allowed step. Against 1 ms steps, every shipped type at its shortest, mean and
+    /// longest duration differs by less than 5e-10 m and 3e-9 m/s (measured; the tests check
+    /// 1e-9 m and 1e-8 m/s), so the equations, not the integrator, decide the numbers.
     fn default() -> Self {
         Integrator {
             points: 7,
