@@ -91,6 +91,10 @@ pub struct Kernels {
 struct Uniform {
     mu0: f64,
     spacing: f64,
+    /// `1 / spacing`.
+    inv_spacing: f64,
+    /// `2 p D`.
+    two_pd: f64,
     width: f64,
     /// `b_k = exp(-p D^2 (2k + 1))`, k = 0..N-1.
     b: Vec<f64>,
@@ -114,6 +118,8 @@ impl Kernels {
                 uniform = Some(Uniform {
                     mu0: centres[0],
                     spacing: d,
+                    inv_spacing: 1.0 / d,
+                    two_pd: 2.0 * p * d,
                     width: p,
                     b: (0..n)
                         .map(|k| (-p * d * d * (2 * k + 1) as f64).exp())
@@ -178,14 +184,14 @@ impl Kernels {
         let n = out.len();
         // Nearest kernel; `(v + 0.5) as usize` rounds for v > 0 (and saturates), NaN and
         // v <= 0 give the first kernel.
-        let v = (u - un.mu0) / un.spacing;
+        let v = (u - un.mu0) * un.inv_spacing;
         let i0 = if v > 0.0 {
             ((v + 0.5) as usize).min(n - 1)
         } else {
             0
         };
         let d0 = u - (un.mu0 + i0 as f64 * un.spacing);
-        let r = (2.0 * un.width * un.spacing * d0).exp();
+        let r = (un.two_pd * d0).exp();
         let rinv = 1.0 / r;
         let (below, above) = out.split_at_mut(i0);
         above[0] = 1.0;

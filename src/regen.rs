@@ -95,6 +95,11 @@ pub(crate) struct PrimitiveInput<'a> {
     pub(crate) wy: Vec<f64>,
     pub(crate) k: Vec<f64>,
     pub(crate) kernels: primitive::Kernels,
+    /// `1 / T`.
+    pub(crate) inv_duration: f64,
+    /// The gate `z = sigma(gate_k (gate_at - t))`: `gate_at = T + m dt`, `gate_k = alpha_z / dt`.
+    pub(crate) gate_at: f64,
+    pub(crate) gate_k: f64,
 }
 
 impl<'a> PrimitiveInput<'a> {
@@ -109,7 +114,11 @@ impl<'a> PrimitiveInput<'a> {
             }
             out
         };
+        let dt = req.duration / ty.model.samples as f64;
         PrimitiveInput {
+            inv_duration: 1.0 / req.duration,
+            gate_at: req.duration + ty.model.gate_delay * dt,
+            gate_k: ty.model.alpha_z / dt,
             model: &ty.model,
             duration: req.duration,
             start: req.start,
@@ -123,8 +132,7 @@ impl<'a> PrimitiveInput<'a> {
 
     /// The forcing term at `t`, both axes.
     pub(crate) fn forcing(&mut self, t: f64) -> [f64; 2] {
-        let m = self.model;
-        let (win, _) = self.kernels.eval_raw(t / self.duration, &mut self.k);
+        let (win, _) = self.kernels.eval_raw(t * self.inv_duration, &mut self.k);
         let (mut s0, mut sx, mut sy) = (0.0, 0.0, 0.0);
         for ((v, wx), wy) in self.k[win.clone()]
             .iter()
@@ -135,7 +143,7 @@ impl<'a> PrimitiveInput<'a> {
             sx += v * wx;
             sy += v * wy;
         }
-        let z = m.alpha_w * m.gate(t, self.duration) / s0;
+        let z = self.model.alpha_w * primitive::sigmoid(self.gate_k * (self.gate_at - t)) / s0;
         [z * sx, z * sy]
     }
 

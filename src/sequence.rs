@@ -344,6 +344,8 @@ struct Group {
     kernels: Kernels,
     t0: f64,
     duration: f64,
+    /// `1 / duration`.
+    inv_duration: f64,
     /// Outside `[t0 - reach, t0 + duration + reach]` every kernel of the group is below e^-42
     /// of the nearest kernel of the group that holds `t`, so the group is skipped there.
     reach: f64,
@@ -370,9 +372,9 @@ struct SeqInput {
     knots_p: Vec<[f64; 2]>,
     goal: GoalChannels,
     ab: f64,
+    /// The joined gate `z = sigma(gate_k (gate_at - t))`.
     gate_at: f64,
-    gate_dt: f64,
-    alpha_z: f64,
+    gate_k: f64,
     buf: Vec<Vec<f64>>,
     /// Per group: `sum psi` and `sum psi w` for each row, at the current time.
     sums: Vec<Vec<f64>>,
@@ -429,7 +431,7 @@ impl SeqInput {
 
     /// Every group's forcing rows at `t`, group after group, written to `out`.
     fn forcing(&mut self, t: f64, out: &mut [f64]) {
-        let z = primitive::sigmoid(self.alpha_z * (self.gate_at - t) / self.gate_dt);
+        let z = primitive::sigmoid(self.gate_k * (self.gate_at - t));
         let mut emax = f64::NEG_INFINITY;
         for (k, g) in self.groups.iter().enumerate() {
             if t < g.t0 - g.reach || t > g.t0 + g.duration + g.reach {
@@ -438,7 +440,7 @@ impl SeqInput {
             }
             let (win, e) = g
                 .kernels
-                .eval_raw((t - g.t0) / g.duration, &mut self.buf[k]);
+                .eval_raw((t - g.t0) * g.inv_duration, &mut self.buf[k]);
             let v = &self.buf[k][win.clone()];
             let sums = &mut self.sums[k];
             sums[0] = v.iter().sum();
@@ -561,6 +563,7 @@ fn system(
                 kernels: Kernels::new(&e.ty.model.centres, &widths),
                 t0: t0k,
                 duration: e.duration,
+                inv_duration: 1.0 / e.duration,
                 alpha_w: e.ty.model.alpha_w,
                 rows: rows(e),
             }
@@ -583,8 +586,7 @@ fn system(
         goal,
         ab: last.model.alpha * last.model.beta,
         gate_at: gate.at,
-        gate_dt: dt_k,
-        alpha_z: last.model.alpha_z,
+        gate_k: last.model.alpha_z / dt_k,
     };
     let mut init = vec![[start.pos[0], start.vel[0]], [start.pos[1], start.vel[1]]];
     init.extend(std::iter::repeat_n([0.0, 0.0], input.channels() - 2));
