@@ -313,16 +313,13 @@ impl Integrator {
                     } else {
                         npts
                     };
-                    let st = match cache {
-                        Some(s) if s.h == h && s.points == pts => s,
-                        _ => {
-                            let s = me.step(w, h, pts);
-                            cache = Some(s);
-                            s
-                        }
-                    };
+                    if !matches!(&cache, Some(s) if s.h == h && s.points == pts) {
+                        cache = Some(me.step(w, h, pts));
+                    }
+                    let st = cache.as_ref().expect("set just above");
+                    let inv_n = 1.0 / n as f64;
                     for k in 0..n {
-                        let t0 = t + gap * (k as f64) / (n as f64);
+                        let t0 = t + gap * (k as f64 * inv_n);
                         // The first node is the previous step's last: its input is known.
                         let [cx, cv] = st.c[0];
                         for ch in 0..nch {
@@ -332,7 +329,11 @@ impl Integrator {
                         for g in 1..st.points {
                             // The last node falls exactly on the next step's start.
                             let tg = if g + 1 == st.points {
-                                t + gap * ((k + 1) as f64) / (n as f64)
+                                if k + 1 == n {
+                                    node
+                                } else {
+                                    t + gap * ((k + 1) as f64 * inv_n)
+                                }
                             } else {
                                 t0 + st.tau[g]
                             };
