@@ -241,9 +241,25 @@ struct Objective {
     hi: Vec<f64>,
 }
 
+/// The prior's matrices `(Cov + eps I)^-1` of every primitive, per axis (factorised once per
+/// optimisation, not per outer iteration).
+fn priors(entries: &[Entry], eps: f64) -> Vec<[Vec<Vec<f64>>; 2]> {
+    entries
+        .iter()
+        .map(|e| {
+            [
+                inverse(&e.ty.shape.s_cov_x, eps),
+                inverse(&e.ty.shape.s_cov_y, eps),
+            ]
+        })
+        .collect()
+}
+
+#[allow(clippy::too_many_arguments)]
 fn objective(
     map: &Affine,
     entries: &[Entry],
+    priors: &[[Vec<Vec<f64>>; 2]],
     targets: &[[f64; 2]],
     v0: [f64; 2],
     dt: f64,
@@ -277,14 +293,14 @@ fn objective(
         let ty: &PrimitiveType = e.ty;
         let j = ty.j();
         let o = map.offsets[k];
-        for (axis, (cov, mean, rows)) in [
-            (&ty.shape.s_cov_x, &ty.shape.s_mean_x, &ty.shape.s_x),
-            (&ty.shape.s_cov_y, &ty.shape.s_mean_y, &ty.shape.s_y),
+        for (axis, (mean, rows)) in [
+            (&ty.shape.s_mean_x, &ty.shape.s_x),
+            (&ty.shape.s_mean_y, &ty.shape.s_y),
         ]
         .into_iter()
         .enumerate()
         {
-            let inv = inverse(cov, st.cov_eps);
+            let inv = &priors[k][axis];
             let base = o + axis * j;
             for a in 0..j {
                 for b in 0..j {
@@ -560,6 +576,7 @@ pub fn optimise(
     world: Option<&crate::collision::World>,
 ) -> Result<Optimised, OptimiseError> {
     let bound = limits.accel * st.margin;
+    let prior = priors(entries, st.cov_eps);
     let lon = limits.lon.map(|v| v * st.margin);
     let lat = limits.lat.map(|v| v * st.margin);
     let jerk = limits.jerk.map(|v| v * st.margin);
@@ -590,7 +607,7 @@ pub fn optimise(
         let t_setup = std::time::Instant::now();
         let map = sequence::affine(start, &current, &deltas, dt, join, integrator)
             .map_err(OptimiseError::Join)?;
-        let obj = objective(&map, entries, targets, start.vel, dt, st);
+        let obj = objective(&map, entries, &prior, targets, start.vel, dt, st);
         let all_cols: Vec<usize> = (0..map.n).collect();
         report.setup_time += t_setup.elapsed().as_secs_f64();
         // Screen: start with the samples near or over the limit at the current theta.
