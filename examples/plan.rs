@@ -9,41 +9,28 @@ use std::path::Path;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let lib = Library::load(Path::new("library"))?;
-    let mut request = Scenario::from_toml(
-        "inline",
-        r#"
-        [start]
-        x = 0.0
-        y = 0.0
-        heading = 0.0
-        speed = 14.0
-        [[sequence]]
-        primitive = "lane_keep_high"
-        duration = 2.0
-        target = [28.0, 0.0]
-        "#,
-    )?;
-    // Everything can also be set in code.
-    request.start = StartState {
-        x: 0.0,
-        y: 0.0,
-        heading: 0.0,
-        speed: 14.0,
-    };
-    request.sequence = vec![
-        SequenceEntry {
-            primitive: "lane_change_left".into(),
-            duration: 4.5,
-            target: [63.0, 3.5],
-            s: None,
+    let mut request = Scenario::new(
+        StartState {
+            x: 0.0,
+            y: 0.0,
+            heading: 0.0,
+            speed: 14.0,
         },
-        SequenceEntry {
-            primitive: "lane_keep_high".into(),
-            duration: 3.0,
-            target: [105.0, 3.5],
-            s: None,
-        },
-    ];
+        vec![
+            SequenceEntry {
+                primitive: "lane_change_left".into(),
+                duration: 4.5,
+                target: [63.0, 3.5],
+                s: None,
+            },
+            SequenceEntry {
+                primitive: "lane_keep_high".into(),
+                duration: 3.0,
+                target: [105.0, 3.5],
+                s: None,
+            },
+        ],
+    );
     request.vehicle = Vehicle {
         length: 4.6,
         width: 1.9,

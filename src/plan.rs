@@ -490,7 +490,7 @@ pub fn plan_optimised(sc: &Scenario, lib: &Library) -> Result<(Plan, Plan), Plan
 /// chain of each type's mean goal and mean `s`, so that the simple joining meets them exactly
 /// and the comparison is about the transitions alone.
 pub fn table2_scenario(lib: &Library, ids: &[&str], dt: f64) -> Result<Scenario, PlanError> {
-    use crate::scenario::{PlannerSettings, SequenceEntry, StartState, Vehicle};
+    use crate::scenario::{SequenceEntry, StartState};
     if ids.is_empty() {
         return Err(PlanError::Join(JoinError::Empty));
     }
@@ -539,21 +539,16 @@ pub fn table2_scenario(lib: &Library, ids: &[&str], dt: f64) -> Result<Scenario,
             }
         })
         .collect();
-    Ok(Scenario {
-        library: None,
-        dt,
-        protocol: Some(Protocol::Table2),
-        start: StartState {
+    let mut sc = Scenario::new(
+        StartState {
             x: 0.0,
             y: 0.0,
             heading: 0.0,
             speed,
         },
         sequence,
-        vehicle: Vehicle::default(),
-        limits: None,
-        planner: PlannerSettings::default(),
-        optimiser: Default::default(),
-        obstacles: vec![],
-    })
+    );
+    sc.dt = dt;
+    sc.protocol = Some(Protocol::Table2);
+    Ok(sc)
 }

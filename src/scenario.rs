@@ -428,6 +428,25 @@ fn positive(path: Vec<Key>, v: f64, what: &str) -> Result<(), Invalid> {
 use Key::{Index as I, Name as N};
 
 impl Scenario {
+    /// A scenario built in code: `start` and `sequence`, everything else at its documented
+    /// default (the command's library, `dt` 0.1 s, the default vehicle, no limits, the squared
+    /// kernel width, the optimiser's defaults, no obstacles). Check it with
+    /// [`Scenario::validate`] (planning does).
+    pub fn new(start: StartState, sequence: Vec<SequenceEntry>) -> Self {
+        Scenario {
+            library: None,
+            dt: default_dt(),
+            protocol: None,
+            start,
+            sequence,
+            vehicle: Vehicle::default(),
+            limits: None,
+            planner: PlannerSettings::default(),
+            optimiser: Default::default(),
+            obstacles: vec![],
+        }
+    }
+
     /// Checks every value; the error names the key path and what is expected.
     pub fn validate(&self) -> Result<(), Invalid> {
         positive(vec![N("dt")], self.dt, "the output interval in seconds")?;

@@ -11,26 +11,22 @@ use primo::scenario::{Limits, Scenario, SequenceEntry, StartState};
 use std::path::Path;
 
 fn scenario(speed: f64, seq: &[(&str, f64, [f64; 2])], accel: f64) -> Scenario {
-    let mut sc = Scenario::from_toml(
-        "grid",
-        "[start]\nx = 0.0\ny = 0.0\nheading = 0.0\nspeed = 1.0\n[[sequence]]\nprimitive = \"lane_keep_high\"\nduration = 1.0\ntarget = [1.0, 0.0]\n",
-    )
-    .unwrap();
-    sc.start = StartState {
-        x: 0.0,
-        y: 0.0,
-        heading: 0.0,
-        speed,
-    };
-    sc.sequence = seq
-        .iter()
-        .map(|(id, d, t)| SequenceEntry {
-            primitive: id.to_string(),
-            duration: *d,
-            target: *t,
-            s: None,
-        })
-        .collect();
+    let mut sc = Scenario::new(
+        StartState {
+            x: 0.0,
+            y: 0.0,
+            heading: 0.0,
+            speed,
+        },
+        seq.iter()
+            .map(|(id, d, t)| SequenceEntry {
+                primitive: id.to_string(),
+                duration: *d,
+                target: *t,
+                s: None,
+            })
+            .collect(),
+    );
     sc.limits = Some(Limits {
         accel,
         lon: None,

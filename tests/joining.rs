@@ -196,6 +196,22 @@ fn table2_scenarios_are_what_the_protocol_makes() {
     }
 }
 
+/// Well-formed enough for a viewer: no element of the SVG repeats an attribute.
+fn assert_no_repeated_attributes(svg: &str) {
+    for element in svg.split('<').skip(1) {
+        let head = element.split('>').next().unwrap();
+        let mut names: Vec<&str> = head
+            .split_whitespace()
+            .skip(1)
+            .filter_map(|a| a.split_once('=').map(|(n, _)| n))
+            .collect();
+        let n = names.len();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), n, "repeated attribute in <{head}>");
+    }
+}
+
 fn parse(text: &str) -> Result<Scenario, ScenarioError> {
     Scenario::from_toml("s.toml", text)
 }
@@ -315,19 +331,7 @@ fn plan_command_writes_samples_summary_and_picture() {
     }
     let text = std::fs::read_to_string(&svg).unwrap();
     assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"));
-    // Well-formed enough for a viewer: no element repeats an attribute.
-    for element in text.split('<').skip(1) {
-        let head = element.split('>').next().unwrap();
-        let mut names: Vec<&str> = head
-            .split_whitespace()
-            .skip(1)
-            .filter_map(|a| a.split_once('=').map(|(n, _)| n))
-            .collect();
-        let n = names.len();
-        names.sort_unstable();
-        names.dedup();
-        assert_eq!(names.len(), n, "repeated attribute in <{head}>");
-    }
+    assert_no_repeated_attributes(&text);
     let out = run(&[
         "plan",
         "scenarios/double_lane_change.toml",
@@ -367,16 +371,5 @@ fn the_documented_example_is_a_valid_scenario() {
     assert!(p.compliance.is_some());
     let svg = primo::svg::picture(&sc, &p);
     assert_eq!(svg.matches("fill=\"#f3d0d0\"").count(), 3 + 2);
-    for element in svg.split('<').skip(1) {
-        let head = element.split('>').next().unwrap();
-        let mut names: Vec<&str> = head
-            .split_whitespace()
-            .skip(1)
-            .filter_map(|a| a.split_once('=').map(|(n, _)| n))
-            .collect();
-        let n = names.len();
-        names.sort_unstable();
-        names.dedup();
-        assert_eq!(names.len(), n, "repeated attribute in <{head}>");
-    }
+    assert_no_repeated_attributes(&svg);
 }
