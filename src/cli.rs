@@ -53,6 +53,45 @@ enum Command {
     /// Evaluate the library.
     #[command(subcommand)]
     Eval(EvalCmd),
+    /// Import a scenario from recorded traffic (NGSIM replays, CommonRoad files).
+    #[command(subcommand)]
+    Import(ImportCmd),
+}
+
+#[derive(Subcommand, Debug)]
+enum ImportCmd {
+    /// A replay of an NGSIM segment: the ego starts as the human did and has the human's
+    /// duration and end point as its target; every other recorded vehicle is a moving obstacle.
+    Ngsim {
+        /// The recording (the index's `scenario` column).
+        #[arg(long)]
+        scenario: String,
+        /// The segment the ego vehicle drives (the index's `segment_id`).
+        #[arg(long)]
+        ego: String,
+        /// The NGSIM data directory (segments_index.csv, scenarios_traffic.csv.gz,
+        /// scenarios_lanelets.csv).
+        #[arg(long, default_value = "data/ngsim")]
+        data: PathBuf,
+        /// Output scenario file (TOML).
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// A CommonRoad scenario file (XML, 2018b or 2020a, optionally gzipped).
+    Commonroad {
+        /// The CommonRoad file.
+        file: PathBuf,
+        /// Output scenario file (TOML).
+        #[arg(long)]
+        out: PathBuf,
+        /// The primitives to reach the goal, `type:duration,...` (default: proposed from the
+        /// goal's position and the planning problem's time).
+        #[arg(long)]
+        sequence: Option<String>,
+        /// The planning problem (default: the file's first).
+        #[arg(long)]
+        planning_problem: Option<u64>,
+    },
 }
 
 #[derive(Args, Debug)]
@@ -251,6 +290,13 @@ enum EvalCmd {
         #[arg(long)]
         accel: Option<f64>,
     },
+    /// Replays (`primo import ngsim`): plan each at the human's limit and compare with the
+    /// human's trajectory.
+    Replay {
+        /// Replay scenario files.
+        #[arg(required = true)]
+        scenarios: Vec<PathBuf>,
+    },
 }
 
 fn list(s: &str) -> Result<Vec<f64>, String> {
@@ -344,7 +390,196 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
             kernel_width,
             accel,
         }) => eval_joining(&cli, scenarios, *paper_gate, *kernel_width, *accel),
+        Command::Eval(EvalCmd::Replay { scenarios }) => eval_replay(&cli, scenarios),
+        Command::Import(ImportCmd::Ngsim {
+            scenario,
+            ego,
+            data,
+            out,
+        }) => {
+            let started = std::time::Instant::now();
+            let d = crate::import::ngsim::Data::load(data)?;
+            let sc = d.replay(scenario, ego)?;
+            write_imported(&cli, &sc, out, started)
+        }
+        Command::Import(ImportCmd::Commonroad {
+            file,
+            out,
+            sequence,
+            planning_problem,
+        }) => {
+            let started = std::time::Instant::now();
+            let seq = sequence
+                .as_deref()
+                .map(crate::import::commonroad::parse_sequence)
+                .transpose()
+                .map_err(fail)?;
+            let sc = crate::import::commonroad::import(file, seq.as_deref(), *planning_problem)?;
+            write_imported(&cli, &sc, out, started)
+        }
     }
+}
+
+/// Writes an imported scenario and prints what it holds.
+fn write_imported(
+    cli: &Cli,
+    sc: &Scenario,
+    out: &Path,
+    started: std::time::Instant,
+) -> Result<(), Failure> {
+    write_file(out, &sc.to_toml())?;
+    eprintln!("wrote {}", out.display());
+    let moving = sc
+        .obstacles
+        .iter()
+        .filter(|o| !o.trajectory().is_empty())
+        .count();
+    let boundaries = sc
+        .obstacles
+        .iter()
+        .filter(|o| matches!(o, crate::scenario::Obstacle::Polyline { .. }))
+        .count();
+    let statics = sc.obstacles.len() - moving - boundaries;
+    let unsupported = sc
+        .source
+        .as_ref()
+        .map(|s| s.unsupported.clone())
+        .unwrap_or_default();
+    let sequence: Vec<String> = sc
+        .sequence
+        .iter()
+        .map(|e| format!("{}:{}", e.primitive, e.duration))
+        .collect();
+    let run_time = started.elapsed().as_secs_f64();
+    if cli.json {
+        println!(
+            "{}",
+            json!({
+                "out": out.display().to_string(),
+                "sequence": sequence,
+                "moving_obstacles": moving,
+                "static_obstacles": statics,
+                "road_boundaries": boundaries,
+                "limit_accel": sc.limits.map(|l| l.accel),
+                "unsupported": unsupported,
+                "run_time_s": run_time,
+            })
+        );
+    } else {
+        println!(
+            "{}: sequence {}, {moving} moving obstacles, {statics} static, {boundaries} road boundaries{}",
+            out.display(),
+            sequence.join(","),
+            sc.limits
+                .map(|l| format!(", acceleration limit {:.3} m/s^2", l.accel))
+                .unwrap_or_default()
+        );
+        for u in &unsupported {
+            println!("not imported: {u}");
+        }
+    }
+    Ok(())
+}
+
+fn eval_replay(cli: &Cli, scenarios: &[PathBuf]) -> Result<(), Failure> {
+    let mut rows = vec![];
+    for path in scenarios {
+        let (sc, lib) = load_scenario(cli, path)?;
+        eprintln!("replaying {}", path.display());
+        let r = crate::replay::evaluate(&sc, &lib)
+            .map_err(|m| fail(format!("{}: {m}", path.display())))?;
+        rows.push((path.display().to_string(), r));
+    }
+    if cli.json {
+        let v: Vec<serde_json::Value> = rows
+            .iter()
+            .map(|(path, r)| {
+                let mut v = json!({
+                    "scenario": path,
+                    "segment": r.segment,
+                    "primitive": r.primitive,
+                    "limit_accel": r.limit,
+                    "human_collision_free": r.human_collision.is_none(),
+                    "human_collision": r.human_collision,
+                    "human_peak_accel": r.human_peaks.accel,
+                    "human_peak_lon_1s": r.human_peaks.lon_1s,
+                    "human_peak_lat_1s": r.human_peaks.lat_1s,
+                    "index_peak_lon": r.index_peaks.map(|p| p[0]),
+                    "index_peak_lat": r.index_peaks.map(|p| p[1]),
+                    "planned": r.plan.is_ok(),
+                });
+                match &r.plan {
+                    Ok(p) => {
+                        v["collision_free"] = json!(p.collision.is_none());
+                        v["collision"] = json!(p.collision);
+                        v["compliant"] = json!(p.compliant);
+                        v["mean_deviation_m"] = json!(p.mean_deviation);
+                        v["max_deviation_m"] = json!(p.max_deviation);
+                        v["plan_peak_accel"] = json!(p.peaks.accel);
+                        v["plan_peak_lon_1s"] = json!(p.peaks.lon_1s);
+                        v["plan_peak_lat_1s"] = json!(p.peaks.lat_1s);
+                        v["run_time_s"] = json!(p.run_time);
+                    }
+                    Err(e) => v["error"] = json!(e),
+                }
+                v
+            })
+            .collect();
+        println!("{}", json!({ "replays": v }));
+        return Ok(());
+    }
+    println!(
+        "{:<16} {:<18} {:>6} {:>6} | {:>5} {:>5} {:>6} {:>6} | {:>6} {:>11} {:>11}",
+        "segment",
+        "primitive",
+        "limit",
+        "human",
+        "free",
+        "comp",
+        "mean_d",
+        "max_d",
+        "a_max",
+        "lon_1s p/h",
+        "lat_1s p/h"
+    );
+    for (_, r) in &rows {
+        let human = if r.human_collision.is_some() {
+            "hits"
+        } else {
+            "free"
+        };
+        match &r.plan {
+            Ok(p) => println!(
+                "{:<16} {:<18} {:>6.2} {:>6} | {:>5} {:>5} {:>6.2} {:>6.2} | {:>6.2} {:>5.2}/{:<5.2} {:>5.2}/{:<5.2}",
+                r.segment,
+                r.primitive,
+                r.limit,
+                human,
+                if p.collision.is_none() { "yes" } else { "no" },
+                if p.compliant { "yes" } else { "no" },
+                p.mean_deviation,
+                p.max_deviation,
+                p.peaks.accel,
+                p.peaks.lon_1s,
+                r.human_peaks.lon_1s,
+                p.peaks.lat_1s,
+                r.human_peaks.lat_1s
+            ),
+            Err(e) => println!(
+                "{:<16} {:<18} {:>6.2} {:>6} | no plan: {e}",
+                r.segment, r.primitive, r.limit, human
+            ),
+        }
+    }
+    for (_, r) in &rows {
+        if let Some(h) = &r.human_collision {
+            println!(
+                "note: {}: the human's own trajectory touches {} at t = {:.1} s (depth {:.2} m)",
+                r.segment, h.obstacle, h.t, h.depth
+            );
+        }
+    }
+    Ok(())
 }
 
 fn write_file(path: &Path, text: &str) -> Result<(), Failure> {

@@ -8,7 +8,7 @@
 //! half that spacing. A moving obstacle exists between its first and last pose (linear
 //! interpolation of `[t, x, y, heading]`), or always with `hold`. A road boundary (polyline)
 //! collides where the footprint touches it or where the footprint's centre lies on its
-//! non-free side. A per-obstacle bounding-box test at each time is the broad phase.
+//! non-free side (within the boundary's extent: beyond its ends it has no sides). A per-obstacle bounding-box test at each time is the broad phase.
 
 use crate::scenario::{Invalid, Key, Obstacle, Scenario, Side, Vehicle};
 use parry2d_f64::math::{Pose2, Vec2};
@@ -30,7 +30,7 @@ pub const SUBSAMPLE: f64 = 0.1;
 enum Geometry {
     Ball(Ball),
     Polygon(ConvexPolygon),
-    Polyline(Polyline, Side),
+    Polyline(Polyline, Side, f64),
 }
 
 impl Geometry {
@@ -38,7 +38,7 @@ impl Geometry {
         match self {
             Geometry::Ball(s) => s,
             Geometry::Polygon(s) => s,
-            Geometry::Polyline(s, _) => s,
+            Geometry::Polyline(s, _, _) => s,
         }
     }
 }
@@ -153,11 +153,14 @@ impl World {
                     (Geometry::Ball(Ball::new(*radius)), *radius, *center)
                 }
                 Obstacle::Polyline {
-                    points, free_side, ..
+                    points,
+                    free_side,
+                    depth,
+                    ..
                 } => {
                     let pl = Polyline::new(points.iter().map(|p| v(*p)).collect(), None);
                     (
-                        Geometry::Polyline(pl, *free_side),
+                        Geometry::Polyline(pl, *free_side, depth.unwrap_or(f64::INFINITY)),
                         f64::INFINITY,
                         [0.0, 0.0],
                     )
@@ -317,8 +320,8 @@ impl World {
             };
             // A boundary whose non-free side holds the centre: back across it by the centre's
             // distance plus the footprint's half width.
-            if let Geometry::Polyline(pl, side) = &b.geometry {
-                if let Some((away, dist)) = beyond(pl, *side, &op, pose) {
+            if let Geometry::Polyline(pl, side, depth) = &b.geometry {
+                if let Some((away, dist)) = beyond(pl, *side, &op, pose).filter(|b| b.1 <= *depth) {
                     let h = Hit {
                         t,
                         obstacle: b.id.clone(),
@@ -436,15 +439,17 @@ fn beyond(
             [q.x, q.y]
         })
         .collect();
-    let mut best = (f64::INFINITY, 0.0, [0.0, 0.0]);
-    for w in pts.windows(2) {
+    let mut best = (f64::INFINITY, 0.0, [0.0, 0.0], false);
+    let last = pts.len().saturating_sub(2);
+    for (k, w) in pts.windows(2).enumerate() {
         let (a, b) = (w[0], w[1]);
         let d = [b[0] - a[0], b[1] - a[1]];
         let len2 = d[0] * d[0] + d[1] * d[1];
         if len2 == 0.0 {
             continue;
         }
-        let s = (((car[0] - a[0]) * d[0] + (car[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0);
+        let raw = ((car[0] - a[0]) * d[0] + (car[1] - a[1]) * d[1]) / len2;
+        let s = raw.clamp(0.0, 1.0);
         let c = [a[0] + s * d[0], a[1] + s * d[1]];
         let dist = (car[0] - c[0]).hypot(car[1] - c[1]);
         if dist < best.0 {
@@ -452,10 +457,15 @@ fn beyond(
             let cross = d[0] * (car[1] - a[1]) - d[1] * (car[0] - a[0]);
             let l = len2.sqrt();
             let left = [-d[1] / l, d[0] / l];
-            best = (dist, cross, left);
+            // Nearest to an end of the boundary from beyond it: no side there.
+            let outside = (k == 0 && raw < 0.0) || (k == last && raw > 1.0);
+            best = (dist, cross, left, outside);
         }
     }
-    let (dist, cross, left) = best;
+    let (dist, cross, left, outside) = best;
+    if outside {
+        return None;
+    }
     match side {
         Side::Left if cross < 0.0 => Some((left, dist)),
         Side::Right if cross > 0.0 => Some(([-left[0], -left[1]], dist)),

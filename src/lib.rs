@@ -48,6 +48,7 @@ pub mod csv;
 pub mod demo;
 pub mod dynamics;
 pub mod eval;
+pub mod import;
 pub mod learn;
 pub mod library;
 pub mod ngsim;
@@ -55,6 +56,7 @@ pub mod optimise;
 pub mod plan;
 pub mod primitive;
 pub mod regen;
+pub mod replay;
 pub mod scenario;
 pub mod sequence;
 pub mod svg;
@@ -78,6 +80,8 @@ pub enum Error {
     Scenario(scenario::ScenarioError),
     /// Planning.
     Plan(plan::PlanError),
+    /// Importing recorded traffic.
+    Import(import::ImportError),
     /// Writing an output file.
     Write {
         /// The path.
@@ -97,6 +101,7 @@ impl fmt::Display for Error {
             Error::Regen(e) => write!(f, "regeneration request: {e}"),
             Error::Scenario(e) => e.fmt(f),
             Error::Plan(e) => e.fmt(f),
+            Error::Import(e) => e.fmt(f),
             Error::Write { path, source } => write!(f, "{path}: cannot write: {source}"),
         }
     }
@@ -113,4 +118,5 @@ macro_rules! from_error {
 }
 from_error!(csv::CsvError => Csv, demo::DemoError => Demo, learn::LearnError => Learn,
     library::LibraryError => Library, regen::RegenError => Regen,
-    scenario::ScenarioError => Scenario, plan::PlanError => Plan);
+    scenario::ScenarioError => Scenario, plan::PlanError => Plan,
+    import::ImportError => Import);

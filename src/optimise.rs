@@ -849,15 +849,9 @@ pub fn optimise(
         // Collisions of the exact output: a half-plane on each touching sample's position.
         let mut colliding = false;
         if let Some(w) = world {
+            let headings = out.headings(start.heading);
             let poses: Vec<[f64; 4]> = (0..out.t.len())
-                .map(|i| {
-                    [
-                        out.t[i],
-                        out.p[0][i],
-                        out.p[1][i],
-                        out.v[1][i].atan2(out.v[0][i]),
-                    ]
-                })
+                .map(|i| [out.t[i], out.p[0][i], out.p[1][i], headings[i]])
                 .collect();
             let hits = w.contacts(&poses);
             colliding = !hits.is_empty();

@@ -69,7 +69,7 @@ pub struct Sample {
     pub x: f64,
     /// Position y, m.
     pub y: f64,
-    /// Direction of the velocity, rad.
+    /// Direction of the velocity (while standing: the last one, at first the start heading), rad.
     pub heading: f64,
     /// Speed, m/s.
     pub speed: f64,
@@ -318,8 +318,9 @@ fn resolve<'a>(sc: &Scenario, lib: &'a Library) -> Result<Resolved<'a>, PlanErro
 }
 
 /// Samples with kinematics from a joined trajectory.
-fn samples(j: &Joined, h: f64) -> Vec<Sample> {
+fn samples(j: &Joined, h: f64, start_heading: f64) -> Vec<Sample> {
     let n = j.t.len();
+    let headings = j.headings(start_heading);
     (0..n)
         .map(|i| {
             let (vx, vy) = (j.v[0][i], j.v[1][i]);
@@ -346,7 +347,7 @@ fn samples(j: &Joined, h: f64) -> Vec<Sample> {
                 t: j.t[i],
                 x: j.p[0][i],
                 y: j.p[1][i],
-                heading: vy.atan2(vx),
+                heading: headings[i],
                 speed,
                 vx,
                 vy,
@@ -400,7 +401,7 @@ fn finish_kinematics(sc: &Scenario, r: &Resolved, joined: &Joined, mode: JoinMod
     Plan {
         join: mode,
         dt: sc.dt,
-        samples: samples(joined, sc.dt),
+        samples: samples(joined, sc.dt, sc.start.heading),
         t0: joined.t0.clone(),
         deltas: joined.deltas.clone(),
         iterations: joined.iterations,

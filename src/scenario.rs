@@ -57,6 +57,62 @@ pub struct Scenario {
     /// Obstacles.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub obstacles: Vec<Obstacle>,
+    /// Where an imported scenario came from (NGSIM replay, CommonRoad file) and the recorded
+    /// trajectory to compare a plan with; planning ignores it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<Source>,
+}
+
+/// The data source of an imported scenario.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SourceKind {
+    /// An NGSIM replay: the ego vehicle is a recorded human driver.
+    Ngsim,
+    /// A CommonRoad scenario file and its planning problem.
+    Commonroad,
+}
+
+/// Where an imported scenario came from (`[source]`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Source {
+    /// The data source.
+    pub kind: SourceKind,
+    /// The scenario (CommonRoad benchmark id).
+    pub name: String,
+    /// NGSIM: the replayed segment.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub segment: Option<String>,
+    /// NGSIM: the ego vehicle's id.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ego: Option<u64>,
+    /// NGSIM: the recorded time of the plan's `t = 0`, s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub t_start: Option<f64>,
+    /// CommonRoad: the planning problem's id.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub planning_problem: Option<u64>,
+    /// CommonRoad: the file's time step size, s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_step: Option<f64>,
+    /// CommonRoad: the planning problem's initial time step.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initial_time_step: Option<i64>,
+    /// CommonRoad: the file's format version (`2018b`, `2020a`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub version: Option<String>,
+    /// NGSIM: the segment's peak longitudinal and lateral accelerations as the data's index
+    /// gives them (1 s moving averages), m/s^2.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub human_peak_lon_lat: Option<[f64; 2]>,
+    /// Elements of the source that the import did not carry over, by name and count.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub unsupported: Vec<String>,
+    /// The recorded trajectory `[t, x, y, heading]` (NGSIM: the human's), scenario frame, `t`
+    /// from the plan's start.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub reference: Vec<[f64; 4]>,
 }
 
 /// How a scenario's targets were made.
@@ -230,6 +286,10 @@ pub enum Obstacle {
         points: Vec<[f64; 2]>,
         /// The free side.
         free_side: Side,
+        /// How far the non-free side reaches from the line, m (default: without bound): a
+        /// footprint whose centre is on that side within this distance collides.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        depth: Option<f64>,
         /// Pose trajectory.
         #[serde(default, skip_serializing_if = "Vec::is_empty")]
         trajectory: Vec<[f64; 4]>,
@@ -444,6 +504,7 @@ impl Scenario {
             planner: PlannerSettings::default(),
             optimiser: Default::default(),
             obstacles: vec![],
+            source: None,
         }
     }
 
@@ -557,6 +618,13 @@ impl Scenario {
         }
         for (i, o) in self.obstacles.iter().enumerate() {
             validate_obstacle(i, o)?;
+        }
+        if let Some(src) = &self.source {
+            validate_trajectory(
+                &|| vec![N("source"), N("reference")],
+                &src.reference,
+                "the recorded trajectory",
+            )?;
         }
         Ok(())
     }
@@ -672,6 +740,30 @@ pub fn is_convex(pts: &[[f64; 2]]) -> bool {
     sign != 0.0 && area.abs() > 1e-12
 }
 
+/// Poses `[t, x, y, heading]`: finite, times increasing.
+fn validate_trajectory(
+    path: &dyn Fn() -> Vec<Key>,
+    traj: &[[f64; 4]],
+    what: &str,
+) -> Result<(), Invalid> {
+    for (j, pose) in traj.iter().enumerate() {
+        let problem = if pose.iter().any(|v| !v.is_finite()) {
+            "a pose [t, x, y, heading] is not finite"
+        } else if j > 0 && pose[0] <= traj[j - 1][0] {
+            "times must increase"
+        } else {
+            continue;
+        };
+        let mut k = path();
+        k.push(I(j));
+        return Err(Invalid {
+            path: k,
+            problem: format!("{what}: {problem}"),
+        });
+    }
+    Ok(())
+}
+
 fn validate_obstacle(i: usize, o: &Obstacle) -> Result<(), Invalid> {
     let path = |k: &'static str| vec![N("obstacles"), I(i), N(k)];
     let id = o.id();
@@ -728,31 +820,23 @@ fn validate_obstacle(i: usize, o: &Obstacle) -> Result<(), Invalid> {
                 });
             }
         }
-        Obstacle::Polyline { points, .. } => {
+        Obstacle::Polyline { points, depth, .. } => {
             validate_points(&path, points, 2).map_err(|mut e| {
                 e.problem = named(e.problem);
                 e
             })?;
+            if let Some(d) = depth {
+                positive(path("depth"), *d, "a depth in metres").map_err(|mut e| {
+                    e.problem = named(e.problem);
+                    e
+                })?;
+            }
         }
     }
-    let traj = o.trajectory();
-    for (j, pose) in traj.iter().enumerate() {
-        if pose.iter().any(|v| !v.is_finite()) {
-            let mut k = path("trajectory");
-            k.push(I(j));
-            return Err(Invalid {
-                path: k,
-                problem: named("a pose [t, x, y, heading] is not finite".into()),
-            });
-        }
-        if j > 0 && pose[0] <= traj[j - 1][0] {
-            let mut k = path("trajectory");
-            k.push(I(j));
-            return Err(Invalid {
-                path: k,
-                problem: named("times must increase".into()),
-            });
-        }
-    }
+    validate_trajectory(
+        &|| path("trajectory"),
+        o.trajectory(),
+        &format!("obstacle {id:?}"),
+    )?;
     Ok(())
 }

@@ -160,7 +160,25 @@ impl Joined {
             .map(|i| [self.p[0][i], self.p[1][i]])
             .collect()
     }
+
+    /// The heading at every sample: the direction of the velocity, or, where the vehicle
+    /// stands (speed below [`STANDING`]), the heading it last had (`start_heading` at first).
+    pub fn headings(&self, start_heading: f64) -> Vec<f64> {
+        let mut last = start_heading;
+        (0..self.t.len())
+            .map(|i| {
+                let (vx, vy) = (self.v[0][i], self.v[1][i]);
+                if vx.hypot(vy) > STANDING {
+                    last = vy.atan2(vx);
+                }
+                last
+            })
+            .collect()
+    }
 }
+
+/// Below this speed a vehicle stands and keeps its heading, m/s.
+pub const STANDING: f64 = 1e-3;
 
 /// Output times `0, h, ..., T'` for durations that are multiples of `h`.
 pub fn output_times(total: f64, h: f64) -> Vec<f64> {

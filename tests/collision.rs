@@ -113,26 +113,39 @@ fn collides(o: &Obstacle, t: f64, car: &[P], c: P) -> bool {
             overlap(car, &posed(&pts, pose))
         }
         Obstacle::Polyline {
-            points, free_side, ..
+            points,
+            free_side,
+            depth,
+            ..
         } => {
             let pts = posed(points, pose);
             let touches = pts.windows(2).any(|w| overlap(car, w));
-            // The centre on the non-free side of the nearest segment.
-            let mut best = (f64::INFINITY, 0.0);
-            for w in pts.windows(2) {
+            // The centre on the non-free side of the nearest segment, within the depth, and
+            // not beyond the line's ends.
+            let mut best = (f64::INFINITY, 0.0, false);
+            let last = pts.len() - 2;
+            for (k, w) in pts.windows(2).enumerate() {
                 let d = [w[1][0] - w[0][0], w[1][1] - w[0][1]];
                 let l2 = d[0] * d[0] + d[1] * d[1];
-                let s = (((c[0] - w[0][0]) * d[0] + (c[1] - w[0][1]) * d[1]) / l2).clamp(0.0, 1.0);
+                let raw = ((c[0] - w[0][0]) * d[0] + (c[1] - w[0][1]) * d[1]) / l2;
+                let s = raw.clamp(0.0, 1.0);
                 let q = [w[0][0] + s * d[0], w[0][1] + s * d[1]];
                 let dist = (c[0] - q[0]).hypot(c[1] - q[1]);
                 if dist < best.0 {
-                    best = (dist, d[0] * (c[1] - w[0][1]) - d[1] * (c[0] - w[0][0]));
+                    let outside = (k == 0 && raw < 0.0) || (k == last && raw > 1.0);
+                    best = (
+                        dist,
+                        d[0] * (c[1] - w[0][1]) - d[1] * (c[0] - w[0][0]),
+                        outside,
+                    );
                 }
             }
-            let wrong = match free_side {
-                Side::Left => best.1 < 0.0,
-                Side::Right => best.1 > 0.0,
-            };
+            let wrong = !best.2
+                && best.0 <= depth.unwrap_or(f64::INFINITY)
+                && match free_side {
+                    Side::Left => best.1 < 0.0,
+                    Side::Right => best.1 > 0.0,
+                };
             touches || wrong
         }
     }

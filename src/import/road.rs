@@ -1,0 +1,279 @@
+//! Lanelets (the road network of NGSIM's and CommonRoad's scenarios) and the road boundaries
+//! made from them. A lanelet bound is a road boundary where the lanelet has no same-direction
+//! neighbour on that side: lines between lanes of one direction are not obstacles. Only the
+//! road the ego vehicle uses counts (the lanelets that hold its recorded path, start or goal,
+//! their predecessors and successors, and their same-direction neighbours): the bounds of a
+//! crossing road at an intersection are lines a turning vehicle crosses legally.
+
+use crate::scenario::{Obstacle, Side};
+
+/// How far the non-free side of an imported road boundary reaches, m: a lane's width, so that
+/// a footprint wholly across the line still collides, while the lanes of another road beyond
+/// it (a curved boundary seen from far away, an intersection) do not.
+pub const BOUNDARY_DEPTH: f64 = 3.5;
+
+/// One lanelet: its bounds along the driving direction and its neighbours.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Lanelet {
+    /// The lanelet's id.
+    pub id: i64,
+    /// Left bound, in the driving direction, m.
+    pub left: Vec<[f64; 2]>,
+    /// Right bound, m.
+    pub right: Vec<[f64; 2]>,
+    /// The same-direction neighbour on the left.
+    pub left_same: Option<i64>,
+    /// The same-direction neighbour on the right.
+    pub right_same: Option<i64>,
+    /// Successor lanelets.
+    pub successors: Vec<i64>,
+    /// Predecessor lanelets.
+    pub predecessors: Vec<i64>,
+}
+
+impl Lanelet {
+    /// The lanelet's outline: the left bound, then the right bound backwards.
+    fn outline(&self) -> impl Iterator<Item = &[f64; 2]> {
+        self.left.iter().chain(self.right.iter().rev())
+    }
+
+    /// Whether `p` lies inside the lanelet's outline (even-odd rule).
+    pub fn contains(&self, p: [f64; 2]) -> bool {
+        let pts: Vec<&[f64; 2]> = self.outline().collect();
+        let n = pts.len();
+        if n < 3 {
+            return false;
+        }
+        let mut inside = false;
+        for i in 0..n {
+            let (a, b) = (pts[i], pts[(i + 1) % n]);
+            if (a[1] > p[1]) != (b[1] > p[1]) {
+                let x = a[0] + (p[1] - a[1]) / (b[1] - a[1]) * (b[0] - a[0]);
+                if p[0] < x {
+                    inside = !inside;
+                }
+            }
+        }
+        inside
+    }
+
+    /// The direction of the centre line near `p`, rad.
+    pub fn direction_at(&self, p: [f64; 2]) -> f64 {
+        let c = self.centre();
+        let d = |m: usize| {
+            let (a, b) = (c[m], c[m + 1]);
+            let q = [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0];
+            (q[0] - p[0]).hypot(q[1] - p[1])
+        };
+        let j = (0..c.len() - 1)
+            .min_by(|a, b| d(*a).total_cmp(&d(*b)))
+            .unwrap_or(0);
+        (c[j + 1][1] - c[j][1]).atan2(c[j + 1][0] - c[j][0])
+    }
+
+    /// The centre line: midpoints of the bounds resampled at 21 equal fractions of their
+    /// lengths.
+    pub fn centre(&self) -> Vec<[f64; 2]> {
+        let (l, r) = (resample(&self.left, 21), resample(&self.right, 21));
+        l.iter()
+            .zip(&r)
+            .map(|(a, b)| [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0])
+            .collect()
+    }
+}
+
+/// Sets `left_same` / `right_same` of every lanelet from an unordered list of its
+/// same-direction neighbours (`neighbours[i]` for `lanelets[i]`, as the NGSIM lanelet file gives
+/// them): a neighbour is on the left where its centre line's middle lies left of the lanelet's
+/// centre line at the nearest point.
+pub fn assign_sides(lanelets: &mut [Lanelet], neighbours: &[Vec<i64>]) {
+    let centres: Vec<Vec<[f64; 2]>> = lanelets.iter().map(|l| l.centre()).collect();
+    for i in 0..lanelets.len() {
+        for n in &neighbours[i] {
+            let Some(k) = lanelets.iter().position(|l| l.id == *n) else {
+                continue;
+            };
+            let (c, q) = (&centres[i], centres[k][centres[k].len() / 2]);
+            let j = (0..c.len() - 1)
+                .min_by(|a, b| {
+                    let d = |m: usize| (c[m][0] - q[0]).hypot(c[m][1] - q[1]);
+                    d(*a).total_cmp(&d(*b))
+                })
+                .unwrap_or(0);
+            let d = [c[j + 1][0] - c[j][0], c[j + 1][1] - c[j][1]];
+            let cross = d[0] * (q[1] - c[j][1]) - d[1] * (q[0] - c[j][0]);
+            if cross > 0.0 {
+                lanelets[i].left_same = Some(*n);
+            } else {
+                lanelets[i].right_same = Some(*n);
+            }
+        }
+    }
+}
+
+/// `n` points at equal fractions of a polyline's length.
+fn resample(p: &[[f64; 2]], n: usize) -> Vec<[f64; 2]> {
+    if p.len() < 2 {
+        return vec![p.first().copied().unwrap_or([0.0, 0.0]); n];
+    }
+    let mut cum = vec![0.0];
+    for w in p.windows(2) {
+        cum.push(cum.last().unwrap() + (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]));
+    }
+    let total = *cum.last().unwrap();
+    (0..n)
+        .map(|i| {
+            let s = total * i as f64 / (n - 1) as f64;
+            let k = cum.partition_point(|c| *c < s).clamp(1, p.len() - 1);
+            let seg = cum[k] - cum[k - 1];
+            let w = if seg > 0.0 {
+                (s - cum[k - 1]) / seg
+            } else {
+                0.0
+            };
+            [
+                p[k - 1][0] + w * (p[k][0] - p[k - 1][0]),
+                p[k - 1][1] + w * (p[k][1] - p[k - 1][1]),
+            ]
+        })
+        .collect()
+}
+
+/// Largest difference between a vehicle's heading and a lanelet's direction for the vehicle to
+/// drive on it, rad (45 degrees): where lanelets of several directions overlap (an
+/// intersection), a vehicle drives on those going its way.
+pub const ON_LANELET: f64 = std::f64::consts::FRAC_PI_4;
+
+/// The road of the poses `(x, y, heading)`: the lanelets that hold any of them going their way
+/// (and the `extra` ids), their predecessors and successors, closed over same-direction
+/// neighbours; indices into `lanelets`, in lanelet order.
+pub fn road_of(lanelets: &[Lanelet], poses: &[[f64; 3]], extra: &[i64]) -> Vec<usize> {
+    let index = |id: i64| lanelets.iter().position(|l| l.id == id);
+    let mut used = vec![false; lanelets.len()];
+    for (i, l) in lanelets.iter().enumerate() {
+        let on = |p: &[f64; 3]| {
+            l.contains([p[0], p[1]]) && {
+                let d = l.direction_at([p[0], p[1]]) - p[2];
+                d.sin().atan2(d.cos()).abs() <= ON_LANELET
+            }
+        };
+        if extra.contains(&l.id) || poses.iter().any(on) {
+            used[i] = true;
+        }
+    }
+    let held = used.clone();
+    for (i, l) in lanelets.iter().enumerate() {
+        if held[i] {
+            for id in l.successors.iter().chain(&l.predecessors) {
+                if let Some(k) = index(*id) {
+                    used[k] = true;
+                }
+            }
+        }
+    }
+    loop {
+        let mut grew = false;
+        for i in 0..lanelets.len() {
+            if !used[i] {
+                continue;
+            }
+            for id in [lanelets[i].left_same, lanelets[i].right_same]
+                .into_iter()
+                .flatten()
+            {
+                if let Some(k) = index(id) {
+                    if !used[k] {
+                        used[k] = true;
+                        grew = true;
+                    }
+                }
+            }
+        }
+        if !grew {
+            break;
+        }
+    }
+    (0..lanelets.len()).filter(|i| used[*i]).collect()
+}
+
+/// Spacing of the probes along a bound, m.
+const PROBE_STEP: f64 = 1.0;
+
+/// How far beyond a bound a probe looks, m.
+const PROBE_OUT: f64 = 1.0;
+
+/// The road boundaries of the lanelets `road` (indices): each bound without a same-direction
+/// neighbour on its side, as polylines whose free side faces the lanelet, where the road ends
+/// there. A bound is probed every [`PROBE_STEP`] at [`PROBE_OUT`] beyond it: where the probe
+/// lies in another lanelet going any way but the opposite one (an intersection, a merging
+/// lane), the ground beyond is road and that piece is no boundary; where it lies in no lanelet
+/// or in an oncoming one, it is.
+pub fn boundaries(lanelets: &[Lanelet], road: &[usize]) -> Vec<Obstacle> {
+    let mut out = vec![];
+    for &i in road {
+        let l = &lanelets[i];
+        for (bound, neighbour, side, free_side, outward) in [
+            (&l.left, l.left_same, "left", Side::Right, 1.0),
+            (&l.right, l.right_same, "right", Side::Left, -1.0),
+        ] {
+            if neighbour.is_some() || bound.len() < 2 {
+                continue;
+            }
+            let length: f64 = bound
+                .windows(2)
+                .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+                .sum();
+            let n = ((length / PROBE_STEP).ceil() as usize).max(1) + 1;
+            let pts = resample(bound, n);
+            let edge: Vec<bool> = (0..n)
+                .map(|k| {
+                    let (a, b) = (pts[k.saturating_sub(1)], pts[(k + 1).min(n - 1)]);
+                    let d = [b[0] - a[0], b[1] - a[1]];
+                    let len = d[0].hypot(d[1]);
+                    if len == 0.0 {
+                        return true;
+                    }
+                    let dir = d[1].atan2(d[0]);
+                    // Left normal times the side's sign.
+                    let q = [
+                        pts[k][0] - outward * PROBE_OUT * d[1] / len,
+                        pts[k][1] + outward * PROBE_OUT * d[0] / len,
+                    ];
+                    !lanelets.iter().enumerate().any(|(m, o)| {
+                        m != i && o.contains(q) && {
+                            let diff = o.direction_at(q) - dir;
+                            diff.sin().atan2(diff.cos()).abs() < 0.75 * std::f64::consts::PI
+                        }
+                    })
+                })
+                .collect();
+            // Runs of edge probes (an edge piece spans from the probe before the run to the
+            // one after it).
+            let mut k = 0;
+            let mut piece = 0;
+            while k < n {
+                if !edge[k] {
+                    k += 1;
+                    continue;
+                }
+                let start = k;
+                while k < n && edge[k] {
+                    k += 1;
+                }
+                let points: Vec<[f64; 2]> = pts[start..k].to_vec();
+                if points.len() >= 2 {
+                    piece += 1;
+                    out.push(Obstacle::Polyline {
+                        id: format!("lanelet {} {side} bound {piece}", l.id),
+                        points,
+                        free_side,
+                        depth: Some(BOUNDARY_DEPTH),
+                        trajectory: vec![],
+                        hold: false,
+                    });
+                }
+            }
+        }
+    }
+    out
+}
