@@ -110,6 +110,10 @@ struct PlanArgs {
     /// The paper's joining as it is: no optimiser, even when the scenario has limits.
     #[arg(long)]
     no_optimise: bool,
+    /// Write the plan as a CommonRoad solution here (point-mass states; the scenario must come
+    /// from `primo import commonroad`).
+    #[arg(long)]
+    commonroad_solution: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -398,7 +402,7 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
             out,
         }) => {
             let started = std::time::Instant::now();
-            let d = crate::import::ngsim::Data::load(data)?;
+            let d = crate::import::ngsim::Data::load_scenario(data, scenario)?;
             let sc = d.replay(scenario, ego)?;
             write_imported(&cli, &sc, out, started)
         }
@@ -414,7 +418,9 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
                 .map(crate::import::commonroad::parse_sequence)
                 .transpose()
                 .map_err(fail)?;
-            let sc = crate::import::commonroad::import(file, seq.as_deref(), *planning_problem)?;
+            let lib = Library::load(&cli.library)?;
+            let sc =
+                crate::import::commonroad::import(file, seq.as_deref(), *planning_problem, &lib)?;
             write_imported(&cli, &sc, out, started)
         }
     }
@@ -1042,6 +1048,11 @@ fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
     let run_time = started.elapsed().as_secs_f64();
     // Check the output paths before writing anything.
     let text = a.out.as_ref().map(|o| samples_text(&p, o)).transpose()?;
+    let solution = a
+        .commonroad_solution
+        .as_ref()
+        .map(|_| crate::import::commonroad::solution(&sc, &p, run_time))
+        .transpose()?;
     if let (Some(o), Some(t)) = (&a.out, &text) {
         write_file(o, t)?;
         eprintln!("wrote {}", o.display());
@@ -1049,6 +1060,10 @@ fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
     if let Some(svg) = &a.svg {
         write_file(svg, &crate::svg::picture(&sc, &p))?;
         eprintln!("wrote {}", svg.display());
+    }
+    if let (Some(path), Some(xml)) = (&a.commonroad_solution, &solution) {
+        write_file(path, xml)?;
+        eprintln!("wrote {}", path.display());
     }
     if cli.json {
         let mut v = plan_json(&p);

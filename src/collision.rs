@@ -159,11 +159,24 @@ impl World {
                     ..
                 } => {
                     let pl = Polyline::new(points.iter().map(|p| v(*p)).collect(), None);
-                    (
-                        Geometry::Polyline(pl, *free_side, depth.unwrap_or(f64::INFINITY)),
-                        f64::INFINITY,
-                        [0.0, 0.0],
-                    )
+                    let depth = depth.unwrap_or(f64::INFINITY);
+                    // With a bounded depth the boundary's reach is a disc around its
+                    // points' box; without, it claims the plane on its non-free side.
+                    let (lo, hi) = points.iter().fold(
+                        ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]),
+                        |(lo, hi), p| {
+                            (
+                                [lo[0].min(p[0]), lo[1].min(p[1])],
+                                [hi[0].max(p[0]), hi[1].max(p[1])],
+                            )
+                        },
+                    );
+                    let c = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
+                    let r = points
+                        .iter()
+                        .map(|p| (p[0] - c[0]).hypot(p[1] - c[1]))
+                        .fold(0.0, f64::max);
+                    (Geometry::Polyline(pl, *free_side, depth), r + depth, c)
                 }
             };
             bodies.push(Body {
@@ -432,17 +445,16 @@ fn beyond(
 ) -> Option<([f64; 2], f64)> {
     let verts = pl.vertices();
     // The boundary in the scenario frame.
-    let pts: Vec<[f64; 2]> = verts
-        .iter()
-        .map(|p| {
-            let q = pose_of_line * *p;
-            [q.x, q.y]
-        })
-        .collect();
+    let at = |k: usize| {
+        let q = pose_of_line * verts[k];
+        [q.x, q.y]
+    };
     let mut best = (f64::INFINITY, 0.0, [0.0, 0.0], false);
-    let last = pts.len().saturating_sub(2);
-    for (k, w) in pts.windows(2).enumerate() {
-        let (a, b) = (w[0], w[1]);
+    let last = verts.len().saturating_sub(2);
+    let mut b = at(0);
+    for k in 0..verts.len().saturating_sub(1) {
+        let a = b;
+        b = at(k + 1);
         let d = [b[0] - a[0], b[1] - a[1]];
         let len2 = d[0] * d[0] + d[1] * d[1];
         if len2 == 0.0 {

@@ -1,19 +1,846 @@
-//! CommonRoad XML (formats 2018b and 2020a): import of scenarios and export of solutions.
+//! CommonRoad XML (formats 2018b and 2020a): import of a scenario and its planning problem,
+//! and export of a plan as a CommonRoad solution.
+//!
+//! Import: lanelets become road boundaries ([`super::road`]: same-direction neighbours from
+//! `adjacentLeft` / `adjacentRight` with `drivingDir="same"`), static obstacles fixed shapes,
+//! dynamic obstacles moving shapes with their state lists (2018b `<obstacle>` with `<role>`,
+//! 2020a `<staticObstacle>` / `<dynamicObstacle>`; rectangles, circles, convex polygons), the
+//! planning problem's initial state the start and its goal region the final target. Every
+//! element the import does not interpret is listed by path and count in
+//! [`Source::unsupported`] (and printed by `primo import`), never dropped silently.
+//!
+//! Times: CommonRoad counts time steps of `timeStepSize`; the plan's `t = 0` is the planning
+//! problem's initial time step, and the scenario's `dt` is the file's step size, so that plan
+//! sample `k` is time step `initial + k` of the solution.
+//!
+//! The final target: the goal region's centre for a shape; for a goal given as lanelets, the
+//! point of their centre lines nearest to where the start speed along the start heading would
+//! carry the vehicle by the middle of the goal's time interval. The sequence is the user's
+//! (`type:duration,...`), or proposed from the goal seen from the start: a turn where the goal
+//! lanelet's direction differs from the start heading by 45 degrees or more, a lane change where
+//! the goal lies [`LANE_CHANGE_OFFSET`] or more to a side, lane keeping otherwise (the library's
+//! speed class by the start speed). Intermediate targets of a user sequence follow the chain of
+//! the types' mean goals (along-track part scaled to the duration and start speed), shifted
+//! linearly in time so that the chain ends at the final target.
 
-use super::ImportError;
-use crate::scenario::Scenario;
+use super::road::{self, Lanelet};
+use super::{read_text, ImportError};
+use crate::library::Library;
+use crate::plan::Plan;
+use crate::scenario::{
+    Limits, Obstacle, Scenario, SequenceEntry, Source, SourceKind, StartState, Vehicle,
+};
+use roxmltree::Node;
+use std::collections::BTreeMap;
 use std::path::Path;
 
-/// Parses `type:duration,...`.
+/// Lateral offset of the goal from the start's line of travel that makes a proposed sequence a
+/// lane change, m (half a 3.5 m lane).
+pub const LANE_CHANGE_OFFSET: f64 = 1.75;
+
+/// The ego vehicle's footprint: CommonRoad's vehicle type 2 (BMW 320i), length and width, m.
+pub const EGO_SIZE: [f64; 2] = [4.508, 1.610];
+
+/// The acceleration limit of an imported scenario: CommonRoad's `a_max` of its vehicle
+/// parameters (all three vehicle types), m/s^2, which its point-mass model checks.
+pub const EGO_ACCEL: f64 = 11.5;
+
+/// The vehicle type and cost function in the solution's benchmark id (`PM2:SM1:...`).
+pub const SOLUTION_VEHICLE_COST: &str = "PM2:SM1";
+
+/// Parses `type:duration,...` (durations in seconds).
 pub fn parse_sequence(s: &str) -> Result<Vec<(String, f64)>, String> {
-    Err(format!("{s}: not yet"))
+    s.split(',')
+        .map(|item| {
+            let (ty, d) = item.split_once(':').ok_or_else(|| {
+                format!("--sequence: {item:?}: expected type:duration, e.g. lane_keep:4")
+            })?;
+            let d: f64 = d
+                .trim()
+                .parse()
+                .map_err(|_| format!("--sequence: {item:?}: {d:?} is not a duration in seconds"))?;
+            if !(d.is_finite() && d > 0.0) {
+                return Err(format!(
+                    "--sequence: {item:?}: expected a positive duration"
+                ));
+            }
+            Ok((ty.trim().to_string(), d))
+        })
+        .collect()
 }
 
-/// Imports a CommonRoad file.
+/// The file being read, for error messages and the list of what was not imported.
+struct Reader {
+    file: String,
+    unsupported: BTreeMap<String, usize>,
+}
+
+fn children<'a, 'i>(n: Node<'a, 'i>) -> impl Iterator<Item = Node<'a, 'i>> {
+    n.children().filter(|c| c.is_element())
+}
+
+fn child<'a, 'i>(n: Node<'a, 'i>, name: &str) -> Option<Node<'a, 'i>> {
+    children(n).find(|c| c.tag_name().name() == name)
+}
+
+impl Reader {
+    fn error(&self, at: &str, problem: impl Into<String>) -> ImportError {
+        ImportError::Format {
+            file: self.file.clone(),
+            at: Some(at.into()),
+            problem: problem.into(),
+        }
+    }
+
+    /// Notes the children of `n` (at `path`) whose names are not in `known`.
+    fn note_unknown(&mut self, n: Node, path: &str, known: &[&str]) {
+        for c in children(n) {
+            let name = c.tag_name().name();
+            if !known.contains(&name) {
+                *self
+                    .unsupported
+                    .entry(format!("{path}/{name}"))
+                    .or_default() += 1;
+            }
+        }
+    }
+
+    fn note(&mut self, what: String) {
+        *self.unsupported.entry(what).or_default() += 1;
+    }
+
+    fn number(&self, n: Node, at: &str) -> Result<f64, ImportError> {
+        let text = n.text().unwrap_or("").trim();
+        match text.parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            _ => Err(self.error(at, format!("{text:?} is not a finite number"))),
+        }
+    }
+
+    fn field(&self, n: Node, name: &str, at: &str) -> Result<f64, ImportError> {
+        let c = child(n, name).ok_or_else(|| self.error(at, format!("no <{name}>")))?;
+        self.number(c, &format!("{at}/{name}"))
+    }
+
+    /// An `<exact>` value, or the middle of `<intervalStart>` / `<intervalEnd>`.
+    fn value(&self, n: Node, at: &str) -> Result<f64, ImportError> {
+        if let Some(e) = child(n, "exact") {
+            return self.number(e, &format!("{at}/exact"));
+        }
+        let a = self.field(n, "intervalStart", at)?;
+        let b = self.field(n, "intervalEnd", at)?;
+        Ok((a + b) / 2.0)
+    }
+
+    fn point(&self, n: Node, at: &str) -> Result<[f64; 2], ImportError> {
+        Ok([self.field(n, "x", at)?, self.field(n, "y", at)?])
+    }
+
+    /// The centre of a `<position>`: a point, or the centre of its first shape.
+    fn position(&mut self, n: Node, at: &str) -> Result<[f64; 2], ImportError> {
+        if let Some(p) = child(n, "point") {
+            return self.point(p, &format!("{at}/point"));
+        }
+        for name in ["rectangle", "circle"] {
+            if let Some(s) = child(n, name) {
+                return match child(s, "center") {
+                    Some(c) => self.point(c, &format!("{at}/{name}/center")),
+                    None => Ok([0.0, 0.0]),
+                };
+            }
+        }
+        if let Some(s) = child(n, "polygon") {
+            let pts = self.points(s, &format!("{at}/polygon"))?;
+            let k = pts.len().max(1) as f64;
+            return Ok([
+                pts.iter().map(|p| p[0]).sum::<f64>() / k,
+                pts.iter().map(|p| p[1]).sum::<f64>() / k,
+            ]);
+        }
+        Err(self.error(at, "expected a <point>, <rectangle>, <circle> or <polygon>"))
+    }
+
+    fn points(&self, n: Node, at: &str) -> Result<Vec<[f64; 2]>, ImportError> {
+        children(n)
+            .filter(|c| c.tag_name().name() == "point")
+            .map(|c| self.point(c, &format!("{at}/point")))
+            .collect()
+    }
+
+    /// A state: position, orientation, time step.
+    fn state(&mut self, n: Node, at: &str) -> Result<([f64; 2], f64, f64), ImportError> {
+        let pos = child(n, "position").ok_or_else(|| self.error(at, "no <position>"))?;
+        let p = self.position(pos, &format!("{at}/position"))?;
+        let o = match child(n, "orientation") {
+            Some(o) => self.value(o, &format!("{at}/orientation"))?,
+            None => 0.0,
+        };
+        let t = child(n, "time").ok_or_else(|| self.error(at, "no <time>"))?;
+        let t = self.value(t, &format!("{at}/time"))?;
+        Ok((p, o, t))
+    }
+
+    fn lanelet(&mut self, n: Node) -> Result<Lanelet, ImportError> {
+        let id: i64 = n
+            .attribute("id")
+            .and_then(|v| v.parse().ok())
+            .ok_or_else(|| self.error("lanelet", "no integer id"))?;
+        let at = format!("lanelet {id}");
+        self.note_unknown(
+            n,
+            "lanelet",
+            &[
+                "leftBound",
+                "rightBound",
+                "adjacentLeft",
+                "adjacentRight",
+                "successor",
+                "predecessor",
+            ],
+        );
+        let mut bound = |name: &str| -> Result<Vec<[f64; 2]>, ImportError> {
+            let b = child(n, name).ok_or_else(|| self.error(&at, format!("no <{name}>")))?;
+            self.note_unknown(b, &format!("lanelet/{name}"), &["point"]);
+            self.points(b, &format!("{at}/{name}"))
+        };
+        let left = bound("leftBound")?;
+        let right = bound("rightBound")?;
+        let same = |name: &str| {
+            child(n, name)
+                .filter(|a| a.attribute("drivingDir") == Some("same"))
+                .and_then(|a| a.attribute("ref"))
+                .and_then(|r| r.parse().ok())
+        };
+        let refs = |name: &str| -> Vec<i64> {
+            children(n)
+                .filter(|c| c.tag_name().name() == name)
+                .filter_map(|c| c.attribute("ref").and_then(|r| r.parse().ok()))
+                .collect()
+        };
+        Ok(Lanelet {
+            id,
+            left,
+            right,
+            left_same: same("adjacentLeft"),
+            right_same: same("adjacentRight"),
+            successors: refs("successor"),
+            predecessors: refs("predecessor"),
+        })
+    }
+
+    /// An obstacle's shape in its own frame; `None` (noted) where it cannot be imported.
+    fn shape(&mut self, n: Node, id: &str, at: &str) -> Result<Option<Obstacle>, ImportError> {
+        let Some(shape) = child(n, "shape") else {
+            return Err(self.error(at, "no <shape>"));
+        };
+        let shapes: Vec<Node> = children(shape).collect();
+        if shapes.len() > 1 {
+            self.note("obstacle/shape (more than one shape: the first is used)".into());
+        }
+        let Some(s) = shapes.first().copied() else {
+            return Err(self.error(at, "an empty <shape>"));
+        };
+        let sat = format!("{at}/shape/{}", s.tag_name().name());
+        let centre = |r: &Self| -> Result<[f64; 2], ImportError> {
+            match child(s, "center") {
+                Some(c) => r.point(c, &format!("{sat}/center")),
+                None => Ok([0.0, 0.0]),
+            }
+        };
+        Ok(match s.tag_name().name() {
+            "rectangle" => Some(Obstacle::Box {
+                id: id.into(),
+                center: centre(self)?,
+                size: [
+                    self.field(s, "length", &sat)?,
+                    self.field(s, "width", &sat)?,
+                ],
+                heading: match child(s, "orientation") {
+                    Some(o) => self.number(o, &format!("{sat}/orientation"))?,
+                    None => 0.0,
+                },
+                trajectory: vec![],
+                hold: false,
+            }),
+            "circle" => Some(Obstacle::Circle {
+                id: id.into(),
+                center: centre(self)?,
+                radius: self.field(s, "radius", &sat)?,
+                trajectory: vec![],
+                hold: false,
+            }),
+            "polygon" => {
+                let points = self.points(s, &sat)?;
+                if crate::scenario::is_convex(&points) {
+                    Some(Obstacle::Polygon {
+                        id: id.into(),
+                        points,
+                        trajectory: vec![],
+                        hold: false,
+                    })
+                } else {
+                    self.note("obstacle/shape/polygon (not convex)".into());
+                    None
+                }
+            }
+            other => {
+                self.note(format!("obstacle/shape/{other}"));
+                None
+            }
+        })
+    }
+}
+
+/// Moves a shape given in its own frame to the pose `(p, heading)` (static obstacles).
+fn placed(o: Obstacle, p: [f64; 2], h: f64) -> Obstacle {
+    let (c, s) = (h.cos(), h.sin());
+    let tf = |q: [f64; 2]| [p[0] + c * q[0] - s * q[1], p[1] + s * q[0] + c * q[1]];
+    match o {
+        Obstacle::Box {
+            id,
+            center,
+            size,
+            heading,
+            ..
+        } => Obstacle::Box {
+            id,
+            center: tf(center),
+            size,
+            heading: heading + h,
+            trajectory: vec![],
+            hold: false,
+        },
+        Obstacle::Circle {
+            id, center, radius, ..
+        } => Obstacle::Circle {
+            id,
+            center: tf(center),
+            radius,
+            trajectory: vec![],
+            hold: false,
+        },
+        Obstacle::Polygon { id, points, .. } => Obstacle::Polygon {
+            id,
+            points: points.into_iter().map(tf).collect(),
+            trajectory: vec![],
+            hold: false,
+        },
+        other => other,
+    }
+}
+
+fn with_trajectory(o: Obstacle, traj: Vec<[f64; 4]>) -> Obstacle {
+    match o {
+        Obstacle::Box {
+            id,
+            center,
+            size,
+            heading,
+            ..
+        } => Obstacle::Box {
+            id,
+            center,
+            size,
+            heading,
+            trajectory: traj,
+            hold: false,
+        },
+        Obstacle::Circle {
+            id, center, radius, ..
+        } => Obstacle::Circle {
+            id,
+            center,
+            radius,
+            trajectory: traj,
+            hold: false,
+        },
+        Obstacle::Polygon { id, points, .. } => Obstacle::Polygon {
+            id,
+            points,
+            trajectory: traj,
+            hold: false,
+        },
+        other => other,
+    }
+}
+
+/// The nearest point to `q` on the polyline `p`.
+fn nearest_on(p: &[[f64; 2]], q: [f64; 2]) -> [f64; 2] {
+    let mut best = (f64::INFINITY, p[0]);
+    for w in p.windows(2) {
+        let d = [w[1][0] - w[0][0], w[1][1] - w[0][1]];
+        let l2 = d[0] * d[0] + d[1] * d[1];
+        let s = if l2 > 0.0 {
+            (((q[0] - w[0][0]) * d[0] + (q[1] - w[0][1]) * d[1]) / l2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let c = [w[0][0] + s * d[0], w[0][1] + s * d[1]];
+        let dist = (c[0] - q[0]).hypot(c[1] - q[1]);
+        if dist < best.0 {
+            best = (dist, c);
+        }
+    }
+    best.1
+}
+
+/// The goal region of a planning problem.
+struct Goal {
+    /// Time step interval.
+    steps: [f64; 2],
+    /// A shape's centre, or none for a lanelet goal.
+    centre: Option<[f64; 2]>,
+    /// Goal lanelets.
+    lanelets: Vec<i64>,
+}
+
+/// Imports the CommonRoad file `file` (XML, gzipped when its name ends in `.gz`) with its
+/// planning problem `problem` (default: the first), the sequence `sequence` (`(type,
+/// duration)`; default: proposed), checking the types against `lib`.
 pub fn import(
-    _file: &Path,
-    _sequence: Option<&[(String, f64)]>,
-    _problem: Option<u64>,
+    file: &Path,
+    sequence: Option<&[(String, f64)]>,
+    problem: Option<u64>,
+    lib: &Library,
 ) -> Result<Scenario, ImportError> {
-    Err(ImportError::Unusable("not yet".into()))
+    let name = file.display().to_string();
+    let text = read_text(file)?;
+    let doc = roxmltree::Document::parse(&text).map_err(|e| ImportError::Format {
+        file: name.clone(),
+        at: None,
+        problem: format!("not XML: {e}"),
+    })?;
+    let root = doc.root_element();
+    let mut r = Reader {
+        file: name.clone(),
+        unsupported: BTreeMap::new(),
+    };
+    if root.tag_name().name() != "commonRoad" {
+        return Err(r.error(
+            root.tag_name().name(),
+            "expected a <commonRoad> root element",
+        ));
+    }
+    let version = root
+        .attribute("commonRoadVersion")
+        .unwrap_or("")
+        .to_string();
+    if !["2018b", "2020a"].contains(&version.as_str()) {
+        return Err(r.error(
+            "commonRoad",
+            format!("commonRoadVersion {version:?}: expected 2018b or 2020a"),
+        ));
+    }
+    let benchmark = root
+        .attribute("benchmarkID")
+        .ok_or_else(|| r.error("commonRoad", "no benchmarkID"))?
+        .to_string();
+    let dt: f64 = root
+        .attribute("timeStepSize")
+        .and_then(|v| v.parse().ok())
+        .filter(|v: &f64| v.is_finite() && *v > 0.0)
+        .ok_or_else(|| r.error("commonRoad", "no positive timeStepSize"))?;
+
+    // The planning problem.
+    let problems: Vec<Node> = children(root)
+        .filter(|c| c.tag_name().name() == "planningProblem")
+        .collect();
+    let ids: Vec<String> = problems
+        .iter()
+        .map(|p| p.attribute("id").unwrap_or("?").to_string())
+        .collect();
+    let pp = match problem {
+        Some(id) => problems
+            .iter()
+            .find(|p| p.attribute("id") == Some(&id.to_string()))
+            .copied(),
+        None => problems.first().copied(),
+    }
+    .ok_or_else(|| ImportError::NotFound {
+        what: format!(
+            "planning problem {}",
+            problem.map_or("(any)".into(), |p| p.to_string())
+        ),
+        known: format!("{name} has {}", ids.join(", ")),
+    })?;
+    let pp_id: u64 = pp
+        .attribute("id")
+        .and_then(|v| v.parse().ok())
+        .ok_or_else(|| r.error("planningProblem", "no integer id"))?;
+    if problems.len() > 1 {
+        r.note(format!(
+            "planningProblem (more than one: {pp_id} is imported)"
+        ));
+    }
+    let init =
+        child(pp, "initialState").ok_or_else(|| r.error("planningProblem", "no <initialState>"))?;
+    r.note_unknown(
+        init,
+        "planningProblem/initialState",
+        &[
+            "position",
+            "orientation",
+            "time",
+            "velocity",
+            "yawRate",
+            "slipAngle",
+            "acceleration",
+        ],
+    );
+    let (p0, heading, t0) = r.state(init, "planningProblem/initialState")?;
+    let speed = match child(init, "velocity") {
+        Some(v) => r.value(v, "planningProblem/initialState/velocity")?,
+        None => return Err(r.error("planningProblem/initialState", "no <velocity>")),
+    };
+    let goals: Vec<Node> = children(pp)
+        .filter(|c| c.tag_name().name() == "goalState")
+        .collect();
+    let g = *goals
+        .first()
+        .ok_or_else(|| r.error("planningProblem", "no <goalState>"))?;
+    if goals.len() > 1 {
+        r.note("planningProblem/goalState (more than one: the first is used)".into());
+    }
+    r.note_unknown(
+        g,
+        "planningProblem/goalState",
+        &["position", "time", "velocity", "orientation"],
+    );
+    for part in ["velocity", "orientation"] {
+        if child(g, part).is_some() {
+            r.note(format!(
+                "planningProblem/goalState/{part} (the plan is not constrained to it)"
+            ));
+        }
+    }
+    let gt = child(g, "time").ok_or_else(|| r.error("planningProblem/goalState", "no <time>"))?;
+    let steps = [
+        r.field(gt, "intervalStart", "planningProblem/goalState/time")?,
+        r.field(gt, "intervalEnd", "planningProblem/goalState/time")?,
+    ];
+    let goal = match child(g, "position") {
+        None => Goal {
+            steps,
+            centre: None,
+            lanelets: vec![],
+        },
+        Some(pos) => {
+            let lanelets: Vec<i64> = children(pos)
+                .filter(|c| c.tag_name().name() == "lanelet")
+                .filter_map(|c| c.attribute("ref").and_then(|v| v.parse().ok()))
+                .collect();
+            let centre = if lanelets.is_empty() {
+                Some(r.position(pos, "planningProblem/goalState/position")?)
+            } else {
+                None
+            };
+            Goal {
+                steps,
+                centre,
+                lanelets,
+            }
+        }
+    };
+
+    // Lanelets and obstacles.
+    let mut lanelets = vec![];
+    let mut obstacles = vec![];
+    for n in children(root) {
+        match n.tag_name().name() {
+            "lanelet" => lanelets.push(r.lanelet(n)?),
+            "planningProblem" => {}
+            tag @ ("obstacle" | "staticObstacle" | "dynamicObstacle") => {
+                let oid = n.attribute("id").unwrap_or("?").to_string();
+                let at = format!("{tag} {oid}");
+                let dynamic = match tag {
+                    "obstacle" => {
+                        r.note_unknown(
+                            n,
+                            "obstacle",
+                            &["role", "type", "shape", "initialState", "trajectory"],
+                        );
+                        child(n, "role").and_then(|c| c.text()).map(str::trim) == Some("dynamic")
+                    }
+                    "dynamicObstacle" => {
+                        r.note_unknown(n, tag, &["type", "shape", "initialState", "trajectory"]);
+                        true
+                    }
+                    _ => {
+                        r.note_unknown(n, tag, &["type", "shape", "initialState"]);
+                        false
+                    }
+                };
+                let kind = child(n, "type")
+                    .and_then(|c| c.text())
+                    .unwrap_or("obstacle")
+                    .trim()
+                    .to_string();
+                let id = format!("{kind} {oid}");
+                let Some(shape) = r.shape(n, &id, &at)? else {
+                    continue;
+                };
+                let init =
+                    child(n, "initialState").ok_or_else(|| r.error(&at, "no <initialState>"))?;
+                let (p, h, t) = r.state(init, &format!("{at}/initialState"))?;
+                if !dynamic {
+                    obstacles.push(placed(shape, p, h));
+                    continue;
+                }
+                let mut traj = vec![[(t - t0) * dt, p[0], p[1], h]];
+                if let Some(tr) = child(n, "trajectory") {
+                    for (k, s) in children(tr).enumerate() {
+                        let (p, h, t) = r.state(s, &format!("{at}/trajectory/state[{k}]"))?;
+                        traj.push([(t - t0) * dt, p[0], p[1], h]);
+                    }
+                } else if child(n, "occupancySet").is_some() {
+                    r.note(format!("{tag}/occupancySet (no state list: the obstacle stays at its initial state)"));
+                }
+                traj.sort_by(|a, b| a[0].total_cmp(&b[0]));
+                traj.dedup_by(|a, b| a[0] == b[0]);
+                // Round times to the step grid (no round-off tails in the file).
+                for q in &mut traj {
+                    q[0] = (q[0] * 1e9).round() / 1e9;
+                }
+                obstacles.push(with_trajectory(shape, traj));
+            }
+            other => r.note(other.to_string()),
+        }
+    }
+
+    // The final target and the sequence.
+    let dir = [heading.cos(), heading.sin()];
+    let t_goal = (((goal.steps[0] + goal.steps[1]) / 2.0 - t0) * dt * 1e9).round() / 1e9;
+    let total: f64 = match sequence {
+        Some(s) => s.iter().map(|e| e.1).sum(),
+        None => t_goal,
+    };
+    if !(total.is_finite() && total > 0.0) {
+        return Err(ImportError::Unusable(format!(
+            "{name}: the goal's time interval (steps {}-{}) is not after the initial time step {t0}; give --sequence",
+            goal.steps[0], goal.steps[1]
+        )));
+    }
+    let ahead = [
+        p0[0] + speed * total * dir[0],
+        p0[1] + speed * total * dir[1],
+    ];
+    let goal_lanelets: Vec<&Lanelet> = lanelets
+        .iter()
+        .filter(|l| goal.lanelets.contains(&l.id))
+        .collect();
+    if goal_lanelets.len() < goal.lanelets.len() {
+        return Err(r.error(
+            "planningProblem/goalState/position",
+            format!("a goal lanelet of {:?} is not in the file", goal.lanelets),
+        ));
+    }
+    let (target, goal_dir) = match goal.centre {
+        Some(c) => (c, None),
+        None if goal_lanelets.is_empty() => (ahead, None),
+        None => {
+            let mut best = (f64::INFINITY, ahead, 0.0);
+            for l in &goal_lanelets {
+                let q = nearest_on(&l.centre(), ahead);
+                let d = (q[0] - ahead[0]).hypot(q[1] - ahead[1]);
+                if d < best.0 {
+                    best = (d, q, l.direction_at(q));
+                }
+            }
+            (best.1, Some(best.2))
+        }
+    };
+    let rel = [target[0] - p0[0], target[1] - p0[1]];
+    let local = [
+        rel[0] * dir[0] + rel[1] * dir[1],
+        -rel[0] * dir[1] + rel[1] * dir[0],
+    ];
+    let plan_seq: Vec<(String, f64)> = match sequence {
+        Some(s) => s.to_vec(),
+        None => {
+            let turn = goal_dir.map(|d| {
+                let x = d - heading;
+                x.sin().atan2(x.cos())
+            });
+            let ty = match turn {
+                Some(a) if a >= std::f64::consts::FRAC_PI_4 => "turn_left".to_string(),
+                Some(a) if a <= -std::f64::consts::FRAC_PI_4 => "turn_right".to_string(),
+                _ if local[1] >= LANE_CHANGE_OFFSET => "lane_change_left".into(),
+                _ if local[1] <= -LANE_CHANGE_OFFSET => "lane_change_right".into(),
+                _ => {
+                    let class = if speed < super::ngsim::LANE_KEEP_SPLIT {
+                        "lane_keep_low"
+                    } else {
+                        "lane_keep_high"
+                    };
+                    if lib.get(class).is_ok() {
+                        class.into()
+                    } else {
+                        "lane_keep".into()
+                    }
+                }
+            };
+            vec![(ty, t_goal)]
+        }
+    };
+    let mut entries = vec![];
+    // The chain of mean goals, then shifted so that it ends at the target.
+    let mut pos = p0;
+    let mut h = heading;
+    let mut chain = vec![];
+    for (ty_id, d) in &plan_seq {
+        let ty = lib
+            .get(ty_id)
+            .map_err(|e| ImportError::Unusable(format!("--sequence: {e}")))?;
+        let nominal_speed = ty.nominal.v0[0].hypot(ty.nominal.v0[1]).max(0.1);
+        let along = ty.nominal.goal[0] * d / ty.nominal.duration * (speed.max(0.1) / nominal_speed);
+        let across = ty.nominal.goal[1];
+        let (c, s) = (h.cos(), h.sin());
+        pos = [
+            pos[0] + c * along - s * across,
+            pos[1] + s * along + c * across,
+        ];
+        h += end_course_change(ty);
+        chain.push(pos);
+    }
+    let miss = [target[0] - pos[0], target[1] - pos[1]];
+    let mut elapsed = 0.0;
+    for ((ty_id, d), q) in plan_seq.iter().zip(&chain) {
+        elapsed += d;
+        let w = elapsed / total;
+        entries.push(SequenceEntry {
+            primitive: ty_id.clone(),
+            duration: *d,
+            target: [q[0] + w * miss[0], q[1] + w * miss[1]],
+            s: None,
+        });
+    }
+    if let Some(last) = entries.last_mut() {
+        last.target = target;
+    }
+
+    let start_poses = [[p0[0], p0[1], heading]];
+    let roads = road::road_of(&lanelets, &start_poses, &goal.lanelets);
+    obstacles.extend(road::boundaries(&lanelets, &roads));
+
+    let mut sc = Scenario::new(
+        StartState {
+            x: p0[0],
+            y: p0[1],
+            heading,
+            speed,
+        },
+        entries,
+    );
+    sc.dt = dt;
+    sc.vehicle = Vehicle {
+        length: EGO_SIZE[0],
+        width: EGO_SIZE[1],
+        margin: 0.0,
+    };
+    sc.limits = Some(Limits {
+        accel: EGO_ACCEL,
+        lon: None,
+        lat: None,
+        jerk: None,
+    });
+    sc.obstacles = obstacles;
+    sc.source = Some(Source {
+        kind: SourceKind::Commonroad,
+        name: benchmark,
+        segment: None,
+        ego: None,
+        t_start: None,
+        planning_problem: Some(pp_id),
+        time_step: Some(dt),
+        initial_time_step: Some(t0.round() as i64),
+        version: Some(version),
+        human_peak_lon_lat: None,
+        unsupported: r
+            .unsupported
+            .iter()
+            .map(|(k, n)| format!("{k} x{n}"))
+            .collect(),
+        reference: vec![],
+    });
+    sc.validate().map_err(|inv| {
+        ImportError::Unusable(format!(
+            "{name}: the imported scenario is not valid: {}: {}",
+            crate::scenario::key_path(&inv.path),
+            inv.problem
+        ))
+    })?;
+    Ok(sc)
+}
+
+/// The course change of a type's nominal primitive (its mean goal, `s` and start velocity), rad.
+fn end_course_change(ty: &crate::library::PrimitiveType) -> f64 {
+    let req = crate::regen::Request::nominal(ty);
+    let times = crate::regen::sample_times(req.duration, 0.1);
+    match crate::regen::regenerate(ty, &req, &times, &crate::dynamics::Integrator::default()) {
+        Ok(tr) => {
+            let n = tr.t.len() - 1;
+            let end = tr.v[1][n].atan2(tr.v[0][n]);
+            let start = req.v0[1].atan2(req.v0[0]);
+            let d = end - start;
+            d.sin().atan2(d.cos())
+        }
+        Err(_) => 0.0,
+    }
+}
+
+/// The plan as a CommonRoad solution (point-mass model states: position, velocity, time step),
+/// for the scenario it was planned from, which must have been imported from CommonRoad with
+/// the file's time step as its `dt`. `computation_time` is in seconds.
+pub fn solution(sc: &Scenario, plan: &Plan, computation_time: f64) -> Result<String, ImportError> {
+    let src = sc
+        .source
+        .as_ref()
+        .filter(|s| s.kind == SourceKind::Commonroad)
+        .ok_or_else(|| {
+            ImportError::Unusable(
+                "--commonroad-solution: the scenario was not imported from CommonRoad (`primo import commonroad`), so it names no benchmark and planning problem".into(),
+            )
+        })?;
+    let (Some(pp), Some(step), Some(t0), Some(version)) = (
+        src.planning_problem,
+        src.time_step,
+        src.initial_time_step,
+        src.version.as_deref(),
+    ) else {
+        return Err(ImportError::Unusable(
+            "--commonroad-solution: the scenario's [source] lacks planning_problem, time_step, initial_time_step or version".into(),
+        ));
+    };
+    if (plan.dt - step).abs() > 1e-9 * step {
+        return Err(ImportError::Unusable(format!(
+            "--commonroad-solution: the plan's output interval {} s is not the file's time step {step} s; set dt = {step}",
+            plan.dt
+        )));
+    }
+    let mut out = String::new();
+    out.push_str("<?xml version=\"1.0\" encoding=\"utf-8\"?>\n");
+    out.push_str(&format!(
+        "<CommonRoadSolution benchmark_id=\"{SOLUTION_VEHICLE_COST}:{}:{version}\" computation_time=\"{computation_time:.4}\">\n",
+        xml_escape(&src.name)
+    ));
+    out.push_str(&format!("  <pmTrajectory planningProblem=\"{pp}\">\n"));
+    for (k, s) in plan.samples.iter().enumerate() {
+        out.push_str(&format!(
+            "    <pmState>\n      <x>{:?}</x>\n      <y>{:?}</y>\n      <xVelocity>{:?}</xVelocity>\n      <yVelocity>{:?}</yVelocity>\n      <time>{}</time>\n    </pmState>\n",
+            s.x,
+            s.y,
+            s.vx,
+            s.vy,
+            t0 + k as i64
+        ));
+    }
+    out.push_str("  </pmTrajectory>\n</CommonRoadSolution>\n");
+    Ok(out)
+}
+
+fn xml_escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
 }

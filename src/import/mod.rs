@@ -81,15 +81,28 @@ pub fn read_text(path: &Path) -> Result<String, ImportError> {
     Ok(text)
 }
 
-/// A CSV table of text cells with a header row (the data files have no quoted cells).
-pub(crate) struct Table {
-    file: String,
-    header: Vec<String>,
-    rows: Vec<(usize, Vec<String>)>,
+/// A CSV table of text cells with a header row (the data files have no quoted cells). Cells
+/// are spans of the text, so that a large file costs no allocation per cell.
+pub(crate) struct Table<'a> {
+    pub(crate) file: String,
+    header: Vec<&'a str>,
+    /// Every row's cells, `header.len()` per row.
+    cells: Vec<&'a str>,
+    /// Every row's 1-based line.
+    lines: Vec<usize>,
 }
 
-impl Table {
-    pub(crate) fn parse(file: &str, text: &str) -> Result<Table, ImportError> {
+impl<'a> Table<'a> {
+    pub(crate) fn parse(file: &str, text: &'a str) -> Result<Table<'a>, ImportError> {
+        Self::parse_where(file, text, None)
+    }
+
+    /// Like [`Table::parse`], keeping only the rows whose first cell is `first` (when given).
+    pub(crate) fn parse_where(
+        file: &str,
+        text: &'a str,
+        first: Option<&str>,
+    ) -> Result<Table<'a>, ImportError> {
         let mut lines = text
             .lines()
             .enumerate()
@@ -101,35 +114,43 @@ impl Table {
                 problem: "empty file; expected a header row".into(),
             });
         };
-        let header: Vec<String> = head.split(',').map(|s| s.trim().to_string()).collect();
+        let header: Vec<&str> = head.split(',').map(str::trim).collect();
+        let mut cells = Vec::with_capacity(text.len() / 8);
         let mut rows = vec![];
         for (i, l) in lines {
-            let cells: Vec<String> = l.split(',').map(|s| s.trim().to_string()).collect();
-            if cells.len() != header.len() {
+            if let Some(f) = first {
+                if !(l.starts_with(f) && l[f.len()..].starts_with(',')) {
+                    continue;
+                }
+            }
+            let before = cells.len();
+            cells.extend(l.split(',').map(str::trim));
+            if cells.len() - before != header.len() {
                 return Err(ImportError::Format {
                     file: file.into(),
                     at: Some(format!("line {}", i + 1)),
                     problem: format!(
                         "{} cells; expected {} ({})",
-                        cells.len(),
+                        cells.len() - before,
                         header.len(),
                         header.join(",")
                     ),
                 });
             }
-            rows.push((i + 1, cells));
+            rows.push(i + 1);
         }
         Ok(Table {
             file: file.into(),
             header,
-            rows,
+            cells,
+            lines: rows,
         })
     }
 
     pub(crate) fn column(&self, name: &str) -> Result<usize, ImportError> {
         self.header
             .iter()
-            .position(|h| h == name)
+            .position(|h| *h == name)
             .ok_or_else(|| ImportError::Format {
                 file: self.file.clone(),
                 at: Some("line 1".into()),
@@ -137,16 +158,15 @@ impl Table {
             })
     }
 
-    pub(crate) fn rows(&self) -> impl Iterator<Item = &(usize, Vec<String>)> {
-        self.rows.iter()
+    /// `(line, cells)` of every row.
+    pub(crate) fn rows(&self) -> impl Iterator<Item = (usize, &[&'a str])> {
+        self.lines
+            .iter()
+            .copied()
+            .zip(self.cells.chunks_exact(self.header.len().max(1)))
     }
 
-    pub(crate) fn number(
-        &self,
-        line: usize,
-        row: &[String],
-        col: usize,
-    ) -> Result<f64, ImportError> {
+    pub(crate) fn number(&self, line: usize, row: &[&str], col: usize) -> Result<f64, ImportError> {
         match row[col].parse::<f64>() {
             Ok(v) if v.is_finite() => Ok(v),
             _ => Err(ImportError::Format {

@@ -77,11 +77,12 @@ struct Record {
 pub struct Data {
     /// Every segment of the index.
     pub segments: Vec<Segment>,
-    traffic: Vec<(String, Record)>,
+    /// Records per recording.
+    traffic: Vec<(String, Vec<Record>)>,
     lanelets: Vec<(String, Lanelet)>,
 }
 
-fn id_of(table: &Table, line: usize, row: &[String], col: usize) -> Result<u64, ImportError> {
+fn id_of(table: &Table, line: usize, row: &[&str], col: usize) -> Result<u64, ImportError> {
     let v = table.number(line, row, col)?;
     if v >= 0.0 && v.fract() == 0.0 {
         Ok(v as u64)
@@ -105,11 +106,22 @@ impl Data {
     /// Reads `segments_index.csv`, `scenarios_traffic.csv.gz` and `scenarios_lanelets.csv` of
     /// `dir`.
     pub fn load(dir: &Path) -> Result<Data, ImportError> {
-        let read = |name: &str| -> Result<Table, ImportError> {
+        Self::load_where(dir, None)
+    }
+
+    /// Like [`Data::load`], with the traffic and lanelets of recording `scenario` only (the
+    /// index whole): what one replay needs.
+    pub fn load_scenario(dir: &Path, scenario: &str) -> Result<Data, ImportError> {
+        Self::load_where(dir, Some(scenario))
+    }
+
+    fn load_where(dir: &Path, scenario: Option<&str>) -> Result<Data, ImportError> {
+        let read = |name: &str| -> Result<(String, String), ImportError> {
             let path = dir.join(name);
-            Table::parse(&path.display().to_string(), &read_text(&path)?)
+            Ok((path.display().to_string(), read_text(&path)?))
         };
-        let index = read("segments_index.csv")?;
+        let (file, text) = read("segments_index.csv")?;
+        let index = Table::parse(&file, &text)?;
         let c = |n: &str| index.column(n);
         let (cid, ckind, cdir, csc, cveh, ct0, cdur, clon, clat) = (
             c("segment_id")?,
@@ -125,17 +137,25 @@ impl Data {
         let mut segments = vec![];
         for (line, r) in index.rows() {
             segments.push(Segment {
-                id: r[cid].clone(),
-                kind: r[ckind].clone(),
-                direction: r[cdir].clone(),
-                scenario: r[csc].clone(),
-                vehicle: id_of(&index, *line, r, cveh)?,
-                t_start: index.number(*line, r, ct0)?,
-                duration: index.number(*line, r, cdur)?,
-                peak_lon_lat: [index.number(*line, r, clon)?, index.number(*line, r, clat)?],
+                id: r[cid].to_string(),
+                kind: r[ckind].to_string(),
+                direction: r[cdir].to_string(),
+                scenario: r[csc].to_string(),
+                vehicle: id_of(&index, line, r, cveh)?,
+                t_start: index.number(line, r, ct0)?,
+                duration: index.number(line, r, cdur)?,
+                peak_lon_lat: [index.number(line, r, clon)?, index.number(line, r, clat)?],
             });
         }
-        let tr = read("scenarios_traffic.csv.gz")?;
+        let (file, text) = read("scenarios_traffic.csv.gz")?;
+        let tr = Table::parse_where(&file, &text, scenario)?;
+        if scenario.is_some() && tr.column("scenario")? != 0 {
+            return Err(ImportError::Format {
+                file: tr.file.clone(),
+                at: Some("line 1".into()),
+                problem: "expected `scenario` as the first column".into(),
+            });
+        }
         let c = |n: &str| tr.column(n);
         let cols = [
             c("scenario")?,
@@ -148,24 +168,36 @@ impl Data {
             c("speed")?,
             c("heading")?,
         ];
-        let mut traffic = vec![];
+        let mut traffic: Vec<(String, Vec<Record>)> = vec![];
         for (line, r) in tr.rows() {
-            let n = |k: usize| tr.number(*line, r, cols[k]);
-            traffic.push((
-                r[cols[0]].clone(),
-                Record {
-                    vehicle: id_of(&tr, *line, r, cols[1])?,
-                    length: n(2)?,
-                    width: n(3)?,
-                    t: n(4)?,
-                    x: n(5)?,
-                    y: n(6)?,
-                    speed: n(7)?,
-                    heading: n(8)?,
-                },
-            ));
+            let n = |k: usize| tr.number(line, r, cols[k]);
+            let group = match traffic.iter().rposition(|(s, _)| s == r[cols[0]]) {
+                Some(g) => g,
+                None => {
+                    traffic.push((r[cols[0]].to_string(), vec![]));
+                    traffic.len() - 1
+                }
+            };
+            traffic[group].1.push(Record {
+                vehicle: id_of(&tr, line, r, cols[1])?,
+                length: n(2)?,
+                width: n(3)?,
+                t: n(4)?,
+                x: n(5)?,
+                y: n(6)?,
+                speed: n(7)?,
+                heading: n(8)?,
+            });
         }
-        let la = read("scenarios_lanelets.csv")?;
+        let (file, text) = read("scenarios_lanelets.csv")?;
+        let la = Table::parse_where(&file, &text, scenario)?;
+        if scenario.is_some() && la.column("scenario")? != 0 {
+            return Err(ImportError::Format {
+                file: la.file.clone(),
+                at: Some("line 1".into()),
+                problem: "expected `scenario` as the first column".into(),
+            });
+        }
         let c = |n: &str| la.column(n);
         let (csc, cid, cb, cx, cy, cadj, csucc) = (
             c("scenario")?,
@@ -179,32 +211,32 @@ impl Data {
         let mut lanelets: Vec<(String, Lanelet)> = vec![];
         let mut neighbours: Vec<Vec<i64>> = vec![];
         for (line, r) in la.rows() {
-            let id = la.number(*line, r, cid)? as i64;
-            let p = [la.number(*line, r, cx)?, la.number(*line, r, cy)?];
+            let id = la.number(line, r, cid)? as i64;
+            let p = [la.number(line, r, cx)?, la.number(line, r, cy)?];
             let k = match lanelets
                 .iter()
-                .position(|(s, l)| *s == r[csc] && l.id == id)
+                .rposition(|(s, l)| l.id == id && *s == r[csc])
             {
                 Some(k) => k,
                 None => {
                     lanelets.push((
-                        r[csc].clone(),
+                        r[csc].to_string(),
                         Lanelet {
                             id,
                             left: vec![],
                             right: vec![],
                             left_same: None,
                             right_same: None,
-                            successors: ids(&r[csucc]),
+                            successors: ids(r[csucc]),
                             predecessors: vec![],
                         },
                     ));
-                    neighbours.push(ids(&r[cadj]));
+                    neighbours.push(ids(r[cadj]));
                     lanelets.len() - 1
                 }
             };
             let l = &mut lanelets[k].1;
-            match r[cb].as_str() {
+            match r[cb] {
                 "left" => l.left.push(p),
                 "right" => l.right.push(p),
                 other => {
@@ -255,7 +287,7 @@ impl Data {
             .filter(|s| {
                 self.traffic
                     .iter()
-                    .any(|(sc, r)| *sc == s.scenario && r.vehicle == s.vehicle)
+                    .any(|(sc, r)| *sc == s.scenario && r.iter().any(|r| r.vehicle == s.vehicle))
             })
             .collect()
     }
@@ -276,25 +308,17 @@ impl Data {
                 known: format!("it was recorded in {:?}", seg.scenario),
             });
         }
-        let recs: Vec<&Record> = self
-            .traffic
-            .iter()
-            .filter(|(s, _)| s == scenario)
-            .map(|(_, r)| r)
-            .collect();
-        if recs.is_empty() {
-            let mut have: Vec<&str> = self.traffic.iter().map(|(s, _)| s.as_str()).collect();
-            have.dedup();
+        let Some((_, recs)) = self.traffic.iter().find(|(s, _)| s == scenario) else {
+            let have: Vec<&str> = self.traffic.iter().map(|(s, _)| s.as_str()).collect();
             return Err(ImportError::NotFound {
                 what: format!("traffic of scenario {scenario:?}"),
                 known: format!("the traffic file has {}", have.join(", ")),
             });
-        }
+        };
         let eps = 1e-6;
         let t_end = seg.t_start + seg.duration;
         let ego: Vec<&Record> = recs
             .iter()
-            .copied()
             .filter(|r| r.vehicle == seg.vehicle && r.t >= seg.t_start - eps && r.t <= t_end + eps)
             .collect();
         if ego.len() < 2 {
@@ -315,14 +339,15 @@ impl Data {
             .collect();
         // Other vehicles: one moving box each, its poses over its whole record.
         let mut obstacles: Vec<Obstacle> = vec![];
-        let mut order: Vec<u64> = vec![];
-        for r in &recs {
-            if r.vehicle != seg.vehicle && !order.contains(&r.vehicle) {
-                order.push(r.vehicle);
+        // Records grouped by vehicle, in order of first appearance.
+        let mut by_vehicle: Vec<(u64, Vec<&Record>)> = vec![];
+        for r in recs.iter().filter(|r| r.vehicle != seg.vehicle) {
+            match by_vehicle.iter().rposition(|(v, _)| *v == r.vehicle) {
+                Some(g) => by_vehicle[g].1.push(r),
+                None => by_vehicle.push((r.vehicle, vec![r])),
             }
         }
-        for v in order {
-            let mine: Vec<&&Record> = recs.iter().filter(|r| r.vehicle == v).collect();
+        for (v, mine) in by_vehicle {
             obstacles.push(Obstacle::Box {
                 id: format!("vehicle {v}"),
                 center: [0.0, 0.0],

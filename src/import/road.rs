@@ -111,6 +111,38 @@ pub fn assign_sides(lanelets: &mut [Lanelet], neighbours: &[Vec<i64>]) {
     }
 }
 
+/// Largest distance of a dropped point from the simplified polyline, m.
+const SIMPLIFY_TOLERANCE: f64 = 0.01;
+
+/// A polyline without the points that lie within [`SIMPLIFY_TOLERANCE`] of the segment between
+/// their kept neighbours (the probes' resampling adds many on straight bounds).
+fn simplified(p: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    let mut out: Vec<[f64; 2]> = vec![];
+    for (k, q) in p.iter().enumerate() {
+        if out.is_empty() || k + 1 == p.len() {
+            out.push(*q);
+            continue;
+        }
+        // Keep q when skipping it would move any point since the last kept one off the line.
+        let a = *out.last().unwrap();
+        let c = p[k + 1];
+        let d = [c[0] - a[0], c[1] - a[1]];
+        let len = d[0].hypot(d[1]);
+        let start = p.iter().position(|x| *x == a).unwrap_or(0);
+        let off = |x: &[f64; 2]| {
+            if len == 0.0 {
+                (x[0] - a[0]).hypot(x[1] - a[1])
+            } else {
+                (d[0] * (x[1] - a[1]) - d[1] * (x[0] - a[0])).abs() / len
+            }
+        };
+        if p[start..=k].iter().any(|x| off(x) > SIMPLIFY_TOLERANCE) {
+            out.push(*q);
+        }
+    }
+    out
+}
+
 /// `n` points at equal fractions of a polyline's length.
 fn resample(p: &[[f64; 2]], n: usize) -> Vec<[f64; 2]> {
     if p.len() < 2 {
@@ -260,7 +292,7 @@ pub fn boundaries(lanelets: &[Lanelet], road: &[usize]) -> Vec<Obstacle> {
                 while k < n && edge[k] {
                     k += 1;
                 }
-                let points: Vec<[f64; 2]> = pts[start..k].to_vec();
+                let points = simplified(&pts[start..k]);
                 if points.len() >= 2 {
                     piece += 1;
                     out.push(Obstacle::Polyline {
