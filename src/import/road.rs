@@ -229,10 +229,10 @@ pub fn road_of(lanelets: &[Lanelet], poses: &[[f64; 3]], extra: &[i64]) -> Vec<u
 }
 
 /// Spacing of the probes along a bound, m.
-const PROBE_STEP: f64 = 1.0;
+pub const PROBE_STEP: f64 = 1.0;
 
 /// How far beyond a bound a probe looks, m.
-const PROBE_OUT: f64 = 1.0;
+pub const PROBE_OUT: f64 = 1.0;
 
 /// The road boundaries of the lanelets `road` (indices): each bound without a same-direction
 /// neighbour on its side, as polylines whose free side faces the lanelet, where the road ends
