@@ -177,8 +177,8 @@ fn resample(p: &[[f64; 2]], n: usize) -> Vec<[f64; 2]> {
 pub const ON_LANELET: f64 = std::f64::consts::FRAC_PI_4;
 
 /// The road of the poses `(x, y, heading)`: the lanelets that hold any of them going their way
-/// (and the `extra` ids), their predecessors and successors, closed over same-direction
-/// neighbours; indices into `lanelets`, in lanelet order.
+/// (and the `extra` ids), then twice their predecessors and successors and the closure over
+/// same-direction neighbours; indices into `lanelets`, in lanelet order.
 pub fn road_of(lanelets: &[Lanelet], poses: &[[f64; 3]], extra: &[i64]) -> Vec<usize> {
     let index = |id: i64| lanelets.iter().position(|l| l.id == id);
     let mut used = vec![false; lanelets.len()];
@@ -193,36 +193,41 @@ pub fn road_of(lanelets: &[Lanelet], poses: &[[f64; 3]], extra: &[i64]) -> Vec<u
             used[i] = true;
         }
     }
-    let held = used.clone();
-    for (i, l) in lanelets.iter().enumerate() {
-        if held[i] {
-            for id in l.successors.iter().chain(&l.predecessors) {
-                if let Some(k) = index(*id) {
-                    used[k] = true;
-                }
-            }
-        }
-    }
-    loop {
-        let mut grew = false;
-        for i in 0..lanelets.len() {
-            if !used[i] {
-                continue;
-            }
-            for id in [lanelets[i].left_same, lanelets[i].right_same]
-                .into_iter()
-                .flatten()
-            {
-                if let Some(k) = index(id) {
-                    if !used[k] {
+    // Twice: the predecessors and successors of what is used, then its same-direction
+    // neighbours (so that a lane joining a neighbour's successor, such as an on-ramp, closes
+    // the road's edge).
+    for _ in 0..2 {
+        let before = used.clone();
+        for (i, l) in lanelets.iter().enumerate() {
+            if before[i] {
+                for id in l.successors.iter().chain(&l.predecessors) {
+                    if let Some(k) = index(*id) {
                         used[k] = true;
-                        grew = true;
                     }
                 }
             }
         }
-        if !grew {
-            break;
+        loop {
+            let mut grew = false;
+            for i in 0..lanelets.len() {
+                if !used[i] {
+                    continue;
+                }
+                for id in [lanelets[i].left_same, lanelets[i].right_same]
+                    .into_iter()
+                    .flatten()
+                {
+                    if let Some(k) = index(id) {
+                        if !used[k] {
+                            used[k] = true;
+                            grew = true;
+                        }
+                    }
+                }
+            }
+            if !grew {
+                break;
+            }
         }
     }
     (0..lanelets.len()).filter(|i| used[*i]).collect()
@@ -230,6 +235,10 @@ pub fn road_of(lanelets: &[Lanelet], poses: &[[f64; 3]], extra: &[i64]) -> Vec<u
 
 /// Spacing of the probes along a bound, m.
 pub const PROBE_STEP: f64 = 1.0;
+
+/// The shortest boundary piece kept, m: shorter ones are gaps in the lanelet map (corners of
+/// an intersection, where no lanelet covers the probe), not road edges.
+pub const MIN_PIECE: f64 = 5.0;
 
 /// How far beyond a bound a probe looks, m.
 pub const PROBE_OUT: f64 = 1.0;
@@ -239,7 +248,7 @@ pub const PROBE_OUT: f64 = 1.0;
 /// there. A bound is probed every [`PROBE_STEP`] at [`PROBE_OUT`] beyond it: where the probe
 /// lies in another lanelet going any way but the opposite one (an intersection, a merging
 /// lane), the ground beyond is road and that piece is no boundary; where it lies in no lanelet
-/// or in an oncoming one, it is.
+/// or in an oncoming one, it is. Pieces shorter than [`MIN_PIECE`] are dropped.
 pub fn boundaries(lanelets: &[Lanelet], road: &[usize]) -> Vec<Obstacle> {
     let mut out = vec![];
     for &i in road {
@@ -293,7 +302,7 @@ pub fn boundaries(lanelets: &[Lanelet], road: &[usize]) -> Vec<Obstacle> {
                     k += 1;
                 }
                 let points = simplified(&pts[start..k]);
-                if points.len() >= 2 {
+                if (k - start - 1) as f64 * length / (n - 1) as f64 >= MIN_PIECE {
                     piece += 1;
                     out.push(Obstacle::Polyline {
                         id: format!("lanelet {} {side} bound {piece}", l.id),

@@ -1,0 +1,553 @@
+//! Issue 6: real traffic in. NGSIM replays against the recording read independently here,
+//! road boundaries that bound the road, the replay evaluation's targets on the shipped replays,
+//! CommonRoad import against the XML's own counts and values, the solution export checked by
+//! the point-mass model's rules, and every error path of the imports.
+
+use primo::collision::World;
+use primo::import::commonroad;
+use primo::import::ngsim::{Data, LIMIT_FACTOR};
+use primo::import::ImportError;
+use primo::library::Library;
+use primo::plan;
+use primo::scenario::{Obstacle, Scenario, SourceKind};
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn ngsim_dir() -> PathBuf {
+    root().join("data/ngsim")
+}
+
+fn lib() -> Library {
+    Library::load(&root().join("library")).unwrap()
+}
+
+fn shipped_replays() -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(root().join("scenarios/ngsim"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    v.sort();
+    v
+}
+
+fn primo(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_primo"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
+}
+
+/// The rows of the traffic file, read here with plain string splitting.
+fn traffic_rows() -> Vec<Vec<String>> {
+    let mut text = String::new();
+    flate2::read::GzDecoder::new(
+        std::fs::File::open(ngsim_dir().join("scenarios_traffic.csv.gz")).unwrap(),
+    )
+    .read_to_string(&mut text)
+    .unwrap();
+    text.lines()
+        .skip(1)
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect()
+}
+
+fn index_row(segment: &str) -> Vec<String> {
+    let text = std::fs::read_to_string(ngsim_dir().join("segments_index.csv")).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    assert_eq!(header[0], "segment_id");
+    text.lines()
+        .find(|l| l.starts_with(&format!("{segment},")))
+        .unwrap()
+        .split(',')
+        .map(String::from)
+        .collect()
+}
+
+#[test]
+fn shipped_replays_are_what_the_import_makes() {
+    let shipped = shipped_replays();
+    assert!(shipped.len() >= 6, "at least six replays ship");
+    let kinds: Vec<String> = shipped
+        .iter()
+        .map(|p| Scenario::load(p).unwrap().sequence[0].primitive.clone())
+        .collect();
+    assert!(kinds.iter().any(|k| k.starts_with("lane_change")));
+    assert!(kinds.iter().any(|k| k.starts_with("turn")));
+    for p in &shipped {
+        let sc = Scenario::load(p).unwrap();
+        let src = sc.source.as_ref().unwrap();
+        assert_eq!(src.kind, SourceKind::Ngsim);
+        let data = Data::load_scenario(&ngsim_dir(), &src.name).unwrap();
+        let again = data
+            .replay(&src.name, src.segment.as_deref().unwrap())
+            .unwrap();
+        assert_eq!(
+            std::fs::read_to_string(p).unwrap(),
+            again.to_toml(),
+            "{} is not what `primo import ngsim` makes from data/ngsim",
+            p.display()
+        );
+    }
+}
+
+#[test]
+fn a_replay_follows_the_recording() {
+    let segment = "lane_change_008";
+    let idx = index_row(segment);
+    // segment_id,kind,direction,scenario,version,source,vehicle_id,type,t_start,duration,...
+    let (scenario, vehicle, t_start, duration) = (
+        idx[3].clone(),
+        idx[6].clone(),
+        idx[8].parse::<f64>().unwrap(),
+        idx[9].parse::<f64>().unwrap(),
+    );
+    let (lon, lat): (f64, f64) = (idx[18].parse().unwrap(), idx[19].parse().unwrap());
+    let sc = Data::load(&ngsim_dir())
+        .unwrap()
+        .replay(&scenario, segment)
+        .unwrap();
+    let rows: Vec<Vec<String>> = traffic_rows()
+        .into_iter()
+        .filter(|r| r[0] == scenario)
+        .collect();
+    let num = |r: &Vec<String>, k: usize| r[k].parse::<f64>().unwrap();
+    let ego: Vec<&Vec<String>> = rows
+        .iter()
+        .filter(|r| {
+            r[1] == vehicle && num(r, 5) >= t_start - 1e-6 && num(r, 5) <= t_start + duration + 1e-6
+        })
+        .collect();
+    let (first, last) = (ego[0], ego[ego.len() - 1]);
+    assert_eq!(
+        [sc.start.x, sc.start.y, sc.start.speed, sc.start.heading],
+        [num(first, 6), num(first, 7), num(first, 8), num(first, 9)]
+    );
+    assert_eq!(sc.sequence.len(), 1);
+    assert_eq!(sc.sequence[0].primitive, "lane_change_right");
+    assert_eq!(sc.sequence[0].target, [num(last, 6), num(last, 7)]);
+    assert!((sc.sequence[0].duration - (num(last, 5) - num(first, 5))).abs() < 1e-9);
+    assert_eq!(
+        [sc.vehicle.length, sc.vehicle.width],
+        [num(first, 3), num(first, 4)]
+    );
+    assert_eq!(sc.limits.unwrap().accel, LIMIT_FACTOR * lon.hypot(lat));
+    // Every other vehicle, with all of its records.
+    let mut others: Vec<&str> = rows
+        .iter()
+        .filter(|r| r[1] != vehicle)
+        .map(|r| r[1].as_str())
+        .collect();
+    others.sort();
+    others.dedup();
+    let moving: Vec<&Obstacle> = sc
+        .obstacles
+        .iter()
+        .filter(|o| !o.trajectory().is_empty())
+        .collect();
+    assert_eq!(moving.len(), others.len());
+    for o in &moving {
+        let id = o.id().strip_prefix("vehicle ").unwrap();
+        let n = rows.iter().filter(|r| r[1] == id).count();
+        assert_eq!(o.trajectory().len(), n, "{}", o.id());
+    }
+    // The human's trajectory, times from the start.
+    let src = sc.source.as_ref().unwrap();
+    assert_eq!(src.reference.len(), ego.len());
+    for (r, row) in src.reference.iter().zip(&ego) {
+        assert!((r[0] - (num(row, 5) - num(first, 5))).abs() < 1e-6);
+        assert_eq!([r[1], r[2], r[3]], [num(row, 6), num(row, 7), num(row, 9)]);
+    }
+}
+
+/// A footprint moved sideways from the human's start, 0.1 m a step, meets a road boundary
+/// within `reach` on both sides; the human's own path meets none.
+#[test]
+fn road_boundaries_bound_the_road() {
+    for segment in ["lane_change_008", "lane_change_037"] {
+        let path = root().join(format!("scenarios/ngsim/{segment}.toml"));
+        let mut sc = Scenario::load(&path).unwrap();
+        sc.obstacles
+            .retain(|o| matches!(o, Obstacle::Polyline { .. }));
+        assert!(!sc.obstacles.is_empty());
+        let world = World::new(&sc).unwrap();
+        let reference = sc.source.as_ref().unwrap().reference.clone();
+        assert!(
+            world.first_contact(&reference).is_none(),
+            "{segment}: the human's path touches a boundary"
+        );
+        let h = sc.start.heading;
+        let left = [-h.sin(), h.cos()];
+        for side in [1.0, -1.0] {
+            let sweep: Vec<[f64; 4]> = (0..300)
+                .map(|k| {
+                    let d = side * 0.1 * k as f64;
+                    [
+                        k as f64 * 0.01,
+                        sc.start.x + d * left[0],
+                        sc.start.y + d * left[1],
+                        h,
+                    ]
+                })
+                .collect();
+            let hit = world.first_contact(&sweep);
+            assert!(
+                hit.is_some(),
+                "{segment}: no road boundary within 30 m to the {}",
+                if side > 0.0 { "left" } else { "right" }
+            );
+        }
+    }
+}
+
+#[test]
+fn replay_evaluation_on_the_shipped_replays() {
+    let lib = lib();
+    let mut lane_changes = 0;
+    for p in shipped_replays() {
+        let sc = Scenario::load(&p).unwrap();
+        let r = primo::replay::evaluate(&sc, &lib).unwrap();
+        match &r.plan {
+            Ok(planned) => {
+                // The evaluation's own figures agree with the independent checks.
+                let (optimised, _) = plan::plan_optimised(&sc, &lib).unwrap();
+                let world = World::new(&sc).unwrap();
+                assert!(world
+                    .first_contact(&primo::collision::poses(&optimised))
+                    .is_none());
+                assert_eq!(planned.collision, None, "{}", p.display());
+                let limits = sc.limits.unwrap();
+                let v0 = [
+                    sc.start.speed * sc.start.heading.cos(),
+                    sc.start.speed * sc.start.heading.sin(),
+                ];
+                let c = plan::compliance(&optimised.points(), optimised.dt, v0, &limits);
+                assert!(c.compliant && planned.compliant, "{}", p.display());
+                // Mean deviation recomputed from the samples and the reference.
+                let reference = &sc.source.as_ref().unwrap().reference;
+                let mean = optimised
+                    .samples
+                    .iter()
+                    .zip(reference)
+                    .map(|(s, q)| {
+                        assert!((s.t - q[0]).abs() < 1e-9);
+                        (s.x - q[1]).hypot(s.y - q[2])
+                    })
+                    .sum::<f64>()
+                    / optimised.samples.len() as f64;
+                assert!((mean - planned.mean_deviation).abs() < 1e-9);
+                if r.primitive.starts_with("lane_change") {
+                    lane_changes += 1;
+                    assert!(
+                        planned.mean_deviation < 1.0,
+                        "{}: mean deviation {} m",
+                        p.display(),
+                        planned.mean_deviation
+                    );
+                }
+                assert!(planned.peaks.accel <= limits.accel * (1.0 + 1e-6));
+            }
+            Err(e) => {
+                // Where no plan comes back, it is a typed reason a user can act on: the start
+                // overlaps a boundary (the recording's own start does too) or the optimiser
+                // cannot clear an obstacle within the limit.
+                assert!(
+                    e.contains("overlaps the vehicle at its start pose")
+                        || e.contains("cannot avoid obstacle"),
+                    "{}: {e}",
+                    p.display()
+                );
+                if e.contains("start pose") {
+                    assert!(r.human_collision.is_some(), "{}", p.display());
+                }
+            }
+        }
+    }
+    assert_eq!(lane_changes, 4, "all four lane-change replays plan");
+}
+
+#[test]
+fn replay_cli_json_keys() {
+    let (code, out, err) = primo(&[
+        "eval",
+        "replay",
+        "scenarios/ngsim/lane_change_037.toml",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let r = &v["replays"][0];
+    for k in [
+        "segment",
+        "primitive",
+        "limit_accel",
+        "human_collision_free",
+        "planned",
+        "collision_free",
+        "compliant",
+        "mean_deviation_m",
+        "max_deviation_m",
+        "plan_peak_accel",
+        "plan_peak_lon_1s",
+        "plan_peak_lat_1s",
+        "human_peak_lon_1s",
+        "human_peak_lat_1s",
+        "index_peak_lon",
+        "index_peak_lat",
+    ] {
+        assert!(!r[k].is_null(), "key {k} missing: {r}");
+    }
+    assert!(r["mean_deviation_m"].as_f64().unwrap() < 1.0);
+}
+
+fn xml_text(name: &str) -> String {
+    let mut text = String::new();
+    flate2::read::GzDecoder::new(
+        std::fs::File::open(root().join("data/commonroad").join(name)).unwrap(),
+    )
+    .read_to_string(&mut text)
+    .unwrap();
+    text
+}
+
+#[test]
+fn commonroad_import_matches_the_file() {
+    let lib = lib();
+    for (name, version, dynamic) in [
+        ("USA_US101-3_3_T-1.xml.gz", "2018b", "<role>dynamic</role>"),
+        ("USA_Peach-4_8_T-1.xml.gz", "2020a", "<dynamicObstacle "),
+    ] {
+        let text = xml_text(name);
+        let sc = commonroad::import(&root().join("data/commonroad").join(name), None, None, &lib)
+            .unwrap();
+        let src = sc.source.as_ref().unwrap();
+        assert_eq!(src.version.as_deref(), Some(version));
+        assert_eq!(src.kind, SourceKind::Commonroad);
+        let moving = sc
+            .obstacles
+            .iter()
+            .filter(|o| !o.trajectory().is_empty())
+            .count();
+        assert_eq!(moving, text.matches(dynamic).count(), "{name}");
+        // One pose per state: the initial state and every state of its trajectory.
+        let states = text.matches("<state>").count();
+        let initial = text.matches("<initialState>").count() - 1; // minus the planning problem's
+        let poses: usize = sc.obstacles.iter().map(|o| o.trajectory().len()).sum();
+        assert_eq!(poses, states + initial, "{name}");
+        assert!(sc
+            .obstacles
+            .iter()
+            .any(|o| matches!(o, Obstacle::Polyline { .. })));
+        // The start is the planning problem's initial state.
+        let pp = &text[text.find("<planningProblem").unwrap()..];
+        let exact = |tag: &str| -> f64 {
+            let s = &pp[pp.find(&format!("<{tag}>")).unwrap()..];
+            let s = &s[s.find("<exact>").unwrap() + 7..];
+            s[..s.find('<').unwrap()].trim().parse().unwrap()
+        };
+        assert_eq!(sc.start.heading, exact("orientation"));
+        assert_eq!(sc.start.speed, exact("velocity"));
+        assert_eq!(sc.dt, 0.1);
+        // Elements it does not interpret are listed, not dropped.
+        if version == "2020a" {
+            assert!(src
+                .unsupported
+                .iter()
+                .any(|u| u.starts_with("trafficSign x")));
+            assert!(src
+                .unsupported
+                .iter()
+                .any(|u| u.starts_with("intersection x")));
+        } else {
+            assert!(src
+                .unsupported
+                .iter()
+                .any(|u| u.starts_with("planningProblem/goalState/velocity")));
+        }
+        // It plans, collision-free.
+        let (p, _) = plan::plan_optimised(&sc, &lib).unwrap();
+        assert!(p.collision.is_none(), "{name}");
+        assert!(p.compliance.unwrap().compliant);
+    }
+}
+
+#[test]
+fn commonroad_user_sequence_and_solution() {
+    let lib = lib();
+    let file = root().join("data/commonroad/USA_US101-3_3_T-1.xml.gz");
+    let seq = commonroad::parse_sequence("lane_keep_high:1.5,lane_keep_high:1.55").unwrap();
+    let sc = commonroad::import(&file, Some(&seq), None, &lib).unwrap();
+    assert_eq!(sc.sequence.len(), 2);
+    let proposed = commonroad::import(&file, None, None, &lib).unwrap();
+    assert_eq!(
+        sc.sequence[1].target, proposed.sequence[0].target,
+        "the last target is the goal's"
+    );
+    let (p, _) = plan::plan_optimised(&proposed, &lib).unwrap();
+    let xml = commonroad::solution(&proposed, &p, 0.001).unwrap();
+    let doc = roxmltree::Document::parse(&xml).unwrap();
+    let root_el = doc.root_element();
+    assert_eq!(root_el.tag_name().name(), "CommonRoadSolution");
+    assert_eq!(
+        root_el.attribute("benchmark_id"),
+        Some("PM2:SM1:USA_US101-3_3_T-1:2018b")
+    );
+    let traj = root_el
+        .children()
+        .find(|n| n.has_tag_name("pmTrajectory"))
+        .unwrap();
+    assert_eq!(traj.attribute("planningProblem"), Some("396"));
+    let states: Vec<[f64; 5]> = traj
+        .children()
+        .filter(|n| n.has_tag_name("pmState"))
+        .map(|s| {
+            let f = |tag: &str| -> f64 {
+                s.children()
+                    .find(|n| n.has_tag_name(tag))
+                    .unwrap()
+                    .text()
+                    .unwrap()
+                    .parse()
+                    .unwrap()
+            };
+            [f("x"), f("y"), f("xVelocity"), f("yVelocity"), f("time")]
+        })
+        .collect();
+    assert_eq!(states.len(), p.samples.len());
+    let h = 0.1;
+    for (k, (st, s)) in states.iter().zip(&p.samples).enumerate() {
+        assert_eq!(
+            st[..4],
+            [s.x, s.y, s.vx, s.vy],
+            "state {k} is the sample bit for bit"
+        );
+        assert_eq!(st[4], k as f64, "time steps from the initial one");
+    }
+    // The point-mass model's rules on the states alone: accelerations from the velocities
+    // within a_max, and positions that the velocities carry (trapezoid rule, to the order of
+    // a_max h^2).
+    for w in states.windows(2) {
+        let a = [(w[1][2] - w[0][2]) / h, (w[1][3] - w[0][3]) / h];
+        assert!(a[0].hypot(a[1]) <= commonroad::EGO_ACCEL * (1.0 + 1e-9));
+        for axis in 0..2 {
+            let moved = w[1][axis] - w[0][axis];
+            let carried = (w[0][2 + axis] + w[1][2 + axis]) / 2.0 * h;
+            assert!(
+                (moved - carried).abs() <= commonroad::EGO_ACCEL * h * h / 4.0,
+                "{moved} vs {carried}"
+            );
+        }
+    }
+}
+
+#[test]
+fn import_errors_say_what_to_fix() {
+    let data = Data::load(&ngsim_dir()).unwrap();
+    let e = data
+        .replay("USA_US101-13_1_T-1", "lane_change_999")
+        .unwrap_err();
+    assert!(matches!(e, ImportError::NotFound { .. }), "{e}");
+    assert!(e.to_string().contains("lane_change_999"));
+    let e = data
+        .replay("USA_Peach-4_8_T-1", "lane_change_008")
+        .unwrap_err();
+    assert!(
+        e.to_string().contains("recorded in \"USA_US101-13_1_T-1\""),
+        "{e}"
+    );
+    let e = Data::load(Path::new("no/such/dir")).err().unwrap();
+    assert!(matches!(e, ImportError::Io { .. }));
+    assert!(e.to_string().contains("segments_index.csv"), "{e}");
+
+    let dir = std::env::temp_dir().join(format!("primo-import-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let lib = lib();
+    let write = |name: &str, text: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    let e = commonroad::import(&write("a.xml", "<commonRoad"), None, None, &lib).unwrap_err();
+    assert!(e.to_string().contains("not XML"), "{e}");
+    let e = commonroad::import(
+        &write(
+            "b.xml",
+            r#"<commonRoad commonRoadVersion="2017a" benchmarkID="X" timeStepSize="0.1"/>"#,
+        ),
+        None,
+        None,
+        &lib,
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("expected 2018b or 2020a"), "{e}");
+    let e = commonroad::import(
+        &write(
+            "c.xml",
+            r#"<commonRoad commonRoadVersion="2020a" benchmarkID="X" timeStepSize="0.1"/>"#,
+        ),
+        None,
+        None,
+        &lib,
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("planning problem"), "{e}");
+    let file = root().join("data/commonroad/USA_US101-3_3_T-1.xml.gz");
+    let e = commonroad::import(&file, None, Some(7), &lib).unwrap_err();
+    assert!(e.to_string().contains("has 396"), "{e}");
+    let seq = commonroad::parse_sequence("warp_drive:3").unwrap();
+    let e = commonroad::import(&file, Some(&seq), None, &lib).unwrap_err();
+    assert!(e.to_string().contains("warp_drive"), "{e}");
+    for bad in ["lane_keep", "lane_keep:x", "lane_keep:-1", "lane_keep:NaN"] {
+        assert!(commonroad::parse_sequence(bad).is_err(), "{bad}");
+    }
+    // A solution needs a CommonRoad scenario and its time step.
+    let sc = commonroad::import(&file, None, None, &lib).unwrap();
+    let (p, _) = plan::plan_optimised(&sc, &lib).unwrap();
+    let mut other = sc.clone();
+    other.source = None;
+    assert!(commonroad::solution(&other, &p, 0.0)
+        .unwrap_err()
+        .to_string()
+        .contains("not imported from CommonRoad"));
+    let mut coarse = p.clone();
+    coarse.dt = 0.2;
+    assert!(commonroad::solution(&sc, &coarse, 0.0)
+        .unwrap_err()
+        .to_string()
+        .contains("set dt = 0.1"));
+    // The command line: exit 2, a message, nothing written.
+    let out = dir.join("never.toml");
+    let (code, _, err) = primo(&[
+        "import",
+        "ngsim",
+        "--scenario",
+        "USA_US101-13_1_T-1",
+        "--ego",
+        "nope",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("segment \"nope\" not found"), "{err}");
+    assert!(!out.exists());
+    let (code, _, err) = primo(&[
+        "plan",
+        "scenarios/double_lane_change.toml",
+        "--commonroad-solution",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 2);
+    assert!(err.contains("not imported from CommonRoad"), "{err}");
+    assert!(!out.exists());
+}
