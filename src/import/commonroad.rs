@@ -94,12 +94,17 @@ impl Reader {
 
     /// Notes the children of `n` (at `path`) whose names are not in `known`.
     fn note_unknown(&mut self, n: Node, path: &str, known: &[&str]) {
+        self.note_unknown_why(n, path, known, "");
+    }
+
+    /// The same, with a remark after each path.
+    fn note_unknown_why(&mut self, n: Node, path: &str, known: &[&str], why: &str) {
         for c in children(n) {
             let name = c.tag_name().name();
             if !known.contains(&name) {
                 *self
                     .unsupported
-                    .entry(format!("{path}/{name}"))
+                    .entry(format!("{path}/{name}{why}"))
                     .or_default() += 1;
             }
         }
@@ -581,6 +586,12 @@ pub fn import(
                 };
                 let init =
                     child(n, "initialState").ok_or_else(|| r.error(&at, "no <initialState>"))?;
+                r.note_unknown_why(
+                    init,
+                    &format!("{tag}/initialState"),
+                    &["position", "orientation", "time"],
+                    " (implied by the poses)",
+                );
                 let (p, h, t) = r.state(init, &format!("{at}/initialState"))?;
                 if !dynamic {
                     obstacles.push(placed(shape, p, h));
@@ -589,6 +600,12 @@ pub fn import(
                 let mut traj = vec![[(t - t0) * dt, p[0], p[1], h]];
                 if let Some(tr) = child(n, "trajectory") {
                     for (k, s) in children(tr).enumerate() {
+                        r.note_unknown_why(
+                            s,
+                            &format!("{tag}/trajectory/state"),
+                            &["position", "orientation", "time"],
+                            " (implied by the poses)",
+                        );
                         let (p, h, t) = r.state(s, &format!("{at}/trajectory/state[{k}]"))?;
                         traj.push([(t - t0) * dt, p[0], p[1], h]);
                     }

@@ -298,9 +298,25 @@ impl Data {
             .segments
             .iter()
             .find(|s| s.id == segment)
-            .ok_or_else(|| ImportError::NotFound {
-                what: format!("segment {segment:?}"),
-                known: "segments_index.csv lists the segments".into(),
+            .ok_or_else(|| {
+                let mut here: Vec<&str> = self
+                    .replayable()
+                    .iter()
+                    .filter(|s| s.scenario == scenario)
+                    .map(|s| s.id.as_str())
+                    .collect();
+                here.sort();
+                ImportError::NotFound {
+                    what: format!("segment {segment:?}"),
+                    known: if here.is_empty() {
+                        format!("no segment of {scenario:?} has its traffic in the data")
+                    } else {
+                        format!(
+                            "the replayable segments of {scenario:?} are {}",
+                            here.join(", ")
+                        )
+                    },
+                }
             })?;
         if seg.scenario != scenario {
             return Err(ImportError::NotFound {
