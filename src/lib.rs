@@ -53,6 +53,7 @@ pub mod library;
 pub mod ngsim;
 pub mod optimise;
 pub mod plan;
+pub mod planner;
 pub mod primitive;
 pub mod regen;
 pub mod scenario;

@@ -14,7 +14,7 @@ use crate::check::norm;
 use crate::dynamics::Integrator;
 use crate::library::PrimitiveType;
 use crate::scenario::Limits;
-use crate::sequence::{self, Affine, Entry, JoinSettings, Joined, Start};
+use crate::sequence::{self, Affine, Basis, Entry, JoinSettings, Joined, Start};
 use clarabel::algebra::{CscMatrix, TriangularMatrixChecks};
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
@@ -184,6 +184,26 @@ pub struct Optimised {
     pub theta: Vec<f64>,
     /// What it took.
     pub report: Report,
+    /// The constraints in the last program, to start a re-plan with.
+    pub active: Active,
+}
+
+/// The constraints of a program that were found to matter: the samples with acceleration
+/// cones, longitudinal/lateral rows and jerk cones, the trust-box bounds and the collision
+/// half-planes. A re-plan of the same sequence starts with them, so that the rounds of solving,
+/// finding violated samples and solving again are skipped when nothing changed much.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Active {
+    /// Samples with an acceleration cone.
+    pub cones: Vec<usize>,
+    /// Samples with longitudinal/lateral rows.
+    pub lon_lat: Vec<usize>,
+    /// Samples with a jerk cone.
+    pub jerk: Vec<usize>,
+    /// Columns of `theta` with trust-box bounds.
+    pub boxed: Vec<usize>,
+    /// Collision half-planes `away . p_c >= reach`: sample, direction, reach.
+    pub planes: Vec<(usize, [f64; 2], f64)>,
 }
 
 /// Second-difference acceleration rows at sample `c` (SPEC.md §3): `a_c = a0 + G theta`.
@@ -575,21 +595,75 @@ pub fn optimise(
     integrator: &Integrator,
     world: Option<&crate::collision::World>,
 ) -> Result<Optimised, OptimiseError> {
+    let basis = Basis::new(entries, dt, join, integrator).map_err(OptimiseError::Join)?;
+    let from = Warm {
+        entries,
+        deltas: &joined.deltas,
+        active: None,
+        first_compliant: false,
+    };
+    optimise_with(
+        &basis, start, entries, targets, &from, limits, dt, join, st, world,
+    )
+}
+
+/// Where an optimisation starts: the entries whose `s` and goals are the first iterate, the
+/// angles of the first linearisation and, for a re-plan, the previous program's constraints.
+#[derive(Clone, Copy, Debug)]
+pub struct Warm<'e, 'a> {
+    /// The first iterate's entries (same types and durations as the optimised ones).
+    pub entries: &'e [Entry<'a>],
+    /// The first linearisation's angles.
+    pub deltas: &'e [f64],
+    /// Constraints to start the program with.
+    pub active: Option<&'e Active>,
+    /// Return the first outer iteration's output that the checker passes and that touches no
+    /// obstacle, even before the angles settle (the real-time iteration of a re-plan or of a
+    /// candidate's screening: the output is the exact joining of its `theta` whatever the
+    /// angles did, so only optimality is at stake).
+    pub first_compliant: bool,
+}
+
+/// [`optimise`] with the sequence's [`Basis`] given (a planner keeps it between calls) and a
+/// chosen first iterate: every affine map and joined output is a combination of the basis
+/// responses, so nothing is integrated here.
+#[allow(clippy::too_many_arguments)]
+pub fn optimise_with(
+    basis: &Basis,
+    start: &Start,
+    entries: &[Entry],
+    targets: &[[f64; 2]],
+    from: &Warm,
+    limits: &Limits,
+    dt: f64,
+    join: &JoinSettings,
+    st: &OptimiseSettings,
+    world: Option<&crate::collision::World>,
+) -> Result<Optimised, OptimiseError> {
     let bound = limits.accel * st.margin;
     let prior = priors(entries, st.cov_eps);
     let lon = limits.lon.map(|v| v * st.margin);
     let lat = limits.lat.map(|v| v * st.margin);
     let jerk = limits.jerk.map(|v| v * st.margin);
-    let mut active_ll: Vec<usize> = vec![];
+    let mut warm = from.active.cloned().unwrap_or_default();
+    // A re-plan's constraints are kept only where they fit this sequence.
+    let judged = basis.samples().saturating_sub(1);
+    let n_cols = sequence::theta_of(from.entries).len();
+    warm.cones.retain(|&c| c < judged);
+    warm.lon_lat.retain(|&c| c < judged);
+    warm.jerk.retain(|&c| c + 1 < judged);
+    warm.boxed.retain(|&c| c < n_cols);
+    warm.planes.retain(|p| p.0 < basis.samples());
+    let mut active_ll: Vec<usize> = warm.lon_lat;
     // Collision half-planes: sample c must move along `away` to at least `reach`
     // (`away . p_c >= reach`), from contacts found at earlier iterates.
-    let mut planes: Vec<(usize, [f64; 2], f64)> = vec![];
+    let mut planes: Vec<(usize, [f64; 2], f64)> = warm.planes;
     let mut last_hit: Option<crate::collision::Hit> = None;
     // Trust-region bounds in the program: added when crossed (they rarely bind).
-    let mut active_box: Vec<usize> = vec![];
-    let mut active_jerk: Vec<usize> = vec![];
-    let mut deltas = joined.deltas.clone();
-    let mut current: Vec<Entry> = entries.to_vec();
+    let mut active_box: Vec<usize> = warm.boxed;
+    let mut active_jerk: Vec<usize> = warm.jerk;
+    let mut deltas = from.deltas.to_vec();
+    let mut current: Vec<Entry> = from.entries.to_vec();
     let mut report = Report {
         outer_iterations: 0,
         solves: 0,
@@ -600,13 +674,12 @@ pub fn optimise(
         angle_change: f64::NAN,
         collision_planes: 0,
     };
-    let mut active: Vec<usize> = vec![];
+    let mut active: Vec<usize> = warm.cones;
     let mut last_problem = String::new();
     for outer in 0..st.max_outer {
         report.outer_iterations = outer + 1;
         let t_setup = std::time::Instant::now();
-        let map = sequence::affine(start, &current, &deltas, dt, join, integrator)
-            .map_err(OptimiseError::Join)?;
+        let map = basis.affine(start, &deltas);
         let obj = objective(&map, entries, &prior, targets, start.vel, dt, st);
         let all_cols: Vec<usize> = (0..map.n).collect();
         report.setup_time += t_setup.elapsed().as_secs_f64();
@@ -833,7 +906,8 @@ pub fn optimise(
         report.cones = active.len();
         // Regenerate exactly with the new theta and re-read the angles.
         let next = entries_of(entries, &map, &theta);
-        let out = sequence::join(start, &next, &deltas, dt, join, integrator)
+        let out = basis
+            .join(start, &next, &deltas, join)
             .map_err(OptimiseError::Join)?;
         let moved = out
             .deltas
@@ -872,12 +946,22 @@ pub fn optimise(
         }
         // Converged; or, at the cap, a plan the checker passes (the output is the exact
         // joining of its theta whatever the angles did, so only optimality is at stake).
-        if check.compliant && !colliding && (moved <= st.angle_tol || outer + 1 == st.max_outer) {
+        if check.compliant
+            && !colliding
+            && (moved <= st.angle_tol || outer + 1 == st.max_outer || from.first_compliant)
+        {
             report.converged = moved <= st.angle_tol;
             return Ok(Optimised {
                 joined: out,
                 theta: sequence::theta_of(&current),
                 report,
+                active: Active {
+                    cones: active,
+                    lon_lat: active_ll,
+                    jerk: active_jerk,
+                    boxed: active_box,
+                    planes,
+                },
             });
         }
         last_problem = if colliding {

@@ -242,6 +242,24 @@ pub struct Plan {
     pub optimiser: Option<crate::optimise::Report>,
     /// The first contact with an obstacle (None: collision-free, or no obstacles).
     pub collision: Option<crate::collision::Hit>,
+    /// What a re-plan of this plan's request reuses ([`crate::planner::Planner::replan`]);
+    /// plans of the planner carry it.
+    #[serde(skip)]
+    pub memory: Option<std::sync::Arc<Memory>>,
+}
+
+/// What a plan remembers for re-planning: its request, the last iterate (`s`, goals, angles)
+/// and the constraints of the optimiser's last program.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Memory {
+    /// The request the plan answers.
+    pub request: Scenario,
+    /// The decision vector (`s` and goals of every primitive).
+    pub theta: Vec<f64>,
+    /// The rotation angles, rad.
+    pub deltas: Vec<f64>,
+    /// The optimiser's constraints (empty for a plan without limits).
+    pub active: crate::optimise::Active,
 }
 
 impl Plan {
@@ -410,6 +428,7 @@ fn finish_kinematics(sc: &Scenario, r: &Resolved, joined: &Joined, mode: JoinMod
         rounded: r.rounded.clone(),
         optimiser: None,
         collision: None,
+        memory: None,
     }
 }
 
@@ -457,31 +476,142 @@ pub fn plan(sc: &Scenario, lib: &Library, mode: JoinMode) -> Result<Plan, PlanEr
     }
 }
 
-/// Plans a scenario with the optimiser: returns the optimised plan, which the independent
-/// checker has passed, and the unoptimised proposed joining it started from.
-pub fn plan_optimised(sc: &Scenario, lib: &Library) -> Result<(Plan, Plan), PlanError> {
-    let integrator = Integrator::default();
+/// Where the basis of a sequence comes from (a planner's cache, or integrated on the spot).
+pub(crate) type BasisSource<'s> =
+    dyn Fn(&[Entry], f64, &JoinSettings) -> Result<std::sync::Arc<sequence::Basis>, JoinError> + 's;
+
+/// The entries of `entries` with `s` and goals from `theta`.
+fn with_theta<'a>(entries: &[Entry<'a>], theta: &[f64]) -> Option<Vec<Entry<'a>>> {
+    let mut out = vec![];
+    let mut o = 0;
+    for e in entries {
+        let j = e.ty.j();
+        let block = theta.get(o..o + 2 * j + 2)?;
+        out.push(Entry {
+            s_x: block[..j].to_vec(),
+            s_y: block[j..2 * j].to_vec(),
+            goal: [block[2 * j], block[2 * j + 1]],
+            ..e.clone()
+        });
+        o += 2 * j + 2;
+    }
+    (o == theta.len()).then_some(out)
+}
+
+/// Plans `sc` with bases from `bases`: the optimiser under the scenario's limits (else the
+/// proposed joining alone). With `from`, the iterate, angles and constraints of an earlier
+/// plan of the same sequence start the optimiser instead of the proposed joining. With
+/// `unoptimised`, the proposed joining is returned as a plan too (cold starts only). With
+/// `quick`, the optimiser returns its first compliant, collision-free output
+/// ([`crate::optimise::Warm::first_compliant`]).
+pub(crate) fn plan_with(
+    sc: &Scenario,
+    lib: &Library,
+    bases: &BasisSource,
+    from: Option<&Memory>,
+    unoptimised: bool,
+    quick: bool,
+) -> Result<(Plan, Option<Plan>), PlanError> {
     let r = resolve(sc, lib)?;
-    let limits = sc.limits.as_ref().ok_or(PlanError::NoLimits)?;
-    let joined = proposed(sc, &r, &integrator)?;
-    let unoptimised = finish(sc, &r, &joined, JoinMode::Proposed);
+    let js = join_settings(sc);
+    let basis = bases(&r.entries, sc.dt, &js).map_err(PlanError::Join)?;
+    let warm = from.and_then(|m| Some((with_theta(&r.entries, &m.theta)?, m)));
+    let (init_entries, init_deltas, active) = match &warm {
+        Some((e, m)) if m.deltas.len() == r.entries.len() => {
+            let mut d = m.deltas.clone();
+            // The first angle is always the start heading; the others keep their turn
+            // relative to it.
+            let turn = r.start.heading - d[0];
+            for v in &mut d {
+                *v += turn;
+            }
+            (e.clone(), d, Some(&m.active))
+        }
+        _ => {
+            let aims = vec![Aim::Target; r.entries.len()];
+            let init = sequence::simple_angles(
+                &r.start,
+                &r.entries,
+                &aims,
+                None,
+                sc.dt,
+                &Integrator::default(),
+            )
+            .map_err(PlanError::Join)?;
+            let joined = basis
+                .join(&r.start, &r.entries, &init, &js)
+                .map_err(PlanError::Join)?;
+            (r.entries.clone(), joined.deltas, None)
+        }
+    };
+    let proposed = || -> Result<Joined, PlanError> {
+        basis
+            .join(&r.start, &init_entries, &init_deltas, &js)
+            .map_err(PlanError::Join)
+    };
+    let Some(limits) = sc.limits.as_ref() else {
+        let joined = proposed()?;
+        let mut p = finish(sc, &r, &joined, JoinMode::Proposed);
+        p.memory = Some(std::sync::Arc::new(Memory {
+            request: sc.clone(),
+            theta: sequence::theta_of(&init_entries),
+            deltas: joined.deltas.clone(),
+            active: Default::default(),
+        }));
+        return Ok((p, None));
+    };
+    let unopt = if unoptimised && from.is_none() {
+        Some(finish(sc, &r, &proposed()?, JoinMode::Proposed))
+    } else {
+        None
+    };
     let targets: Vec<[f64; 2]> = r.entries.iter().map(|e| e.goal).collect();
-    let opt = crate::optimise::optimise(
+    let opt = crate::optimise::optimise_with(
+        &basis,
         &r.start,
         &r.entries,
         &targets,
-        &joined,
+        &crate::optimise::Warm {
+            entries: &init_entries,
+            deltas: &init_deltas,
+            active,
+            first_compliant: quick,
+        },
         limits,
         sc.dt,
-        &join_settings(sc),
+        &js,
         &sc.optimiser,
-        &integrator,
         (!r.world.is_empty()).then_some(&r.world),
     )
     .map_err(PlanError::Optimise)?;
-    let mut plan = finish(sc, &r, &opt.joined, JoinMode::Optimised);
+    // The optimiser returns only an output whose exact poses touch no obstacle (it checked
+    // these very samples), so the collision verdict is not computed twice.
+    let mut plan = finish_kinematics(sc, &r, &opt.joined, JoinMode::Optimised);
     plan.optimiser = Some(opt.report);
-    Ok((plan, unoptimised))
+    plan.memory = Some(std::sync::Arc::new(Memory {
+        request: sc.clone(),
+        theta: opt.theta,
+        deltas: opt.joined.deltas.clone(),
+        active: opt.active,
+    }));
+    Ok((plan, unopt))
+}
+
+/// Plans a scenario with the optimiser: returns the optimised plan, which the independent
+/// checker has passed, and the unoptimised proposed joining it started from.
+pub fn plan_optimised(sc: &Scenario, lib: &Library) -> Result<(Plan, Plan), PlanError> {
+    if sc.limits.is_none() {
+        // The scenario's own errors first, as every plan reports them.
+        resolve(sc, lib)?;
+        return Err(PlanError::NoLimits);
+    }
+    let fresh = |e: &[Entry], h: f64, js: &JoinSettings| {
+        sequence::Basis::new(e, h, js, &Integrator::default()).map(std::sync::Arc::new)
+    };
+    let (mut plan, unopt) = plan_with(sc, lib, &fresh, None, true, false)?;
+    plan.memory = None;
+    let unopt = unopt.ok_or(PlanError::NoLimits)?;
+    Ok((plan, unopt))
 }
 
 /// A scenario of the paper's Table 2 protocol (SPEC.md §3) for the types `ids` of `lib`:

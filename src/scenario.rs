@@ -40,7 +40,12 @@ pub struct Scenario {
     pub protocol: Option<Protocol>,
     /// The vehicle's start state.
     pub start: StartState,
-    /// The primitives, in order.
+    /// The primitives, in order; in the file `sequence = "auto"` (here: empty) leaves the
+    /// choice to the planner among the candidates of [`Scenario::select`].
+    #[serde(
+        deserialize_with = "sequence_or_auto::deserialize",
+        serialize_with = "sequence_or_auto::serialize"
+    )]
     pub sequence: Vec<SequenceEntry>,
     /// The vehicle.
     #[serde(default)]
@@ -57,6 +62,93 @@ pub struct Scenario {
     /// Obstacles.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub obstacles: Vec<Obstacle>,
+    /// The goal and candidate sequences of `sequence = "auto"` (SPEC: selection;
+    /// [`crate::planner::Planner::select`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub select: Option<Select>,
+}
+
+/// The most candidate sequences one selection plans (the product of the duration choices over
+/// all `[[select.candidates]]`).
+pub const MAX_CANDIDATES: usize = 10_000;
+
+/// What `sequence = "auto"` chooses among: a goal (a lateral offset reached at a distance) and
+/// candidate sequences, each with a set of durations per entry.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Select {
+    /// Lateral offset to reach, left of the start heading positive, m.
+    pub offset: f64,
+    /// Distance along the start heading of the last target, m (default: the start speed times
+    /// the candidate's total duration).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distance: Option<f64>,
+    /// The candidate sequences.
+    pub candidates: Vec<Candidate>,
+}
+
+/// One candidate sequence: primitive types and, per entry, the durations to try (every
+/// combination is one candidate).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Candidate {
+    /// Primitive type ids, in order.
+    pub primitives: Vec<String>,
+    /// Durations to try for each entry, s.
+    pub durations: Vec<Vec<f64>>,
+}
+
+impl Candidate {
+    /// The number of duration combinations.
+    pub fn count(&self) -> usize {
+        self.durations
+            .iter()
+            .fold(1usize, |n, d| n.saturating_mul(d.len()))
+    }
+}
+
+/// `sequence` as an array of tables or the string `"auto"` (an empty list in code).
+mod sequence_or_auto {
+    use super::SequenceEntry;
+    use serde::de::{self, SeqAccess, Visitor};
+    use serde::{Deserializer, Serializer};
+    use std::fmt;
+
+    struct V;
+    impl<'de> Visitor<'de> for V {
+        type Value = Vec<SequenceEntry>;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            write!(f, "[[sequence]] entries or \"auto\"")
+        }
+        fn visit_str<E: de::Error>(self, v: &str) -> Result<Self::Value, E> {
+            if v == "auto" {
+                Ok(vec![])
+            } else {
+                Err(E::custom(format!(
+                    "sequence = {v:?}: expected [[sequence]] entries or \"auto\""
+                )))
+            }
+        }
+        fn visit_seq<A: SeqAccess<'de>>(self, mut a: A) -> Result<Self::Value, A::Error> {
+            let mut out = vec![];
+            while let Some(e) = a.next_element::<SequenceEntry>()? {
+                out.push(e);
+            }
+            Ok(out)
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<SequenceEntry>, D::Error> {
+        d.deserialize_any(V)
+    }
+
+    pub fn serialize<S: Serializer>(v: &[SequenceEntry], s: S) -> Result<S::Ok, S::Error> {
+        if v.is_empty() {
+            s.serialize_str("auto")
+        } else {
+            s.collect_seq(v)
+        }
+    }
 }
 
 /// How a scenario's targets were made.
@@ -444,6 +536,7 @@ impl Scenario {
             planner: PlannerSettings::default(),
             optimiser: Default::default(),
             obstacles: vec![],
+            select: None,
         }
     }
 
@@ -470,11 +563,21 @@ impl Scenario {
                 problem: format!("{}: expected a speed >= 0 m/s", s.speed),
             });
         }
-        if self.sequence.is_empty() {
-            return Err(Invalid {
-                path: vec![N("sequence")],
-                problem: "expected at least one [[sequence]] entry".into(),
-            });
+        match (&self.select, self.sequence.is_empty()) {
+            (None, true) => {
+                return Err(Invalid {
+                    path: vec![N("sequence")],
+                    problem: "expected at least one [[sequence]] entry (or sequence = \"auto\" with a [select] table)".into(),
+                })
+            }
+            (Some(_), false) => {
+                return Err(Invalid {
+                    path: vec![N("select")],
+                    problem: "a [select] table needs sequence = \"auto\" (the planner chooses the sequence)".into(),
+                })
+            }
+            (Some(sel), true) => self.validate_select(sel)?,
+            (None, false) => {}
         }
         for (i, e) in self.sequence.iter().enumerate() {
             let p = |k| vec![N("sequence"), I(i), N(k)];
@@ -557,6 +660,88 @@ impl Scenario {
         }
         for (i, o) in self.obstacles.iter().enumerate() {
             validate_obstacle(i, o)?;
+        }
+        Ok(())
+    }
+
+    fn validate_select(&self, sel: &Select) -> Result<(), Invalid> {
+        finite(vec![N("select"), N("offset")], sel.offset, "metres")?;
+        if let Some(d) = sel.distance {
+            positive(vec![N("select"), N("distance")], d, "metres")?;
+        } else if self.start.speed <= 0.0 {
+            return Err(Invalid {
+                path: vec![N("select"), N("distance")],
+                problem: "the start speed is 0: give the distance of the last target".into(),
+            });
+        }
+        if self.limits.is_none() {
+            return Err(Invalid {
+                path: vec![N("limits")],
+                problem: "selection keeps only compliant plans: add a [limits] table".into(),
+            });
+        }
+        if sel.candidates.is_empty() {
+            return Err(Invalid {
+                path: vec![N("select"), N("candidates")],
+                problem: "expected at least one [[select.candidates]] entry".into(),
+            });
+        }
+        let mut total = 0usize;
+        for (i, c) in sel.candidates.iter().enumerate() {
+            let p = |k| vec![N("select"), N("candidates"), I(i), N(k)];
+            if c.primitives.is_empty() || c.primitives.iter().any(|t| t.is_empty()) {
+                return Err(Invalid {
+                    path: p("primitives"),
+                    problem: "expected a list of primitive type ids".into(),
+                });
+            }
+            if c.durations.len() != c.primitives.len() {
+                return Err(Invalid {
+                    path: p("durations"),
+                    problem: format!(
+                        "{} lists for {} primitives: expected one list of durations per primitive",
+                        c.durations.len(),
+                        c.primitives.len()
+                    ),
+                });
+            }
+            for (k, ds) in c.durations.iter().enumerate() {
+                if ds.is_empty() {
+                    return Err(Invalid {
+                        path: vec![N("select"), N("candidates"), I(i), N("durations"), I(k)],
+                        problem: "expected at least one duration".into(),
+                    });
+                }
+                for (m, &d) in ds.iter().enumerate() {
+                    let path = vec![
+                        N("select"),
+                        N("candidates"),
+                        I(i),
+                        N("durations"),
+                        I(k),
+                        I(m),
+                    ];
+                    positive(path.clone(), d, "a duration in seconds")?;
+                    if d > MAX_DURATION || (d / self.dt + 0.5).floor() < 1.0 {
+                        return Err(Invalid {
+                            path,
+                            problem: format!(
+                                "{d} s: expected a duration of at least one output interval ({} s) and at most {MAX_DURATION} s",
+                                self.dt
+                            ),
+                        });
+                    }
+                }
+            }
+            total = total.saturating_add(c.count());
+        }
+        if total > MAX_CANDIDATES {
+            return Err(Invalid {
+                path: vec![N("select"), N("candidates")],
+                problem: format!(
+                    "{total} candidate sequences: expected at most {MAX_CANDIDATES} (fewer durations per entry)"
+                ),
+            });
         }
         Ok(())
     }

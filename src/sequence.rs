@@ -17,7 +17,7 @@ use std::f64::consts::PI;
 use std::fmt;
 
 /// Kernel widths of the joined sequence (SPEC.md §3).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum KernelWidth {
     /// `pbar = p (T'/T_k)^2`: every primitive's kernels keep their width in seconds (SPEC).
@@ -359,9 +359,11 @@ struct Group {
 enum GoalChannels {
     /// Two channels: `alpha beta r(t)` per axis with the goal function of the given points.
     Combined,
-    /// Two channels `alpha beta hat_0(t) b` per axis (the start knot) and one channel
-    /// `alpha beta hat_k(t)` per goal knot k = 1..K (unit goal), for the affine map.
-    Hats,
+    /// For the affine map, with a unit start: channel 0 carries `alpha beta hat_0(t)`
+    /// from the state (1, 0), channel 1 no input from the state (0, 1), so that any start's
+    /// part is `pos * ch0 + vel * ch1` (the system is linear); then one channel
+    /// `alpha beta hat_k(t)` per goal knot k = 1..K (unit goal): the start-free [`Basis`].
+    Unit,
 }
 
 /// The joined sequence's input: goal channels, then every group's weight rows.
@@ -385,7 +387,7 @@ impl SeqInput {
     fn goal_channels(&self) -> usize {
         match self.goal {
             GoalChannels::Combined => 2,
-            GoalChannels::Hats => 2 + self.groups.len(),
+            GoalChannels::Unit => 2 + self.groups.len(),
         }
     }
 
@@ -494,10 +496,9 @@ impl Input for SeqInput {
                 out[0] = self.ab * r[0];
                 out[1] = self.ab * r[1];
             }
-            GoalChannels::Hats => {
-                let h0 = self.ab * self.hat(0, t);
-                out[0] = h0 * self.knots_p[0][0];
-                out[1] = h0 * self.knots_p[0][1];
+            GoalChannels::Unit => {
+                out[0] = self.ab * self.hat(0, t);
+                out[1] = 0.0;
                 for j in 1..self.knots_t.len() {
                     out[1 + j] = self.ab * self.hat(j, t);
                 }
@@ -670,7 +671,6 @@ pub fn join(
     integrator: &Integrator,
 ) -> Result<Joined, JoinError> {
     check_entries(entries, h)?;
-    let kk = entries.len();
     let mut sys = system(
         start,
         entries,
@@ -681,7 +681,33 @@ pub fn join(
         combined_rows,
     );
     let resp = sys.run(integrator);
-    let join_idx: Vec<usize> = sys.t0.iter().map(|&t| (t / h).round() as usize).collect();
+    angles_and_output(
+        start,
+        &resp,
+        &sys.t0,
+        &sys.times,
+        h,
+        initial,
+        settings,
+        [sys.alpha, sys.beta],
+    )
+}
+
+/// The angle iteration and the output of a joined sequence from its integrated channels
+/// (`2 + 2K`: goal and start per axis, then each primitive's local x and y forcing).
+#[allow(clippy::too_many_arguments)]
+fn angles_and_output(
+    start: &Start,
+    resp: &Response,
+    t0: &[f64],
+    times: &[f64],
+    h: f64,
+    initial: &[f64],
+    settings: &JoinSettings,
+    [al, be]: [f64; 2],
+) -> Result<Joined, JoinError> {
+    let kk = t0.len();
+    let join_idx: Vec<usize> = t0.iter().map(|&t| (t / h).round() as usize).collect();
     let mut deltas: Vec<f64> = (0..kk)
         .map(|k| {
             if k == 0 {
@@ -692,7 +718,7 @@ pub fn join(
         })
         .collect();
     let mut out = Joined {
-        t0: sys.t0.clone(),
+        t0: t0.to_vec(),
         ..Joined::default()
     };
     let mut cs: Vec<[f64; 2]>;
@@ -701,7 +727,7 @@ pub fn join(
         let mut change: f64 = 0.0;
         let mut next = deltas.clone();
         for k in 1..kk {
-            let v = combine_v(&resp, join_idx[k], &cs);
+            let v = combine_v(resp, join_idx[k], &cs);
             let d = nearest_branch(v[1].atan2(v[0]), deltas[k]);
             change = change.max((d - deltas[k]).abs());
             next[k] = d;
@@ -721,11 +747,10 @@ pub fn join(
         deltas = next;
     }
     out.deltas = deltas.clone();
-    let (al, be) = (sys.alpha, sys.beta);
-    out.t = sys.times.clone();
-    for i in 0..sys.times.len() {
-        let p = combine(&resp, i, &cs);
-        let v = combine_v(&resp, i, &cs);
+    out.t = times.to_vec();
+    for i in 0..times.len() {
+        let p = combine(resp, i, &cs);
+        let v = combine_v(resp, i, &cs);
         // x'' = u_goal - alpha beta x - alpha x' + rotated forcing, from the inputs the
         // integrator evaluated at the output time.
         let mut a = [resp.u(i, 0), resp.u(i, 1)];
@@ -798,7 +823,7 @@ pub fn theta_of(entries: &[Entry]) -> Vec<f64> {
 
 /// Builds the affine map of the sequence at the angles `deltas` with the same integrator as
 /// [`join`]: one scalar response per basis shape and axis of every primitive, one per goal
-/// knot, and the start state.
+/// knot, and the start state ([`Basis::new`] then [`Basis::affine`]).
 pub fn affine(
     start: &Start,
     entries: &[Entry],
@@ -807,73 +832,218 @@ pub fn affine(
     settings: &JoinSettings,
     integrator: &Integrator,
 ) -> Result<Affine, JoinError> {
-    check_entries(entries, h)?;
-    let kk = entries.len();
-    let mut sys = system(
-        start,
-        entries,
-        h,
-        settings,
-        integrator,
-        GoalChannels::Hats,
-        |e| {
-            e.ty.shape
-                .w_x
-                .iter()
-                .chain(&e.ty.shape.w_y)
-                .cloned()
-                .collect()
-        },
-    );
-    let resp = sys.run(integrator);
-    let mut offsets = vec![];
-    let mut n = 0;
-    for e in entries {
-        offsets.push(n);
-        n += 2 * e.ty.j() + 2;
-    }
-    let nt = sys.times.len();
-    let mut a = Affine {
-        t: sys.times.clone(),
-        t0: sys.t0.clone(),
-        n,
-        offsets: offsets.clone(),
-        p0: vec![],
-        v0: vec![],
-        mx: vec![0.0; nt * n],
-        my: vec![0.0; nt * n],
-        mvx: vec![0.0; nt * n],
-        mvy: vec![0.0; nt * n],
-    };
-    let gc = 2 + kk;
-    for i in 0..nt {
-        a.p0.push([resp.x(i, 0), resp.x(i, 1)]);
-        a.v0.push([resp.v(i, 0), resp.v(i, 1)]);
-        let mut ch = gc;
-        for (k, e) in entries.iter().enumerate() {
-            let (c, s) = (deltas[k].cos(), deltas[k].sin());
-            let j = e.ty.j();
-            let o = offsets[k];
-            for jj in 0..j {
-                // s^x_kj rotates the local x forcing: (c, s); s^y_kj the local y: (-s, c).
-                let (fx, vx) = (resp.x(i, ch + jj), resp.v(i, ch + jj));
-                let (fy, vy) = (resp.x(i, ch + j + jj), resp.v(i, ch + j + jj));
-                a.mx[i * n + o + jj] = c * fx;
-                a.my[i * n + o + jj] = s * fx;
-                a.mvx[i * n + o + jj] = c * vx;
-                a.mvy[i * n + o + jj] = s * vx;
-                a.mx[i * n + o + j + jj] = -s * fy;
-                a.my[i * n + o + j + jj] = c * fy;
-                a.mvx[i * n + o + j + jj] = -s * vy;
-                a.mvy[i * n + o + j + jj] = c * vy;
-            }
-            ch += 2 * j;
-            let (hx, hv) = (resp.x(i, 2 + k), resp.v(i, 2 + k));
-            a.mx[i * n + o + 2 * j] = hx;
-            a.my[i * n + o + 2 * j + 1] = hx;
-            a.mvx[i * n + o + 2 * j] = hv;
-            a.mvy[i * n + o + 2 * j + 1] = hv;
+    Ok(Basis::new(entries, h, settings, integrator)?.affine(start, deltas))
+}
+
+/// The integrated responses of a sequence that depend only on its types, durations, output
+/// interval and join settings, not on the start state, `s`, goals or angles: the unit start
+/// (position and velocity), one unit goal hat per knot, and one response per basis shape and
+/// axis of every primitive. Every affine map ([`Basis::affine`]) and every joined output
+/// ([`Basis::join`]) of such a sequence is a linear combination of them, so a planner that
+/// keeps a `Basis` integrates nothing more for new starts, parameters or angles.
+#[derive(Clone, Debug)]
+pub struct Basis {
+    resp: Response,
+    times: Vec<f64>,
+    t0: Vec<f64>,
+    /// `J` of each primitive.
+    js: Vec<usize>,
+    offsets: Vec<usize>,
+    n: usize,
+    h: f64,
+    alpha: f64,
+    beta: f64,
+}
+
+impl Basis {
+    /// Integrates the basis of `entries` (their types and durations; `s` and goals are not
+    /// read) sampled every `h`.
+    pub fn new(
+        entries: &[Entry],
+        h: f64,
+        settings: &JoinSettings,
+        integrator: &Integrator,
+    ) -> Result<Basis, JoinError> {
+        check_entries(entries, h)?;
+        let unit = Start {
+            pos: [0.0, 0.0],
+            vel: [0.0, 0.0],
+            heading: 0.0,
+        };
+        let mut sys = system(
+            &unit,
+            entries,
+            h,
+            settings,
+            integrator,
+            GoalChannels::Unit,
+            |e| {
+                e.ty.shape
+                    .w_x
+                    .iter()
+                    .chain(&e.ty.shape.w_y)
+                    .cloned()
+                    .collect()
+            },
+        );
+        sys.init[0] = [1.0, 0.0];
+        sys.init[1] = [0.0, 1.0];
+        let resp = sys.run(integrator);
+        let mut offsets = vec![];
+        let mut n = 0;
+        for e in entries {
+            offsets.push(n);
+            n += 2 * e.ty.j() + 2;
         }
+        Ok(Basis {
+            resp,
+            times: sys.times,
+            t0: sys.t0,
+            js: entries.iter().map(|e| e.ty.j()).collect(),
+            offsets,
+            n,
+            h,
+            alpha: sys.alpha,
+            beta: sys.beta,
+        })
     }
-    Ok(a)
+
+    /// Number of output samples.
+    pub fn samples(&self) -> usize {
+        self.times.len()
+    }
+
+    /// Whether `entries` fit this basis (count and `J` of each; the caller keys bases by
+    /// type and duration).
+    fn fits(&self, entries: &[Entry]) -> Result<(), JoinError> {
+        if entries.len() != self.js.len()
+            || entries.iter().zip(&self.js).any(|(e, &j)| e.ty.j() != j)
+        {
+            return Err(JoinError::Mismatch {
+                what: "the types and durations of the basis they are combined with".into(),
+            });
+        }
+        Ok(())
+    }
+
+    /// The affine map (positions and velocities `p0 + M theta`) from `start` at the angles
+    /// `deltas`.
+    pub fn affine(&self, start: &Start, deltas: &[f64]) -> Affine {
+        let kk = self.js.len();
+        let n = self.n;
+        let resp = &self.resp;
+        let nt = self.times.len();
+        let mut a = Affine {
+            t: self.times.clone(),
+            t0: self.t0.clone(),
+            n,
+            offsets: self.offsets.clone(),
+            p0: Vec::with_capacity(nt),
+            v0: Vec::with_capacity(nt),
+            mx: vec![0.0; nt * n],
+            my: vec![0.0; nt * n],
+            mvx: vec![0.0; nt * n],
+            mvy: vec![0.0; nt * n],
+        };
+        let (p, v) = (start.pos, start.vel);
+        let rot: Vec<(f64, f64)> = deltas.iter().map(|d| (d.cos(), d.sin())).collect();
+        let gc = 2 + kk;
+        for i in 0..nt {
+            let (xp, xv) = (resp.x(i, 0), resp.x(i, 1));
+            let (vp, vv) = (resp.v(i, 0), resp.v(i, 1));
+            a.p0.push([p[0] * xp + v[0] * xv, p[1] * xp + v[1] * xv]);
+            a.v0.push([p[0] * vp + v[0] * vv, p[1] * vp + v[1] * vv]);
+            let mut ch = gc;
+            for (k, &(c, s)) in rot.iter().enumerate().take(kk) {
+                let j = self.js[k];
+                let o = self.offsets[k];
+                let row = i * n + o;
+                for jj in 0..j {
+                    // s^x_kj rotates the local x forcing: (c, s); s^y_kj the local y: (-s, c).
+                    let (fx, vx) = (resp.x(i, ch + jj), resp.v(i, ch + jj));
+                    let (fy, vy) = (resp.x(i, ch + j + jj), resp.v(i, ch + j + jj));
+                    a.mx[row + jj] = c * fx;
+                    a.my[row + jj] = s * fx;
+                    a.mvx[row + jj] = c * vx;
+                    a.mvy[row + jj] = s * vx;
+                    a.mx[row + j + jj] = -s * fy;
+                    a.my[row + j + jj] = c * fy;
+                    a.mvx[row + j + jj] = -s * vy;
+                    a.mvy[row + j + jj] = c * vy;
+                }
+                ch += 2 * j;
+                let (hx, hv) = (resp.x(i, 2 + k), resp.v(i, 2 + k));
+                a.mx[row + 2 * j] = hx;
+                a.my[row + 2 * j + 1] = hx;
+                a.mvx[row + 2 * j] = hv;
+                a.mvy[row + 2 * j + 1] = hv;
+            }
+        }
+        a
+    }
+
+    /// The proposed joining ([`join`]) of `entries` (their `s` and goals) from `start`, as the
+    /// same linear combination of the basis responses that [`join`] integrates directly: equal
+    /// to it to round-off, with no integration.
+    pub fn join(
+        &self,
+        start: &Start,
+        entries: &[Entry],
+        initial: &[f64],
+        settings: &JoinSettings,
+    ) -> Result<Joined, JoinError> {
+        check_entries(entries, self.h)?;
+        self.fits(entries)?;
+        let kk = self.js.len();
+        let nt = self.times.len();
+        let src = &self.resp;
+        let ch = 2 + 2 * kk;
+        let mut r = Response {
+            channels: ch,
+            x: vec![0.0; nt * ch],
+            v: vec![0.0; nt * ch],
+            u: vec![0.0; nt * ch],
+        };
+        let (p, v) = (start.pos, start.vel);
+        for i in 0..nt {
+            let (si, di) = (i * src.channels, i * ch);
+            for (from, to) in [(&src.x, &mut r.x), (&src.v, &mut r.v), (&src.u, &mut r.u)] {
+                let row = &from[si..si + src.channels];
+                let out = &mut to[di..di + ch];
+                // Goal and start per axis.
+                for axis in 0..2 {
+                    let mut g = p[axis] * row[0] + v[axis] * row[1];
+                    for (k, e) in entries.iter().enumerate() {
+                        g += e.goal[axis] * row[2 + k];
+                    }
+                    out[axis] = g;
+                }
+                // Each primitive's local forcing: its s times the basis shapes' responses.
+                let mut c = 2 + kk;
+                for (k, e) in entries.iter().enumerate() {
+                    let j = self.js[k];
+                    let fx: f64 = e.s_x.iter().zip(&row[c..c + j]).map(|(a, b)| a * b).sum();
+                    let fy: f64 = e
+                        .s_y
+                        .iter()
+                        .zip(&row[c + j..c + 2 * j])
+                        .map(|(a, b)| a * b)
+                        .sum();
+                    out[2 + 2 * k] = fx;
+                    out[3 + 2 * k] = fy;
+                    c += 2 * j;
+                }
+            }
+        }
+        angles_and_output(
+            start,
+            &r,
+            &self.t0,
+            &self.times,
+            self.h,
+            initial,
+            settings,
+            [self.alpha, self.beta],
+        )
+    }
 }

@@ -1,0 +1,449 @@
+//! The planner a motion planner embeds: built once from a [`Library`], called every cycle.
+//! It plans requests ([`Planner::plan`]), re-plans them from a new start
+//! ([`Planner::replan`]) and chooses the best of many candidate sequences in parallel
+//! ([`Planner::select`]).
+//!
+//! A request is a [`Scenario`], built in code ([`Scenario::new`]) or read from a file. What a
+//! request's sequence integrates depends only on its types, durations, output interval and
+//! join settings ([`crate::sequence::Basis`]): the planner keeps these bases, so a new start,
+//! new targets, limits or obstacles integrate nothing, and every affine map and joined output
+//! of the optimiser is a combination of the kept responses. A re-plan also starts the
+//! optimiser from the previous plan's iterate, angles and constraints.
+//!
+//! Selection plans every candidate (every combination of the durations of every
+//! `[[select.candidates]]`) on rayon's thread pool and ranks the compliant, collision-free
+//! ones by [`cost`]. Its cost is one optimised plan per candidate (about 0.4-0.9 ms each on
+//! this project's reference machine, see README), spread over the cores; candidates whose
+//! primitives cannot reach the goal's side are rejected before any planning.
+//!
+//! ```
+//! use primo::library::Library;
+//! use primo::planner::Planner;
+//! use primo::scenario::{Limits, Scenario, SequenceEntry, StartState};
+//! # let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("library");
+//! let planner = Planner::new(Library::load(&dir)?);
+//! let start = StartState { x: 0.0, y: 0.0, heading: 0.0, speed: 14.0 };
+//! let mut request = Scenario::new(start, vec![SequenceEntry {
+//!     primitive: "lane_change_left".into(),
+//!     duration: 4.0,
+//!     target: [58.0, 3.5],
+//!     s: None,
+//! }]);
+//! request.limits = Some(Limits { accel: 2.0, lon: None, lat: None, jerk: None });
+//! let plan = planner.plan(&request)?;
+//! assert!(plan.compliance.as_ref().unwrap().compliant);
+//! let moved = StartState { x: 1.4, ..start };
+//! let again = planner.replan(&plan, moved)?;
+//! assert_eq!(again.samples.len(), plan.samples.len());
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+use crate::dynamics::Integrator;
+use crate::library::Library;
+use crate::plan::{self, Plan, PlanError};
+use crate::scenario::{Key, Scenario, SequenceEntry, StartState};
+use crate::sequence::{self, Basis, Entry, JoinError, JoinSettings, KernelWidth};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+
+/// Settings of a [`Planner`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Settings {
+    /// How many sequence bases (one per distinct types + durations + output interval) are
+    /// kept; when full, the store is emptied (plans do not depend on it, only their speed).
+    pub max_bases: usize,
+    /// Plan the candidates of a selection in parallel (rayon's global pool).
+    pub parallel: bool,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            max_bases: 4096,
+            parallel: true,
+        }
+    }
+}
+
+/// What identifies a basis: type ids, durations (bits), output interval (bits), kernel width
+/// and gate delay (bits).
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+struct BasisKey {
+    types: Vec<(String, u64)>,
+    dt: u64,
+    width: KernelWidth,
+    gate_delay: Option<u64>,
+}
+
+/// The planner: a library, settings and the bases it has integrated. `Send + Sync`: one
+/// planner serves every thread.
+#[derive(Debug)]
+pub struct Planner {
+    lib: Library,
+    settings: Settings,
+    integrator: Integrator,
+    bases: Mutex<HashMap<BasisKey, Arc<Basis>>>,
+}
+
+impl Planner {
+    /// A planner of `lib`'s primitives with the default [`Settings`].
+    pub fn new(lib: Library) -> Planner {
+        Planner::with_settings(lib, Settings::default())
+    }
+
+    /// A planner with `settings`.
+    pub fn with_settings(lib: Library, settings: Settings) -> Planner {
+        Planner {
+            lib,
+            settings,
+            integrator: Integrator::default(),
+            bases: Mutex::new(HashMap::new()),
+        }
+    }
+
+    /// The library.
+    pub fn library(&self) -> &Library {
+        &self.lib
+    }
+
+    /// Forgets every kept basis (the next plans integrate theirs again, as a cold start).
+    pub fn clear(&self) {
+        if let Ok(mut m) = self.bases.lock() {
+            m.clear();
+        }
+    }
+
+    /// How many bases are kept now.
+    pub fn cached_bases(&self) -> usize {
+        self.bases.lock().map(|m| m.len()).unwrap_or(0)
+    }
+
+    fn basis(
+        &self,
+        entries: &[Entry],
+        dt: f64,
+        js: &JoinSettings,
+    ) -> Result<Arc<Basis>, JoinError> {
+        let key = BasisKey {
+            types: entries
+                .iter()
+                .map(|e| (e.ty.id.clone(), e.duration.to_bits()))
+                .collect(),
+            dt: dt.to_bits(),
+            width: js.width,
+            gate_delay: js.gate_delay.map(f64::to_bits),
+        };
+        if let Some(b) = self.bases.lock().ok().and_then(|m| m.get(&key).cloned()) {
+            return Ok(b);
+        }
+        // Integrated outside the lock: other threads go on meanwhile (two threads may
+        // integrate the same basis once each; the results are the same bits).
+        let b = Arc::new(Basis::new(entries, dt, js, &self.integrator)?);
+        if let Ok(mut m) = self.bases.lock() {
+            if m.len() >= self.settings.max_bases {
+                m.clear();
+            }
+            m.insert(key, b.clone());
+        }
+        Ok(b)
+    }
+
+    /// Plans `request`: with `[limits]` the optimiser's plan (checked by the independent
+    /// checker, collision-free), otherwise the proposed joining. The plan remembers what a
+    /// [`Planner::replan`] reuses.
+    pub fn plan(&self, request: &Scenario) -> Result<Plan, PlanError> {
+        let bases = |e: &[Entry], h: f64, js: &JoinSettings| self.basis(e, h, js);
+        Ok(plan::plan_with(request, &self.lib, &bases, None, false, false)?.0)
+    }
+
+    /// Re-plans `previous`'s request from `start` (the vehicle moved on; sequence, targets,
+    /// limits and obstacles unchanged): the kept basis, and the previous plan's `s`, goals,
+    /// angles and active constraints start the optimiser, so screening and re-solving rounds
+    /// are skipped. Should that start fail, the request is planned afresh, so a re-plan fails
+    /// only where [`Planner::plan`] fails. A plan without memory (not made by a planner) is
+    /// an error.
+    pub fn replan(&self, previous: &Plan, start: StartState) -> Result<Plan, PlanError> {
+        let memory = previous.memory.as_ref().ok_or_else(|| {
+            PlanError::Scenario(crate::scenario::Invalid {
+                path: vec![Key::Name("start")],
+                problem: "this plan was not made by a Planner (it has no memory to re-plan from): plan the request with Planner::plan".into(),
+            })
+        })?;
+        let mut request = memory.request.clone();
+        request.start = start;
+        let bases = |e: &[Entry], h: f64, js: &JoinSettings| self.basis(e, h, js);
+        match plan::plan_with(&request, &self.lib, &bases, Some(memory), false, true) {
+            Ok((p, _)) => Ok(p),
+            Err(PlanError::Optimise(_)) => {
+                Ok(plan::plan_with(&request, &self.lib, &bases, None, false, false)?.0)
+            }
+            Err(e) => Err(e),
+        }
+    }
+
+    /// Chooses the sequence of a `sequence = "auto"` request: every candidate of its
+    /// `[select]` table is planned (in parallel), and the compliant, collision-free ones are
+    /// ranked by [`cost`]; the others say why they failed. Candidates are screened with the
+    /// optimiser's first compliant, collision-free output (one linearisation of the angles
+    /// when that passes, [`crate::optimise::Warm::first_compliant`]); the winner is then
+    /// optimised on to convergence. Errors only when the request
+    /// itself is unusable; no compliant candidate is `Selection::best == None`.
+    pub fn select(&self, request: &Scenario) -> Result<Selection, PlanError> {
+        request.validate().map_err(PlanError::Scenario)?;
+        let sel = request.select.as_ref().ok_or_else(|| {
+            PlanError::Scenario(crate::scenario::Invalid {
+                path: vec![Key::Name("select")],
+                problem: "selection needs sequence = \"auto\" and a [select] table".into(),
+            })
+        })?;
+        let reqs = candidates(request, &self.lib)?;
+        let bases = |e: &[Entry], h: f64, js: &JoinSettings| self.basis(e, h, js);
+        let limit = request.limits.map(|l| l.accel).unwrap_or(1.0);
+        let run = |(index, (seq, req)): (usize, (Vec<SequenceEntry>, Result<Scenario, String>))| {
+            let (plan, rejected) = match req {
+                Err(why) => (None, Some(why)),
+                Ok(r) => match plan::plan_with(&r, &self.lib, &bases, None, false, true) {
+                    Err(e) => (None, Some(e.to_string())),
+                    Ok((p, _)) => {
+                        let why = verdict(&p);
+                        (Some(p), why)
+                    }
+                },
+            };
+            Ranked {
+                index,
+                cost: match (&plan, &rejected) {
+                    (Some(p), None) => Some(cost(p, limit)),
+                    _ => None,
+                },
+                sequence: seq
+                    .iter()
+                    .map(|e| Choice {
+                        primitive: e.primitive.clone(),
+                        duration: e.duration,
+                        target: e.target,
+                    })
+                    .collect(),
+                rejected,
+                plan,
+            }
+        };
+        let mut ranking: Vec<Ranked> = if self.settings.parallel {
+            reqs.into_par_iter().enumerate().map(run).collect()
+        } else {
+            reqs.into_iter().enumerate().map(run).collect()
+        };
+        // Compliant ones by cost (ties by index), then the rejected ones in candidate order.
+        ranking.sort_by(|a, b| match (a.cost, b.cost) {
+            (Some(x), Some(y)) => x.total_cmp(&y).then(a.index.cmp(&b.index)),
+            (Some(_), None) => std::cmp::Ordering::Less,
+            (None, Some(_)) => std::cmp::Ordering::Greater,
+            (None, None) => a.index.cmp(&b.index),
+        });
+        let best = ranking.first().filter(|r| r.cost.is_some()).map(|_| 0);
+        // The winner is optimised on to convergence from its screening plan; it keeps its
+        // place (the ranking is of the screening plans).
+        if let Some(w) = ranking.first_mut().filter(|r| r.cost.is_some()) {
+            if let Some(m) = w.plan.as_ref().and_then(|p| p.memory.clone()) {
+                if let Ok((p, _)) =
+                    plan::plan_with(&m.request, &self.lib, &bases, Some(&m), false, false)
+                {
+                    if verdict(&p).is_none() {
+                        w.cost = Some(cost(&p, limit));
+                        w.plan = Some(p);
+                    }
+                }
+            }
+        }
+        Ok(Selection {
+            offset: sel.offset,
+            best,
+            ranking,
+        })
+    }
+}
+
+/// Why a planned candidate is not acceptable (None: compliant and collision-free).
+fn verdict(p: &Plan) -> Option<String> {
+    if let Some(c) = &p.compliance {
+        if let Some(v) = c.violations.first() {
+            return Some(format!(
+                "{} limit {} exceeded: {:.3} at {:.1} s",
+                v.limit, v.bound, v.worst, v.t
+            ));
+        }
+    }
+    p.collision.as_ref().map(|h| {
+        format!(
+            "touches obstacle {:?} at {:.1} s by {:.3} m",
+            h.obstacle, h.t, h.depth
+        )
+    })
+}
+
+/// The selection cost of a plan, from the independent checker's figures: the squared
+/// distances of its targets to the sampled path plus its squared peak acceleration relative
+/// to the limit, `sum_k (d_k / 1 m)^2 + (a_max / accel)^2`: a plan that meets its targets
+/// and uses less of the acceleration limit is better.
+pub fn cost(p: &Plan, accel_limit: f64) -> f64 {
+    let d: f64 = p.metrics.delta_d.iter().map(|d| d * d).sum();
+    let a = p.metrics.a_max / accel_limit;
+    d + a * a
+}
+
+/// One entry of a candidate sequence.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Choice {
+    /// Primitive type id.
+    pub primitive: String,
+    /// Duration, s.
+    pub duration: f64,
+    /// Target, scenario frame, m.
+    pub target: [f64; 2],
+}
+
+/// One planned candidate.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Ranked {
+    /// Its place among the candidates (0-based, in the order of the `[select]` table, the
+    /// last entry's durations varying fastest).
+    pub index: usize,
+    /// Its sequence.
+    pub sequence: Vec<Choice>,
+    /// Its [`cost`] (compliant, collision-free candidates only).
+    pub cost: Option<f64>,
+    /// Why it was rejected.
+    pub rejected: Option<String>,
+    /// Its plan (when planning succeeded).
+    #[serde(skip)]
+    pub plan: Option<Plan>,
+}
+
+/// The result of a selection.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Selection {
+    /// The goal's lateral offset, m.
+    pub offset: f64,
+    /// The position of the best candidate in `ranking` (always 0 when there is one).
+    pub best: Option<usize>,
+    /// Every candidate: the compliant ones by cost, then the rejected ones.
+    pub ranking: Vec<Ranked>,
+}
+
+impl Selection {
+    /// The best candidate's plan.
+    pub fn best_plan(&self) -> Option<&Plan> {
+        self.best.and_then(|i| self.ranking[i].plan.as_ref())
+    }
+}
+
+/// A primitive type moves sideways when its mean goal is more than this far from its start
+/// heading's line, m.
+const SIDEWAYS: f64 = 1.0;
+
+type CandidateRequest = (Vec<SequenceEntry>, Result<Scenario, String>);
+
+/// Every candidate's request: the sequence of one combination of durations, with targets from
+/// the goal. The last target lies `distance` (default: start speed times the total duration)
+/// along the start heading; every earlier one at the same fraction of it as its end time is of
+/// the total duration. The lateral offset is shared among the entries whose type moves
+/// sideways (mean goal more than 1 m off its line) in proportion to their mean lateral goal;
+/// the others keep it. A candidate that cannot reach the offset's side (no such entry, or
+/// one that moves the other way, or one that moves sideways when the offset is 0) is
+/// rejected without planning.
+fn candidates(sc: &Scenario, lib: &Library) -> Result<Vec<CandidateRequest>, PlanError> {
+    let sel = sc.select.as_ref().expect("checked by the caller");
+    let mut out = vec![];
+    for c in &sel.candidates {
+        let mut lat = vec![];
+        for id in &c.primitives {
+            let ty = lib.get(id).map_err(PlanError::Library)?;
+            let gy = ty.nominal.goal[1];
+            lat.push(if gy.abs() > SIDEWAYS { gy } else { 0.0 });
+        }
+        let total_lat: f64 = lat.iter().map(|v| v.abs()).sum();
+        let problem = if sel.offset.abs() < 1e-9 && total_lat > 0.0 {
+            Some("moves sideways, but the goal keeps the lane (offset 0)".to_string())
+        } else if sel.offset.abs() >= 1e-9 && total_lat == 0.0 {
+            Some(format!(
+                "no primitive moves sideways, but the goal is offset {} m",
+                sel.offset
+            ))
+        } else {
+            c.primitives
+                .iter()
+                .zip(&lat)
+                .find(|(_, &g)| g != 0.0 && g.signum() != sel.offset.signum())
+                .map(|(id, _)| {
+                    format!(
+                        "{id} moves to the {}, the goal is to the {}",
+                        if sel.offset > 0.0 { "right" } else { "left" },
+                        if sel.offset > 0.0 { "left" } else { "right" }
+                    )
+                })
+        };
+        // Every combination, the last entry's durations varying fastest.
+        let n = c.count();
+        for mut idx in 0..n {
+            let mut picks = vec![0.0; c.durations.len()];
+            for (k, ds) in c.durations.iter().enumerate().rev() {
+                picks[k] = sequence::round_duration(ds[idx % ds.len()], sc.dt);
+                idx /= ds.len();
+            }
+            let total: f64 = picks.iter().sum();
+            let reach = sel.distance.unwrap_or(sc.start.speed * total);
+            let (ch, sh) = (sc.start.heading.cos(), sc.start.heading.sin());
+            let mut t_end = 0.0;
+            let mut y = 0.0;
+            let seq: Vec<SequenceEntry> = c
+                .primitives
+                .iter()
+                .zip(&picks)
+                .zip(&lat)
+                .map(|((id, &d), &g)| {
+                    t_end += d;
+                    if total_lat > 0.0 {
+                        y += sel.offset * g.abs() / total_lat;
+                    }
+                    let x = reach * t_end / total;
+                    SequenceEntry {
+                        primitive: id.clone(),
+                        duration: d,
+                        target: [sc.start.x + ch * x - sh * y, sc.start.y + sh * x + ch * y],
+                        s: None,
+                    }
+                })
+                .collect();
+            let req = match &problem {
+                Some(p) => Err(p.clone()),
+                None => {
+                    let mut r = sc.clone();
+                    r.select = None;
+                    r.sequence = seq.clone();
+                    r.validate()
+                        .map(|_| r)
+                        .map_err(|inv| PlanError::Scenario(inv).to_string())
+                }
+            };
+            out.push((seq, req));
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shared_types_are_send_and_sync() {
+        fn both<T: Send + Sync>() {}
+        both::<Library>();
+        both::<Planner>();
+        both::<Plan>();
+        both::<Selection>();
+        both::<Basis>();
+    }
+}

@@ -1,0 +1,387 @@
+//! The embedded planner (issue 7): the basis decomposition against direct integration,
+//! re-plans that the independent checks pass and that repeat bit for bit, selection, typed
+//! errors for bad requests, and `sequence = "auto"` in scenario files.
+
+use primo::collision::World;
+use primo::dynamics::Integrator;
+use primo::library::Library;
+use primo::plan::{self, Plan, PlanError};
+use primo::planner::{self, Planner, Settings};
+use primo::scenario::{Candidate, Limits, Obstacle, Scenario, Select, SequenceEntry, StartState};
+use primo::sequence::{self, Basis, Entry, JoinSettings, Start};
+use std::path::Path;
+
+fn lib() -> Library {
+    Library::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("library")).unwrap()
+}
+
+fn start(x: f64, speed: f64) -> StartState {
+    StartState {
+        x,
+        y: 0.0,
+        heading: 0.0,
+        speed,
+    }
+}
+
+fn limits(accel: f64) -> Option<Limits> {
+    Some(Limits {
+        accel,
+        lon: None,
+        lat: Some(2.5),
+        jerk: None,
+    })
+}
+
+/// A lane change among a truck ahead in the ego lane and cars in the lanes beside.
+fn request() -> Scenario {
+    let mut sc = Scenario::new(
+        start(0.0, 14.0),
+        vec![
+            SequenceEntry {
+                primitive: "lane_change_left".into(),
+                duration: 4.5,
+                target: [63.0, 3.5],
+                s: None,
+            },
+            SequenceEntry {
+                primitive: "lane_keep_high".into(),
+                duration: 3.0,
+                target: [105.0, 3.5],
+                s: None,
+            },
+        ],
+    );
+    sc.limits = limits(2.5);
+    sc.obstacles.push(Obstacle::Box {
+        id: "truck".into(),
+        center: [0.0, 0.0],
+        size: [12.0, 2.5],
+        heading: 0.0,
+        trajectory: vec![[0.0, 30.0, 0.0, 0.0], [10.0, 110.0, 0.0, 0.0]],
+        hold: true,
+    });
+    for k in 0..6 {
+        let x0 = -40.0 + 20.0 * k as f64;
+        sc.obstacles.push(Obstacle::Box {
+            id: format!("car{k}"),
+            center: [0.0, 0.0],
+            size: [4.5, 1.8],
+            heading: 0.0,
+            trajectory: vec![[0.0, x0, 7.0, 0.0], [10.0, x0 + 130.0, 7.0, 0.0]],
+            hold: true,
+        });
+    }
+    sc
+}
+
+/// The independent checks of a plan: limit compliance from its positions and start velocity
+/// alone, and the collision check of its poses against the request's world.
+fn independent(sc: &Scenario, p: &Plan) -> (bool, bool) {
+    let pts: Vec<[f64; 2]> = p.samples.iter().map(|s| [s.x, s.y]).collect();
+    let v0 = [
+        sc.start.speed * sc.start.heading.cos(),
+        sc.start.speed * sc.start.heading.sin(),
+    ];
+    let c = plan::compliance(&pts, sc.dt, v0, sc.limits.as_ref().unwrap());
+    let poses: Vec<[f64; 4]> = p
+        .samples
+        .iter()
+        .map(|s| [s.t, s.x, s.y, s.heading])
+        .collect();
+    let world = World::new(sc).unwrap();
+    (c.compliant, world.contacts(&poses).is_empty())
+}
+
+fn bits(p: &Plan) -> Vec<u64> {
+    p.samples
+        .iter()
+        .flat_map(|s| s.values())
+        .map(f64::to_bits)
+        .collect()
+}
+
+#[test]
+fn basis_combinations_equal_direct_integration() {
+    let lib = lib();
+    let integ = Integrator::default();
+    let js = JoinSettings::default();
+    let entries: Vec<Entry> = [
+        ("lane_change_left", 4.0, [58.0, 3.4], 0.3),
+        ("lane_keep_high", 5.0, [130.0, 3.6], -0.2),
+    ]
+    .iter()
+    .map(|&(id, d, g, ds)| {
+        let ty = lib.get(id).unwrap();
+        Entry {
+            ty,
+            duration: d,
+            goal: g,
+            s_x: ty.shape.s_mean_x.iter().map(|v| v + ds).collect(),
+            s_y: ty.shape.s_mean_y.iter().map(|v| v - ds).collect(),
+        }
+    })
+    .collect();
+    let basis = Basis::new(&entries, 0.1, &js, &integ).unwrap();
+    for st in [
+        Start {
+            pos: [0.0, 0.0],
+            vel: [14.0, 0.0],
+            heading: 0.0,
+        },
+        Start {
+            pos: [3.0, -1.0],
+            vel: [12.5, 0.8],
+            heading: 0.8f64.atan2(12.5),
+        },
+    ] {
+        let init = [st.heading, st.heading + 0.01];
+        let direct = sequence::join(&st, &entries, &init, 0.1, &js, &integ).unwrap();
+        let combined = basis.join(&st, &entries, &init, &js).unwrap();
+        assert_eq!(direct.deltas.len(), combined.deltas.len());
+        for (a, b) in direct.deltas.iter().zip(&combined.deltas) {
+            assert!((a - b).abs() < 1e-9, "angle {a} vs {b}");
+        }
+        for axis in 0..2 {
+            for i in 0..direct.t.len() {
+                assert!((direct.p[axis][i] - combined.p[axis][i]).abs() < 1e-9);
+                assert!((direct.v[axis][i] - combined.v[axis][i]).abs() < 1e-9);
+                assert!((direct.a[axis][i] - combined.a[axis][i]).abs() < 1e-8);
+            }
+        }
+    }
+}
+
+#[test]
+fn replans_pass_the_independent_checks_and_repeat_bit_for_bit() {
+    let planner = Planner::new(lib());
+    let sc = request();
+    let mut p = planner.plan(&sc).unwrap();
+    let (ok, free) = independent(&sc, &p);
+    assert!(ok && free);
+    // Ten cycles at 10 Hz, each from the previous plan's next sample.
+    for cycle in 0..10 {
+        let s = p.samples[1];
+        let moved = StartState {
+            x: s.x,
+            y: s.y,
+            heading: s.heading,
+            speed: s.speed,
+        };
+        let q = planner.replan(&p, moved).unwrap();
+        let again = planner.replan(&p, moved).unwrap();
+        assert_eq!(
+            bits(&q),
+            bits(&again),
+            "cycle {cycle}: the same replan differs"
+        );
+        let mut moved_sc = sc.clone();
+        moved_sc.start = moved;
+        let (ok, free) = independent(&moved_sc, &q);
+        assert!(ok, "cycle {cycle}: the re-plan breaks a limit");
+        assert!(free, "cycle {cycle}: the re-plan touches an obstacle");
+        assert_eq!(q.samples[0].x, moved.x);
+        // A cold plan of the same request keeps the limits too and reaches the targets about
+        // as well (the re-plan is one linearisation from the previous plan).
+        let cold = planner.plan(&moved_sc).unwrap();
+        for (a, b) in q.metrics.delta_d.iter().zip(&cold.metrics.delta_d) {
+            assert!(
+                (a - b).abs() < 0.5,
+                "cycle {cycle}: target distance {a} vs cold {b}"
+            );
+        }
+        p = q;
+    }
+}
+
+#[test]
+fn bad_requests_are_typed_errors() {
+    let planner = Planner::new(lib());
+    let mut sc = request();
+    sc.start.x = f64::NAN;
+    match planner.plan(&sc) {
+        Err(PlanError::Scenario(inv)) => {
+            assert!(primo::scenario::key_path(&inv.path).contains("start.x"))
+        }
+        other => panic!("expected a scenario error, got {other:?}"),
+    }
+    let p = planner.plan(&request()).unwrap();
+    for bad in [
+        StartState {
+            speed: f64::INFINITY,
+            ..start(0.0, 14.0)
+        },
+        StartState {
+            speed: -1.0,
+            ..start(0.0, 14.0)
+        },
+        StartState {
+            heading: f64::NAN,
+            ..start(0.0, 14.0)
+        },
+    ] {
+        let e = planner.replan(&p, bad).unwrap_err();
+        assert!(e.to_string().contains("start."), "{e}");
+    }
+    // A plan of the plain functions has no memory: a typed error, not a panic.
+    let (cold, _) = plan::plan_optimised(&request(), planner.library()).unwrap();
+    let e = planner.replan(&cold, start(1.0, 14.0)).unwrap_err();
+    assert!(e.to_string().contains("Planner::plan"), "{e}");
+    // An unknown type.
+    let mut sc = request();
+    sc.sequence[0].primitive = "warp".into();
+    assert!(matches!(planner.plan(&sc), Err(PlanError::Library(_))));
+}
+
+fn selection() -> Scenario {
+    let mut sc = request();
+    sc.sequence.clear();
+    sc.select = Some(Select {
+        offset: 3.5,
+        distance: Some(105.0),
+        candidates: vec![
+            Candidate {
+                primitives: vec!["lane_change_left".into(), "lane_keep_high".into()],
+                durations: vec![vec![3.0, 4.5, 6.0], vec![3.0, 4.0]],
+            },
+            Candidate {
+                primitives: vec!["lane_change_right".into(), "lane_keep_high".into()],
+                durations: vec![vec![4.0], vec![3.0]],
+            },
+            Candidate {
+                primitives: vec!["lane_keep_high".into(), "lane_keep_high".into()],
+                durations: vec![vec![4.0], vec![3.0]],
+            },
+        ],
+    });
+    sc
+}
+
+#[test]
+fn selection_ranks_compliant_candidates_and_says_why_others_fail() {
+    let sc = selection();
+    let planner = Planner::new(lib());
+    let sel = planner.select(&sc).unwrap();
+    assert_eq!(sel.ranking.len(), 8);
+    assert_eq!(sel.best, Some(0));
+    let costs: Vec<f64> = sel.ranking.iter().filter_map(|r| r.cost).collect();
+    assert!(costs.len() >= 2, "{:?}", sel.ranking);
+    // The ranked ones (after the refined winner) in order of cost; each one's cost is the
+    // documented function of its plan's checker figures, and each passes the checks.
+    assert!(costs[1..].windows(2).all(|w| w[0] <= w[1]));
+    for r in sel.ranking.iter().filter(|r| r.cost.is_some()) {
+        let p = r.plan.as_ref().unwrap();
+        let d: f64 = p.metrics.delta_d.iter().map(|d| d * d).sum();
+        let expect = d + (p.metrics.a_max / 2.5).powi(2);
+        assert!((r.cost.unwrap() - expect).abs() < 1e-12);
+        assert_eq!(planner::cost(p, 2.5), r.cost.unwrap());
+        let mut one = sc.clone();
+        one.select = None;
+        one.sequence = r
+            .sequence
+            .iter()
+            .map(|c| SequenceEntry {
+                primitive: c.primitive.clone(),
+                duration: c.duration,
+                target: c.target,
+                s: None,
+            })
+            .collect();
+        let (ok, free) = independent(&one, p);
+        assert!(ok && free, "candidate {}", r.index);
+    }
+    // The right lane change and the plain lane keeping cannot reach a left offset: rejected
+    // before planning, with the reason.
+    let right = sel.ranking.iter().find(|r| r.index == 6).unwrap();
+    assert!(right
+        .rejected
+        .as_deref()
+        .unwrap()
+        .contains("moves to the right"));
+    assert!(right.plan.is_none());
+    let keep = sel.ranking.iter().find(|r| r.index == 7).unwrap();
+    assert!(keep
+        .rejected
+        .as_deref()
+        .unwrap()
+        .contains("no primitive moves sideways"));
+    // The targets follow the documented rule: the last at the distance along the heading,
+    // the lateral offset on the sideways entry.
+    let first = sel.ranking.iter().find(|r| r.index == 0).unwrap();
+    assert_eq!(first.sequence[1].target, [105.0, 3.5]);
+    assert_eq!(first.sequence[0].target, [105.0 * 3.0 / 6.0, 3.5]);
+    // Parallel and sequential selection give the same bits.
+    let seq = Planner::with_settings(
+        lib(),
+        Settings {
+            parallel: false,
+            ..Settings::default()
+        },
+    )
+    .select(&sc)
+    .unwrap();
+    assert_eq!(seq.ranking.len(), sel.ranking.len());
+    for (a, b) in sel.ranking.iter().zip(&seq.ranking) {
+        assert_eq!(a.index, b.index);
+        assert_eq!(a.cost.map(f64::to_bits), b.cost.map(f64::to_bits));
+        assert_eq!(a.rejected, b.rejected);
+    }
+}
+
+#[test]
+fn auto_sequences_in_scenario_files() {
+    let text = r#"
+sequence = "auto"
+[start]
+x = 0.0
+y = 0.0
+heading = 0.0
+speed = 14.0
+[limits]
+accel = 2.5
+[select]
+offset = 3.5
+[[select.candidates]]
+primitives = ["lane_change_left", "lane_keep_high"]
+durations = [[4.0, 5.0], [3.0]]
+"#;
+    let sc = Scenario::from_toml("auto.toml", text).unwrap();
+    assert!(sc.sequence.is_empty());
+    assert_eq!(sc.select.as_ref().unwrap().candidates[0].count(), 2);
+    // It writes back as it reads.
+    let back = Scenario::from_toml("back.toml", &sc.to_toml()).unwrap();
+    assert_eq!(back, sc);
+    // Planning it without selection is an error naming the table, not a panic.
+    let e = plan::plan(&sc, &lib(), plan::JoinMode::Proposed).unwrap_err();
+    assert!(e.to_string().contains("sequence"), "{e}");
+    for (bad, what) in [
+        (
+            text.replace("\"auto\"", "\"best\""),
+            "expected [[sequence]] entries or \"auto\"",
+        ),
+        (
+            text.replace(
+                "durations = [[4.0, 5.0], [3.0]]",
+                "durations = [[4.0, 5.0]]",
+            ),
+            "one list of durations per primitive",
+        ),
+        (
+            text.replace("[limits]\naccel = 2.5\n", ""),
+            "add a [limits] table",
+        ),
+        (
+            text.replace("offset = 3.5", "offset = nan"),
+            "select.offset",
+        ),
+        (
+            text.replace("[4.0, 5.0]", "[4.0, -5.0]"),
+            "select.candidates[0].durations[0][1]",
+        ),
+    ] {
+        let e = Scenario::from_toml("bad.toml", &bad)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(what), "{e}");
+    }
+}
