@@ -793,6 +793,9 @@ fn print_plan_summary(p: &Plan, sc: &Scenario, label: &str) {
 
 fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
     let (sc, lib) = load_scenario(cli, &a.scenario)?;
+    if sc.select.is_some() {
+        return select_cmd(cli, a, sc, lib);
+    }
     let started = std::time::Instant::now();
     let (p, unoptimised) = match a.join {
         JoinArg::Simple => (plan::plan(&sc, &lib, JoinMode::Simple)?, None),
@@ -854,6 +857,80 @@ fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
             r.used,
             p.dt
         );
+    }
+    Ok(())
+}
+
+/// `primo plan` of a `sequence = "auto"` scenario: every candidate planned, the ranking
+/// printed, the best plan written like any plan.
+fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(), Failure> {
+    if matches!(a.join, JoinArg::Simple) || a.no_optimise {
+        return Err(fail(
+            "sequence = \"auto\" selects among optimised plans: drop --join simple / --no-optimise"
+                .to_string(),
+        ));
+    }
+    let planner = crate::planner::Planner::new(lib);
+    let started = std::time::Instant::now();
+    let sel = planner.select(&sc)?;
+    let run_time = started.elapsed().as_secs_f64();
+    let best = sel.best.map(|i| &sel.ranking[i]);
+    if let Some(w) = best {
+        let p = w.plan.as_ref().expect("a ranked candidate has its plan");
+        let text = a.out.as_ref().map(|o| samples_text(p, o)).transpose()?;
+        if let (Some(o), Some(t)) = (&a.out, &text) {
+            write_file(o, t)?;
+            eprintln!("wrote {}", o.display());
+        }
+        if let Some(svg) = &a.svg {
+            write_file(svg, &crate::svg::picture(&w.request(&sc), p))?;
+            eprintln!("wrote {}", svg.display());
+        }
+    }
+    if cli.json {
+        let mut v = json!({
+            "scenario": a.scenario.display().to_string(),
+            "run_time_s": run_time,
+            "candidates": sel.ranking.len(),
+            "ranking": sel.ranking,
+        });
+        if let Some(w) = best {
+            v["best"] = plan_json(w.plan.as_ref().expect("ranked"));
+        }
+        println!("{v}");
+    } else {
+        println!(
+            "{}: {} candidates, {:.2} ms (goal: offset {} m)",
+            a.scenario.display(),
+            sel.ranking.len(),
+            run_time * 1e3,
+            sel.offset
+        );
+        println!("rank  cost        sequence");
+        for (i, r) in sel.ranking.iter().enumerate() {
+            let seq: Vec<String> = r
+                .sequence
+                .iter()
+                .map(|c| format!("{} {} s", c.primitive, c.duration))
+                .collect();
+            match (&r.cost, &r.rejected) {
+                (Some(c), _) => println!("{:>4}  {:<10.4}  {}", i + 1, c, seq.join(", ")),
+                (None, why) => println!(
+                    "   -  rejected    {}: {}",
+                    seq.join(", "),
+                    why.as_deref().unwrap_or("")
+                ),
+            }
+        }
+        if let Some(w) = best {
+            let p = w.plan.as_ref().expect("ranked");
+            print_plan_summary(p, &w.request(&sc), "best");
+        }
+    }
+    if best.is_none() {
+        return Err(fail(
+            "no candidate is compliant and collision-free (see the reasons above): raise the limits, add longer durations or other sequences".to_string(),
+        ));
     }
     Ok(())
 }

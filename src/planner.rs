@@ -160,24 +160,29 @@ impl Planner {
 
     /// Re-plans `previous`'s request from `start` (the vehicle moved on; sequence, targets,
     /// limits and obstacles unchanged): the kept basis, and the previous plan's `s`, goals,
-    /// angles and active constraints start the optimiser, so screening and re-solving rounds
-    /// are skipped. Should that start fail, the request is planned afresh, so a re-plan fails
-    /// only where [`Planner::plan`] fails. A plan without memory (not made by a planner) is
-    /// an error.
+    /// angles and active constraints start the optimiser, which returns its first compliant,
+    /// collision-free output (one linearisation when that passes: the real-time iteration of
+    /// a planning loop, [`crate::optimise::Warm::first_compliant`]), so the proposed joining,
+    /// screening and re-solving rounds are skipped. Should that start fail, the request is
+    /// planned afresh, so a re-plan fails only where [`Planner::plan`] fails. A plan without
+    /// memory (not made by a planner) is an error.
     pub fn replan(&self, previous: &Plan, start: StartState) -> Result<Plan, PlanError> {
-        let memory = previous.memory.as_ref().ok_or_else(|| {
-            PlanError::Scenario(crate::scenario::Invalid {
-                path: vec![Key::Name("start")],
-                problem: "this plan was not made by a Planner (it has no memory to re-plan from): plan the request with Planner::plan".into(),
-            })
-        })?;
-        let mut request = memory.request.clone();
+        let mut request = memory_of(previous)?.request.clone();
         request.start = start;
+        self.replan_request(previous, &request)
+    }
+
+    /// Plans `request`, a later cycle's request of `previous`'s sequence (its start, targets,
+    /// durations, limits or obstacles may have changed), started from `previous` as
+    /// [`Planner::replan`] does where the sequence's types still fit (else a cold plan). The
+    /// basis is reused when types and durations are unchanged.
+    pub fn replan_request(&self, previous: &Plan, request: &Scenario) -> Result<Plan, PlanError> {
+        let memory = memory_of(previous)?;
         let bases = |e: &[Entry], h: f64, js: &JoinSettings| self.basis(e, h, js);
-        match plan::plan_with(&request, &self.lib, &bases, Some(memory), false, true) {
+        match plan::plan_with(request, &self.lib, &bases, Some(memory), false, true) {
             Ok((p, _)) => Ok(p),
             Err(PlanError::Optimise(_)) => {
-                Ok(plan::plan_with(&request, &self.lib, &bases, None, false, false)?.0)
+                Ok(plan::plan_with(request, &self.lib, &bases, None, false, false)?.0)
             }
             Err(e) => Err(e),
         }
@@ -265,6 +270,15 @@ impl Planner {
     }
 }
 
+fn memory_of(p: &Plan) -> Result<&Arc<plan::Memory>, PlanError> {
+    p.memory.as_ref().ok_or_else(|| {
+        PlanError::Scenario(crate::scenario::Invalid {
+            path: vec![Key::Name("start")],
+            problem: "this plan was not made by a Planner (it has no memory to re-plan from): plan the request with Planner::plan".into(),
+        })
+    })
+}
+
 /// Why a planned candidate is not acceptable (None: compliant and collision-free).
 fn verdict(p: &Plan) -> Option<String> {
     if let Some(c) = &p.compliance {
@@ -330,6 +344,26 @@ pub struct Selection {
     pub best: Option<usize>,
     /// Every candidate: the compliant ones by cost, then the rejected ones.
     pub ranking: Vec<Ranked>,
+}
+
+impl Ranked {
+    /// The request of this candidate: `base` (the `sequence = "auto"` request) with its
+    /// sequence and no `[select]` table.
+    pub fn request(&self, base: &Scenario) -> Scenario {
+        let mut r = base.clone();
+        r.select = None;
+        r.sequence = self
+            .sequence
+            .iter()
+            .map(|c| SequenceEntry {
+                primitive: c.primitive.clone(),
+                duration: c.duration,
+                target: c.target,
+                s: None,
+            })
+            .collect();
+        r
+    }
 }
 
 impl Selection {
