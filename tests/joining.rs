@@ -128,6 +128,10 @@ fn velocity_is_continuous_at_every_join_and_angles_are_the_courses() {
     for path in scenarios() {
         let name = path.file_name().unwrap().to_string_lossy().to_string();
         let sc = Scenario::load(&path).unwrap();
+        if sc.select.is_some() {
+            // A selection scenario (sequence = "auto"): tests/planner.rs.
+            continue;
+        }
         let proposed = plan::plan(&sc, &lib, JoinMode::Proposed).unwrap();
         let simple = plan::plan(&sc, &lib, JoinMode::Simple).unwrap();
         for &tj in proposed.t0[1..]

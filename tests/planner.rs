@@ -385,3 +385,27 @@ durations = [[4.0, 5.0], [3.0]]
         assert!(e.contains(what), "{e}");
     }
 }
+
+#[test]
+fn the_shipped_selection_scenario() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let sc = Scenario::load(&root.join("scenarios/select_lane_change.toml")).unwrap();
+    let sel = Planner::new(lib()).select(&sc).unwrap();
+    assert_eq!(sel.ranking.len(), 17);
+    let best = &sel.ranking[sel.best.unwrap()];
+    let one = best.request(&sc);
+    let (ok, free) = independent(&one, best.plan.as_ref().unwrap());
+    assert!(ok && free);
+    assert!(best
+        .sequence
+        .iter()
+        .any(|c| c.primitive == "lane_change_left"));
+    let rejected: Vec<&str> = sel
+        .ranking
+        .iter()
+        .filter_map(|r| r.rejected.as_deref())
+        .collect();
+    assert!(rejected
+        .iter()
+        .any(|w| w.contains("lane_change_right moves to the right")));
+}
