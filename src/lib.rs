@@ -29,7 +29,8 @@
 //! [`demo`] reads and prepares demonstrations, [`learn`] learns a [`library::PrimitiveType`]
 //! from them, [`library`] stores types as TOML, [`primitive`] holds the equations,
 //! [`dynamics`] the one integrator, [`regen`] regenerates a primitive, [`eval`] measures the
-//! representation. [`ngsim`] turns the NGSIM segments into demonstration files.
+//! representation. [`ngsim`] turns the NGSIM segments into demonstration files. A motion
+//! planner embeds [`planner::Planner`]: plan, re-plan and select among candidate sequences.
 //!
 //! ```
 //! use primo::{library::Library, regen::{self, Request}, dynamics::Integrator};
