@@ -409,3 +409,42 @@ fn the_shipped_selection_scenario() {
         .iter()
         .any(|w| w.contains("lane_change_right moves to the right")));
 }
+
+#[test]
+fn primo_plan_prints_the_ranking_of_an_auto_scenario() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let run = |args: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_primo"))
+            .current_dir(root)
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let out = run(&["--json", "plan", "scenarios/select_lane_change.toml"]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let ranking = v["ranking"].as_array().unwrap();
+    assert_eq!(ranking.len(), 17);
+    assert!(ranking[0]["cost"].as_f64().is_some());
+    assert!(v["best"]["samples"].is_array() || v["best"].is_object());
+    let text = run(&["plan", "scenarios/select_lane_change.toml"]);
+    let s = String::from_utf8(text.stdout).unwrap();
+    assert!(s.contains("17 candidates") && s.contains("rejected"), "{s}");
+    // A selection with every candidate rejected exits non-zero and says why.
+    let dir = std::env::temp_dir().join(format!("primo_select_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad = std::fs::read_to_string(root.join("scenarios/select_lane_change.toml"))
+        .unwrap()
+        .replace("offset = 3.5", "offset = 0.0")
+        .replace(
+            "library = \"../library\"",
+            &format!("library = {:?}", root.join("library")),
+        );
+    let f = dir.join("none.toml");
+    std::fs::write(&f, bad).unwrap();
+    let out = run(&["plan", f.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(err.contains("no candidate is compliant"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
