@@ -516,7 +516,7 @@ pub(crate) fn plan_with(
     let js = join_settings(sc);
     let basis = bases(&r.entries, sc.dt, &js).map_err(PlanError::Join)?;
     let warm = from.and_then(|m| Some((with_theta(&r.entries, &m.theta)?, m)));
-    let (init_entries, init_deltas, active) = match &warm {
+    let (init_entries, init_deltas, active, cold_joined) = match &warm {
         Some((e, m)) if m.deltas.len() == r.entries.len() => {
             let mut d = m.deltas.clone();
             // The first angle is always the start heading; the others keep their turn
@@ -525,7 +525,7 @@ pub(crate) fn plan_with(
             for v in &mut d {
                 *v += turn;
             }
-            (e.clone(), d, Some(&m.active))
+            (e.clone(), d, Some(&m.active), None)
         }
         _ => {
             let aims = vec![Aim::Target; r.entries.len()];
@@ -541,13 +541,17 @@ pub(crate) fn plan_with(
             let joined = basis
                 .join(&r.start, &r.entries, &init, &js)
                 .map_err(PlanError::Join)?;
-            (r.entries.clone(), joined.deltas, None)
+            (r.entries.clone(), joined.deltas.clone(), None, Some(joined))
         }
     };
+    // The proposed joining: made above on a cold start, else from the warm start's iterate.
     let proposed = || -> Result<Joined, PlanError> {
-        basis
-            .join(&r.start, &init_entries, &init_deltas, &js)
-            .map_err(PlanError::Join)
+        match &cold_joined {
+            Some(j) => Ok(j.clone()),
+            None => basis
+                .join(&r.start, &init_entries, &init_deltas, &js)
+                .map_err(PlanError::Join),
+        }
     };
     let Some(limits) = sc.limits.as_ref() else {
         let joined = proposed()?;
