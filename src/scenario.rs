@@ -441,6 +441,16 @@ impl Obstacle {
             | Obstacle::Polyline { trajectory, .. } => trajectory,
         }
     }
+
+    /// Its pose trajectory, to set or change.
+    pub fn trajectory_mut(&mut self) -> &mut Vec<[f64; 4]> {
+        match self {
+            Obstacle::Box { trajectory, .. }
+            | Obstacle::Polygon { trajectory, .. }
+            | Obstacle::Circle { trajectory, .. }
+            | Obstacle::Polyline { trajectory, .. } => trajectory,
+        }
+    }
 }
 
 /// One step of a key path: a table key or an array index.

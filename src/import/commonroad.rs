@@ -334,41 +334,6 @@ fn placed(o: Obstacle, p: [f64; 2], h: f64) -> Obstacle {
     }
 }
 
-fn with_trajectory(o: Obstacle, traj: Vec<[f64; 4]>) -> Obstacle {
-    match o {
-        Obstacle::Box {
-            id,
-            center,
-            size,
-            heading,
-            ..
-        } => Obstacle::Box {
-            id,
-            center,
-            size,
-            heading,
-            trajectory: traj,
-            hold: false,
-        },
-        Obstacle::Circle {
-            id, center, radius, ..
-        } => Obstacle::Circle {
-            id,
-            center,
-            radius,
-            trajectory: traj,
-            hold: false,
-        },
-        Obstacle::Polygon { id, points, .. } => Obstacle::Polygon {
-            id,
-            points,
-            trajectory: traj,
-            hold: false,
-        },
-        other => other,
-    }
-}
-
 /// The nearest point to `q` on the polyline `p`.
 fn nearest_on(p: &[[f64; 2]], q: [f64; 2]) -> [f64; 2] {
     let mut best = (f64::INFINITY, p[0]);
@@ -618,7 +583,9 @@ pub fn import(
                 for q in &mut traj {
                     q[0] = (q[0] * 1e9).round() / 1e9;
                 }
-                obstacles.push(with_trajectory(shape, traj));
+                let mut shape = shape;
+                *shape.trajectory_mut() = traj;
+                obstacles.push(shape);
             }
             other => r.note(other.to_string()),
         }

@@ -95,6 +95,23 @@ fn id_of(table: &Table, line: usize, row: &[&str], col: usize) -> Result<u64, Im
     }
 }
 
+/// A table whose first column is `scenario`, with the rows of `scenario` only when given.
+fn recording_rows<'a>(
+    file: &str,
+    text: &'a str,
+    scenario: Option<&str>,
+) -> Result<Table<'a>, ImportError> {
+    let t = Table::parse_where(file, text, scenario)?;
+    if t.column("scenario")? != 0 {
+        return Err(ImportError::Format {
+            file: t.file.clone(),
+            at: Some("line 1".into()),
+            problem: "expected `scenario` as the first column".into(),
+        });
+    }
+    Ok(t)
+}
+
 /// Ids in a cell, separated by spaces or semicolons.
 fn ids(cell: &str) -> Vec<i64> {
     cell.split([' ', ';'])
@@ -148,14 +165,7 @@ impl Data {
             });
         }
         let (file, text) = read("scenarios_traffic.csv.gz")?;
-        let tr = Table::parse_where(&file, &text, scenario)?;
-        if scenario.is_some() && tr.column("scenario")? != 0 {
-            return Err(ImportError::Format {
-                file: tr.file.clone(),
-                at: Some("line 1".into()),
-                problem: "expected `scenario` as the first column".into(),
-            });
-        }
+        let tr = recording_rows(&file, &text, scenario)?;
         let c = |n: &str| tr.column(n);
         let cols = [
             c("scenario")?,
@@ -190,14 +200,7 @@ impl Data {
             });
         }
         let (file, text) = read("scenarios_lanelets.csv")?;
-        let la = Table::parse_where(&file, &text, scenario)?;
-        if scenario.is_some() && la.column("scenario")? != 0 {
-            return Err(ImportError::Format {
-                file: la.file.clone(),
-                at: Some("line 1".into()),
-                problem: "expected `scenario` as the first column".into(),
-            });
-        }
+        let la = recording_rows(&file, &text, scenario)?;
         let c = |n: &str| la.column(n);
         let (csc, cid, cb, cx, cy, cadj, csucc) = (
             c("scenario")?,
