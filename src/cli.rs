@@ -180,6 +180,10 @@ struct LearnArgs {
     /// Ridge term of the weight regression.
     #[arg(long, default_value_t = 1e-6)]
     ridge: f64,
+    /// Overwrite `--out` even when the type already there represents these demonstrations
+    /// better (without it, learning refuses and says by how much).
+    #[arg(long)]
+    force: bool,
 }
 
 /// Default smoothing of `primo learn` (the shipped library's).
@@ -455,14 +459,34 @@ fn learn_cmd(cli: &Cli, a: &LearnArgs) -> Result<(), Failure> {
     for r in &ty.learning.rejected {
         eprintln!("rejected {}: {}", r.segment, r.reason);
     }
-    ty.save(&a.out)?;
-    eprintln!("wrote {}", a.out.display());
     let acc = eval::accuracy(
         ty,
         &learned.prepared,
         &eval::learned_s(ty),
         &Integrator::default(),
     )?;
+    if a.out.exists() {
+        match existing_accuracy(&a.out, &demos) {
+            Err(why) => eprintln!("replacing {}: {why}", a.out.display()),
+            // Worse: a mean position error more than 1 % (and 0.1 mm) larger.
+            Ok(old) if acc.mean_d > old * 1.01 + 1e-4 => {
+                let what = format!(
+                    "{}: the type there represents these demonstrations better (mean_d {old:.4} m) than the new one ({:.4} m)",
+                    a.out.display(),
+                    acc.mean_d
+                );
+                if !a.force {
+                    return Err(fail(format!(
+                        "{what}; not overwritten (pass --force to overwrite)"
+                    )));
+                }
+                eprintln!("{what}; overwriting it (--force)");
+            }
+            Ok(_) => {}
+        }
+    }
+    ty.save(&a.out)?;
+    eprintln!("wrote {}", a.out.display());
     if cli.json {
         println!(
             "{}",
@@ -485,6 +509,24 @@ fn learn_cmd(cli: &Cli, a: &LearnArgs) -> Result<(), Failure> {
         );
     }
     Ok(())
+}
+
+/// The mean position error of the type already at `path` on `demos` (fitted `s`), or why
+/// it cannot be had (the file does not load, or represents none of them).
+fn existing_accuracy(path: &Path, demos: &[demo::Demonstration]) -> Result<f64, String> {
+    let old = PrimitiveType::load(path).map_err(|e| format!("it does not load ({e})"))?;
+    let fitted = eval::fit_unseen(&old, demos)
+        .map_err(|e| format!("it cannot represent these demonstrations ({e})"))?;
+    if fitted.prepared.is_empty() {
+        return Err("its settings reject every one of these demonstrations".into());
+    }
+    let acc = eval::accuracy(&old, &fitted.prepared, &fitted.s, &Integrator::default())
+        .map_err(|e| format!("it cannot be evaluated ({e})"))?;
+    if acc.mean_d.is_finite() {
+        Ok(acc.mean_d)
+    } else {
+        Err(format!("its mean_d is {}", acc.mean_d))
+    }
 }
 
 fn regen_cmd(cli: &Cli, a: &RegenArgs) -> Result<(), Failure> {

@@ -46,7 +46,8 @@ pub struct OptimiseSettings {
     pub max_outer: usize,
     /// The outer loop stops when no angle moves by more than this, rad.
     pub angle_tol: f64,
-    /// Time limit of one solve, s.
+    /// Time limit of the convex solver over one optimisation (all its solves together), s;
+    /// when it is hit the optimiser stops with [`OptimiseError::TimeLimit`].
     pub time_limit: f64,
 }
 
@@ -67,6 +68,61 @@ impl Default for OptimiseSettings {
     }
 }
 
+impl OptimiseSettings {
+    /// Checks every setting; `Err` is the key (`target`, `prior`, ...) and what is expected.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        let nonneg = |v: f64| v.is_finite() && v >= 0.0;
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        for (key, v, ok, want) in [
+            ("target", self.target, pos(self.target), "a positive weight"),
+            ("prior", self.prior, nonneg(self.prior), "a weight >= 0"),
+            ("goal", self.goal, nonneg(self.goal), "a weight >= 0"),
+            (
+                "comfort",
+                self.comfort,
+                nonneg(self.comfort),
+                "a weight >= 0",
+            ),
+            (
+                "cov_eps",
+                self.cov_eps,
+                pos(self.cov_eps),
+                "a positive regularisation",
+            ),
+            (
+                "margin",
+                self.margin,
+                self.margin > 0.0 && self.margin <= 1.0,
+                "a fraction in (0, 1]",
+            ),
+            ("trust", self.trust, nonneg(self.trust), "a fraction >= 0"),
+            (
+                "angle_tol",
+                self.angle_tol,
+                pos(self.angle_tol),
+                "a positive angle in rad",
+            ),
+            (
+                "time_limit",
+                self.time_limit,
+                pos(self.time_limit) && self.time_limit <= 3600.0,
+                "a time in (0, 3600] s",
+            ),
+        ] {
+            if !ok {
+                return Err((key, format!("{v}: expected {want}")));
+            }
+        }
+        if !(1..=1000).contains(&self.max_outer) {
+            return Err((
+                "max_outer",
+                format!("{}: expected 1 to 1000 outer iterations", self.max_outer),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// Why the optimiser returned no plan.
 #[derive(Clone, Debug, PartialEq)]
 pub enum OptimiseError {
@@ -80,6 +136,13 @@ pub enum OptimiseError {
         smallest: Option<f64>,
         /// Where the smallest limit binds, s.
         at: Option<f64>,
+    },
+    /// The solver's time limit (`optimiser.time_limit`) ran out before a plan was found.
+    TimeLimit {
+        /// The limit, s.
+        limit: f64,
+        /// Solves run.
+        solves: usize,
     },
     /// The solver stopped without a solution.
     Solver {
@@ -127,6 +190,10 @@ impl fmt::Display for OptimiseError {
                 }
                 Ok(())
             }
+            OptimiseError::TimeLimit { limit, solves } => write!(
+                f,
+                "the optimiser hit its time limit optimiser.time_limit = {limit} s after {solves} solves: raise the limit or shorten the sequence"
+            ),
             OptimiseError::Solver { status } => write!(
                 f,
                 "the convex solver stopped without a solution (clarabel status {status})"
@@ -692,6 +759,14 @@ pub fn optimise(
         let mut theta;
         loop {
             let extra = extra_for(&active_ll, &active_jerk);
+            let time_out = |report: &Report| OptimiseError::TimeLimit {
+                limit: st.time_limit,
+                solves: report.solves,
+            };
+            let remaining = st.time_limit - report.solve_time;
+            if remaining <= 0.0 {
+                return Err(time_out(&report));
+            }
             let (x, status, time) = solve(
                 &map,
                 &obj,
@@ -701,10 +776,13 @@ pub fn optimise(
                 Some(bound),
                 &extra,
                 &active_box,
-                st.time_limit,
+                remaining,
             )?;
             report.solves += 1;
             report.solve_time += time;
+            if status == SolverStatus::MaxTime {
+                return Err(time_out(&report));
+            }
             if infeasible_status(status) && !planes.is_empty() {
                 if let Some(h) = &last_hit {
                     return Err(OptimiseError::Collision {

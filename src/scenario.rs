@@ -12,6 +12,16 @@ use std::path::{Path, PathBuf};
 /// The longest primitive duration a scenario accepts, s.
 pub const MAX_DURATION: f64 = 120.0;
 
+/// The largest coordinate a scenario accepts, m (1000 km from the origin: beyond it a
+/// position is a unit or frame mistake, and squares of distances lose all precision).
+pub const MAX_COORDINATE: f64 = 1e6;
+
+/// The largest vehicle length, width or margin a scenario accepts, m.
+pub const MAX_VEHICLE: f64 = 50.0;
+
+/// The highest start speed a scenario accepts, m/s (360 km/h).
+pub const MAX_SPEED: f64 = 100.0;
+
 /// The shortest output interval a scenario accepts, s (with [`MAX_DURATION`] it bounds a
 /// plan's samples).
 pub const MIN_DT: f64 = 0.001;
@@ -414,6 +424,17 @@ fn finite(path: Vec<Key>, v: f64, what: &str) -> Result<(), Invalid> {
     }
 }
 
+fn coordinate(path: Vec<Key>, v: f64) -> Result<(), Invalid> {
+    finite(path.clone(), v, "metres")?;
+    if v.abs() > MAX_COORDINATE {
+        return Err(Invalid {
+            path,
+            problem: format!("{v} m: expected a coordinate within ±{MAX_COORDINATE} m"),
+        });
+    }
+    Ok(())
+}
+
 fn positive(path: Vec<Key>, v: f64, what: &str) -> Result<(), Invalid> {
     if v.is_finite() && v > 0.0 {
         Ok(())
@@ -460,14 +481,14 @@ impl Scenario {
             });
         }
         let s = &self.start;
-        finite(vec![N("start"), N("x")], s.x, "metres")?;
-        finite(vec![N("start"), N("y")], s.y, "metres")?;
+        coordinate(vec![N("start"), N("x")], s.x)?;
+        coordinate(vec![N("start"), N("y")], s.y)?;
         finite(vec![N("start"), N("heading")], s.heading, "radians")?;
         finite(vec![N("start"), N("speed")], s.speed, "m/s")?;
-        if s.speed < 0.0 {
+        if !(0.0..=MAX_SPEED).contains(&s.speed) {
             return Err(Invalid {
                 path: vec![N("start"), N("speed")],
-                problem: format!("{}: expected a speed >= 0 m/s", s.speed),
+                problem: format!("{}: expected a speed in [0, {MAX_SPEED}] m/s", s.speed),
             });
         }
         if self.sequence.is_empty() {
@@ -501,11 +522,7 @@ impl Scenario {
                 });
             }
             for (axis, v) in e.target.iter().enumerate() {
-                finite(
-                    vec![N("sequence"), I(i), N("target"), I(axis)],
-                    *v,
-                    "metres",
-                )?;
+                coordinate(vec![N("sequence"), I(i), N("target"), I(axis)], *v)?;
             }
             let prev = if i == 0 {
                 [s.x, s.y]
@@ -531,13 +548,21 @@ impl Scenario {
             }
         }
         let v = &self.vehicle;
-        positive(vec![N("vehicle"), N("length")], v.length, "metres")?;
-        positive(vec![N("vehicle"), N("width")], v.width, "metres")?;
-        if !(v.margin.is_finite() && v.margin >= 0.0) {
-            return Err(Invalid {
-                path: vec![N("vehicle"), N("margin")],
-                problem: format!("{}: expected a margin >= 0 m", v.margin),
-            });
+        for (k, x, lo) in [
+            ("length", v.length, false),
+            ("width", v.width, false),
+            ("margin", v.margin, true),
+        ] {
+            let ok = x.is_finite() && x <= MAX_VEHICLE && (x > 0.0 || (lo && x == 0.0));
+            if !ok {
+                return Err(Invalid {
+                    path: vec![N("vehicle"), N(k)],
+                    problem: format!(
+                        "{x}: expected {} m and at most {MAX_VEHICLE} m",
+                        if lo { ">= 0" } else { "> 0" }
+                    ),
+                });
+            }
         }
         if let Some(l) = &self.limits {
             positive(vec![N("limits"), N("accel")], l.accel, "m/s^2")?;
@@ -555,6 +580,12 @@ impl Scenario {
                 });
             }
         }
+        self.optimiser
+            .validate()
+            .map_err(|(key, problem)| Invalid {
+                path: vec![N("optimiser"), N(key)],
+                problem,
+            })?;
         for (i, o) in self.obstacles.iter().enumerate() {
             validate_obstacle(i, o)?;
         }
@@ -624,6 +655,11 @@ impl Scenario {
     }
 }
 
+/// Finite and within [`MAX_COORDINATE`] of zero.
+fn within(v: f64) -> bool {
+    v.is_finite() && v.abs() <= MAX_COORDINATE
+}
+
 fn validate_points(
     path: &dyn Fn(&'static str) -> Vec<Key>,
     pts: &[[f64; 2]],
@@ -636,12 +672,12 @@ fn validate_points(
         });
     }
     for (j, p) in pts.iter().enumerate() {
-        if p.iter().any(|v| !v.is_finite()) {
+        if !p.iter().all(|v| within(*v)) {
             let mut k = path("points");
             k.push(I(j));
             return Err(Invalid {
                 path: k,
-                problem: "not a finite point".into(),
+                problem: format!("{p:?}: expected a finite point within ±{MAX_COORDINATE} m"),
             });
         }
     }
@@ -689,13 +725,15 @@ fn validate_obstacle(i: usize, o: &Obstacle) -> Result<(), Invalid> {
             heading,
             ..
         } => {
-            if center.iter().chain([heading]).any(|v| !v.is_finite()) {
+            if !(center.iter().all(|v| within(*v)) && heading.is_finite()) {
                 return Err(Invalid {
                     path: path("center"),
-                    problem: named("center and heading must be finite".into()),
+                    problem: named(format!(
+                        "center and heading must be finite, the center within ±{MAX_COORDINATE} m"
+                    )),
                 });
             }
-            if !size.iter().all(|v| v.is_finite() && *v > 0.0) {
+            if !size.iter().all(|v| within(*v) && *v > 0.0) {
                 return Err(Invalid {
                     path: path("size"),
                     problem: named(format!("size {size:?}: expected [length, width] > 0")),
@@ -715,13 +753,13 @@ fn validate_obstacle(i: usize, o: &Obstacle) -> Result<(), Invalid> {
             }
         }
         Obstacle::Circle { center, radius, .. } => {
-            if center.iter().any(|v| !v.is_finite()) {
+            if !center.iter().all(|v| within(*v)) {
                 return Err(Invalid {
                     path: path("center"),
-                    problem: named("center must be finite".into()),
+                    problem: named(format!("center must be finite, within ±{MAX_COORDINATE} m")),
                 });
             }
-            if !(radius.is_finite() && *radius > 0.0) {
+            if !(within(*radius) && *radius > 0.0) {
                 return Err(Invalid {
                     path: path("radius"),
                     problem: named(format!("radius {radius}: expected > 0")),
@@ -737,12 +775,14 @@ fn validate_obstacle(i: usize, o: &Obstacle) -> Result<(), Invalid> {
     }
     let traj = o.trajectory();
     for (j, pose) in traj.iter().enumerate() {
-        if pose.iter().any(|v| !v.is_finite()) {
+        if !pose.iter().all(|v| within(*v)) {
             let mut k = path("trajectory");
             k.push(I(j));
             return Err(Invalid {
                 path: k,
-                problem: named("a pose [t, x, y, heading] is not finite".into()),
+                problem: named(format!(
+                    "a pose [t, x, y, heading] is not finite (or beyond ±{MAX_COORDINATE})"
+                )),
             });
         }
         if j > 0 && pose[0] <= traj[j - 1][0] {

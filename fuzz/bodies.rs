@@ -1,0 +1,336 @@
+//! The bodies of the fuzz targets, shared by `fuzz/fuzz_targets/*.rs` (cargo fuzz) and by the
+//! bounded run in `tests/fuzz_bodies.rs` (ordinary tests over the corpus and random bytes).
+//! Each body panics only when primo breaks a promise: a panic inside primo, a non-finite
+//! sample, an optimised plan the independent checks reject, or a parse that does not
+//! round-trip.
+#![allow(dead_code)]
+
+use primo::library::Library;
+use primo::plan::{self, JoinMode, Plan};
+use primo::scenario::{
+    Limits, Obstacle, Scenario, SequenceEntry, ShapeParams, Side, StartState, Vehicle,
+};
+use std::sync::OnceLock;
+
+/// The shipped library, loaded once.
+pub fn library() -> &'static Library {
+    static LIB: OnceLock<Library> = OnceLock::new();
+    LIB.get_or_init(|| {
+        // The crate root, or fuzz/ below it.
+        let here = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let dir = [here.join("library"), here.join("../library")]
+            .into_iter()
+            .find(|d| d.is_dir())
+            .expect("the shipped library directory");
+        Library::load(&dir).expect("the shipped library loads")
+    })
+}
+
+/// Reads numbers and choices from fuzz bytes; past the end every byte reads 0x80 (a plain
+/// mid-range value).
+pub struct Bytes<'a> {
+    data: &'a [u8],
+    pos: usize,
+}
+
+/// Values that break naive code.
+const SPECIAL: [f64; 12] = [
+    f64::NAN,
+    f64::INFINITY,
+    f64::NEG_INFINITY,
+    0.0,
+    -0.0,
+    -1.0,
+    1e300,
+    -1e300,
+    1e-300,
+    f64::MIN_POSITIVE,
+    f64::EPSILON,
+    1e9,
+];
+
+impl<'a> Bytes<'a> {
+    /// Reads from `data`.
+    pub fn new(data: &'a [u8]) -> Self {
+        Bytes { data, pos: 0 }
+    }
+
+    /// One byte.
+    pub fn u8(&mut self) -> u8 {
+        let b = self.data.get(self.pos).copied().unwrap_or(0x80);
+        self.pos += 1;
+        b
+    }
+
+    fn u16(&mut self) -> u16 {
+        u16::from(self.u8()) << 8 | u16::from(self.u8())
+    }
+
+    /// A choice among `n` (n > 0).
+    pub fn pick(&mut self, n: usize) -> usize {
+        self.u8() as usize % n
+    }
+
+    /// Mostly a number in `[lo, hi]`; one time in 32 a special value (NaN, infinities, zero,
+    /// negative, huge, tiny).
+    pub fn num(&mut self, lo: f64, hi: f64) -> f64 {
+        let sel = self.u8();
+        if sel < 8 {
+            return SPECIAL[sel as usize % SPECIAL.len()];
+        }
+        if sel == 8 {
+            // A raw bit pattern.
+            let mut b = [0u8; 8];
+            for x in &mut b {
+                *x = self.u8();
+            }
+            return f64::from_le_bytes(b);
+        }
+        lo + (hi - lo) * f64::from(self.u16()) / 65535.0
+    }
+
+    /// A number in `[lo, hi]`, never special.
+    pub fn plain(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * f64::from(self.u16()) / 65535.0
+    }
+}
+
+/// A request built in code from fuzz bytes: mostly plausible (shipped types, targets ahead
+/// along the heading, limits a car keeps), with malformed values mixed in at every field.
+pub fn request(b: &mut Bytes) -> Scenario {
+    let ids: Vec<&String> = library().types.keys().collect();
+    let heading = b.num(-3.2, 3.2);
+    let start = StartState {
+        x: b.num(-100.0, 100.0),
+        y: b.num(-100.0, 100.0),
+        heading,
+        speed: b.num(0.0, 30.0),
+    };
+    let n = 1 + b.pick(3);
+    let mut seq = vec![];
+    let (mut px, mut py) = (start.x, start.y);
+    for _ in 0..n {
+        let primitive = match b.pick(16) {
+            0 => String::new(),
+            1 => "no_such_type".into(),
+            k => ids[k % ids.len()].clone(),
+        };
+        let duration = b.num(0.5, 8.0);
+        let (ahead, side) = (b.num(-5.0, 90.0), b.num(-10.0, 10.0));
+        let h = if heading.is_finite() { heading } else { 0.0 };
+        let target = [
+            px + ahead * h.cos() - side * h.sin(),
+            py + ahead * h.sin() + side * h.cos(),
+        ];
+        (px, py) = (target[0], target[1]);
+        let s = match b.pick(8) {
+            0 => {
+                let j = b.pick(7);
+                Some(ShapeParams {
+                    x: (0..j).map(|_| b.num(-2.0, 2.0)).collect(),
+                    y: (0..j).map(|_| b.num(-2.0, 2.0)).collect(),
+                })
+            }
+            _ => None,
+        };
+        seq.push(SequenceEntry {
+            primitive,
+            duration,
+            target,
+            s,
+        });
+    }
+    let mut sc = Scenario::new(start, seq);
+    if b.pick(8) == 0 {
+        sc.dt = b.num(0.01, 0.5);
+    }
+    if b.pick(4) == 0 {
+        sc.vehicle = Vehicle {
+            length: b.num(1.0, 10.0),
+            width: b.num(0.5, 3.0),
+            margin: b.num(0.0, 1.0),
+        };
+    }
+    if b.pick(2) == 0 {
+        let opt = |b: &mut Bytes, lo: f64, hi: f64| (b.pick(3) == 0).then(|| b.num(lo, hi));
+        sc.limits = Some(Limits {
+            accel: b.num(0.5, 8.0),
+            lon: opt(b, 0.5, 6.0),
+            lat: opt(b, 0.5, 6.0),
+            jerk: opt(b, 1.0, 20.0),
+        });
+    }
+    if b.pick(8) == 0 {
+        sc.planner.gate_delay = Some(b.num(0.0, 10.0));
+    }
+    if b.pick(6) == 0 {
+        let o = &mut sc.optimiser;
+        match b.pick(6) {
+            0 => o.target = b.num(1e-9, 1e3),
+            1 => o.prior = b.num(1e-12, 1.0),
+            2 => o.goal = b.num(1e-12, 1.0),
+            3 => o.time_limit = b.num(1e-6, 1.0),
+            4 => o.margin = b.num(0.5, 1.0),
+            _ => o.max_outer = b.pick(30),
+        }
+    }
+    for i in 0..b.pick(4) {
+        let id = format!("o{i}");
+        let c = [px - b.num(0.0, 80.0), py + b.num(-8.0, 8.0)];
+        let obstacle = match b.pick(4) {
+            0 => Obstacle::Box {
+                id,
+                center: c,
+                size: [b.num(0.5, 6.0), b.num(0.5, 3.0)],
+                heading: b.num(-3.2, 3.2),
+                trajectory: vec![],
+                hold: false,
+            },
+            1 => Obstacle::Circle {
+                id,
+                center: c,
+                radius: b.num(0.2, 3.0),
+                trajectory: vec![],
+                hold: false,
+            },
+            2 => Obstacle::Polygon {
+                id,
+                points: (0..3 + b.pick(3))
+                    .map(|k| {
+                        let a = k as f64 * 1.9;
+                        let r = b.num(0.5, 3.0);
+                        [c[0] + r * a.cos(), c[1] + r * a.sin()]
+                    })
+                    .collect(),
+                trajectory: vec![],
+                hold: false,
+            },
+            _ => Obstacle::Polyline {
+                id,
+                points: vec![
+                    [start.x - 50.0, c[1]],
+                    [px + b.num(0.0, 100.0), c[1] + b.num(-1.0, 1.0)],
+                ],
+                free_side: if b.pick(2) == 0 {
+                    Side::Left
+                } else {
+                    Side::Right
+                },
+                trajectory: vec![],
+                hold: false,
+            },
+        };
+        sc.obstacles.push(obstacle);
+    }
+    sc
+}
+
+/// What planning one request gave, for the checks and for comparing two runs.
+#[derive(Debug, PartialEq)]
+pub struct Outcome {
+    /// The proposed joining (or its error message).
+    pub proposed: Result<Plan, String>,
+    /// The simple joining.
+    pub simple: Result<Plan, String>,
+    /// The optimised plan, when the request has limits.
+    pub optimised: Option<Result<Plan, String>>,
+}
+
+/// Whether an outcome is a plan.
+pub fn count_ok(o: &Outcome) -> usize {
+    [Some(&o.proposed), Some(&o.simple), o.optimised.as_ref()]
+        .into_iter()
+        .flatten()
+        .filter(|r| r.is_ok())
+        .count()
+}
+
+/// Checks one plan of `sc`: finite samples, the reported figures equal to an independent
+/// recomputation from the positions, and (for an optimised plan) compliance and no contact.
+pub fn check_plan(sc: &Scenario, p: &Plan) {
+    assert!(!p.samples.is_empty(), "a plan has samples");
+    for s in &p.samples {
+        assert!(
+            s.values().iter().all(|v| v.is_finite()),
+            "non-finite sample {s:?} in a plan of {}",
+            sc.to_toml()
+        );
+    }
+    let v0 = [
+        sc.start.speed * sc.start.heading.cos(),
+        sc.start.speed * sc.start.heading.sin(),
+    ];
+    let pts = p.points();
+    let world = primo::collision::World::new(sc).expect("a planned scenario builds its world");
+    let contact = world.first_contact(&primo::collision::poses(p));
+    if let Some(l) = &sc.limits {
+        let c = plan::compliance(&pts, sc.dt, v0, l);
+        assert_eq!(
+            p.compliance.as_ref().map(|c| c.compliant),
+            Some(c.compliant),
+            "reported compliance differs from the checker's"
+        );
+        if p.join == JoinMode::Optimised {
+            assert!(
+                c.compliant,
+                "an optimised plan breaks the limits: {:?}\n{}",
+                c.violations,
+                sc.to_toml()
+            );
+        }
+    }
+    assert_eq!(p.collision.is_some(), contact.is_some(), "reported contact");
+    if p.join == JoinMode::Optimised {
+        assert!(
+            contact.is_none(),
+            "an optimised plan touches {contact:?}\n{}",
+            sc.to_toml()
+        );
+    }
+}
+
+/// Plans `sc` every way it can be planned and checks every plan.
+pub fn plan_all(sc: &Scenario) -> Outcome {
+    let lib = library();
+    let run = |mode| plan::plan(sc, lib, mode).map_err(|e| e.to_string());
+    let proposed = run(JoinMode::Proposed);
+    let simple = run(JoinMode::Simple);
+    let optimised = sc.limits.map(|_| {
+        plan::plan_optimised(sc, lib)
+            .map(|(p, _)| p)
+            .map_err(|e| e.to_string())
+    });
+    for r in [Some(&proposed), Some(&simple), optimised.as_ref()]
+        .into_iter()
+        .flatten()
+    {
+        match r {
+            Ok(p) => check_plan(sc, p),
+            Err(msg) => assert!(!msg.is_empty(), "an error says what is wrong"),
+        }
+    }
+    Outcome {
+        proposed,
+        simple,
+        optimised,
+    }
+}
+
+/// The planner target: a request from bytes, planned every way.
+pub fn planner(data: &[u8]) -> Outcome {
+    plan_all(&request(&mut Bytes::new(data)))
+}
+
+/// The scenario parser target: any text; a scenario it accepts writes and reads back equal,
+/// and its error (if any) names the file.
+pub fn parser(data: &[u8]) {
+    let text = String::from_utf8_lossy(data);
+    match Scenario::from_toml("fuzz.toml", &text) {
+        Ok(sc) => {
+            let again = Scenario::from_toml("again.toml", &sc.to_toml())
+                .expect("a scenario primo accepts reads back");
+            assert_eq!(again, sc, "a scenario round-trips through TOML");
+        }
+        Err(e) => assert!(e.to_string().starts_with("fuzz.toml"), "{e}"),
+    }
+}
