@@ -19,6 +19,10 @@ pub const MAX_COORDINATE: f64 = 1e6;
 /// The largest vehicle length, width or margin a scenario accepts, m.
 pub const MAX_VEHICLE: f64 = 50.0;
 
+/// The largest fine-tuning parameter a scenario accepts (the shipped demonstrations' lie
+/// within ±1).
+pub const MAX_S: f64 = 1e3;
+
 /// The highest start speed a scenario accepts, m/s (360 km/h).
 pub const MAX_SPEED: f64 = 100.0;
 
@@ -538,11 +542,16 @@ impl Scenario {
             if let Some(sp) = &e.s {
                 for (k, vals) in [("x", &sp.x), ("y", &sp.y)] {
                     for (j, v) in vals.iter().enumerate() {
-                        finite(
-                            vec![N("sequence"), I(i), N("s"), N(k), I(j)],
-                            *v,
-                            "a fine-tuning parameter",
-                        )?;
+                        let path = vec![N("sequence"), I(i), N("s"), N(k), I(j)];
+                        finite(path.clone(), *v, "a fine-tuning parameter")?;
+                        if v.abs() > MAX_S {
+                            return Err(Invalid {
+                                path,
+                                problem: format!(
+                                    "{v}: expected a fine-tuning parameter within ±{MAX_S} (the demonstrations' lie within ±1)"
+                                ),
+                            });
+                        }
                     }
                 }
             }

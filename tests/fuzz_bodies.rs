@@ -138,7 +138,7 @@ fn scenario_parser_over_the_corpus_and_its_mutations() {
 #[test]
 fn planner_over_random_bytes() {
     let mut rng = Rng(2);
-    let n = 1500;
+    let n = 5000;
     let mut plans = 0;
     for _i in 0..n {
         let len = rng.below(120);
