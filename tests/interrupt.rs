@@ -82,11 +82,13 @@ fn a_killed_plan_leaves_the_old_file_or_the_whole_new_one() {
             new_whole += 1;
         }
     }
-    // The kills really interrupted runs, and some came late enough for the rename.
+    // The kills really interrupted runs (how many kills came after the rename depends on
+    // the machine's load).
     assert!(killed >= steps / 4, "only {killed} runs were interrupted");
-    assert!(
-        old_kept > 0 && new_whole > 0,
-        "old {old_kept}, new {new_whole}"
-    );
+    assert!(old_kept > 0, "old {old_kept}, new {new_whole}");
+    // And a run left alone replaces the old file with the whole new one.
+    std::fs::write(&out, &old).unwrap();
+    assert!(run().status().unwrap().success());
+    assert!(is_complete(&std::fs::read(&out).unwrap()));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -183,3 +183,35 @@ fn malformed_requests_end_in_an_error_or_a_checked_plan() {
     });
     eprintln!("{cases} malformed requests: {plans} plans");
 }
+
+/// Ill-conditioned programs end in a plan that passes the checks or in a clear error: a target
+/// 10 um from the previous one, weights of 1e-12, a limit of 1e300 m/s^2.
+#[test]
+fn ill_conditioned_programs_end_in_a_plan_or_a_clear_error() {
+    let base = Scenario::load(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/parked_car.toml"),
+    )
+    .unwrap();
+    let mut near = base.clone();
+    near.sequence[1].target = [
+        near.sequence[0].target[0] + 1e-5,
+        near.sequence[0].target[1],
+    ];
+    let mut tiny = base.clone();
+    tiny.optimiser.prior = 1e-12;
+    tiny.optimiser.goal = 1e-12;
+    tiny.optimiser.target = 1e-9;
+    let mut huge = base.clone();
+    huge.limits.as_mut().unwrap().accel = 1e300;
+    for (what, sc) in [
+        ("near-duplicate target", near),
+        ("tiny weights", tiny),
+        ("huge limit", huge),
+    ] {
+        let o = bodies::plan_all(&sc);
+        match o.optimised.expect("the scenario has limits") {
+            Ok(p) => assert!(p.compliance.unwrap().compliant, "{what}"),
+            Err(e) => assert!(e.contains("limit") || e.contains("obstacle"), "{what}: {e}"),
+        }
+    }
+}
