@@ -240,9 +240,102 @@ fn setup(id: &str, dir: &Path) -> Vec<String> {
             .map(String::from)
             .collect();
         }
+        "import-segment-unknown" => return ngsim("USA_US101-13_1_T-1", "lane_change_999", None),
+        "import-segment-elsewhere" => return ngsim("USA_Lanker-2_13_T-1", "lane_change_008", None),
+        "import-data-missing" => {
+            return ngsim("USA_US101-13_1_T-1", "lane_change_008", Some("nodata"))
+        }
+        "commonroad-not-xml" => {
+            w("bad.xml", "<commonRoad");
+            vec![
+                "--library",
+                "lib",
+                "import",
+                "commonroad",
+                "bad.xml",
+                "--out",
+                "s.toml",
+            ]
+        }
+        "commonroad-version" => {
+            w(
+                "old.xml",
+                r#"<commonRoad commonRoadVersion="2017a" benchmarkID="X" timeStepSize="0.1"/>"#,
+            );
+            vec![
+                "--library",
+                "lib",
+                "import",
+                "commonroad",
+                "old.xml",
+                "--out",
+                "s.toml",
+            ]
+        }
+        "commonroad-planning-problem" => {
+            us101(dir);
+            vec![
+                "--library",
+                "lib",
+                "import",
+                "commonroad",
+                "us101.xml.gz",
+                "--planning-problem",
+                "7",
+                "--out",
+                "s.toml",
+            ]
+        }
+        "commonroad-sequence" => {
+            us101(dir);
+            vec![
+                "--library",
+                "lib",
+                "import",
+                "commonroad",
+                "us101.xml.gz",
+                "--sequence",
+                "lane_keep",
+                "--out",
+                "s.toml",
+            ]
+        }
+        "commonroad-solution-source" => {
+            vec!["plan", "scenario.toml", "--commonroad-solution", "s.xml"]
+        }
+        "replay-no-reference" => vec!["eval", "replay", "scenario.toml"],
         other => panic!("docs/errors.md entry {other} has no trigger in this test"),
     };
     args.into_iter().map(String::from).collect()
+}
+
+/// `primo import ngsim` of the shipped data (or `data`), writing nothing that matters.
+fn ngsim(scenario: &str, ego: &str, data: Option<&str>) -> Vec<String> {
+    let shipped = format!("{ROOT}/data/ngsim");
+    let data = data.map(String::from).unwrap_or(shipped);
+    [
+        "import",
+        "ngsim",
+        "--data",
+        &data,
+        "--scenario",
+        scenario,
+        "--ego",
+        ego,
+        "--out",
+        "r.toml",
+    ]
+    .map(String::from)
+    .to_vec()
+}
+
+/// The shipped CommonRoad file as `us101.xml.gz`.
+fn us101(dir: &Path) {
+    std::fs::copy(
+        Path::new(ROOT).join("data/commonroad/USA_US101-3_3_T-1.xml.gz"),
+        dir.join("us101.xml.gz"),
+    )
+    .unwrap();
 }
 
 fn edit_plan(dir: &Path, from: &str, to: &str) -> Vec<String> {
