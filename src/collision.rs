@@ -219,32 +219,83 @@ impl World {
         self.at_among(t, pose, &mut self.bodies.iter())
     }
 
-    /// The pose of every body at `t` (None where it does not exist).
-    fn body_poses(&self, t: f64) -> Vec<Option<[f64; 3]>> {
-        self.bodies
+    /// Body `b`'s pose at `t` (None when it is absent then).
+    fn body_pose(b: &Body, t: f64) -> Option<[f64; 3]> {
+        if b.trajectory.is_empty() {
+            Some([0.0, 0.0, 0.0])
+        } else {
+            pose_at(&b.trajectory, b.hold, t)
+        }
+    }
+
+    /// The coarse broad phase of a window of consecutive poses (`[t, x, y, heading]`): into
+    /// `out`, the indices of the bodies that may touch the footprint at some time of it. The
+    /// footprint's centre stays in the box of the window's positions (sub-samples interpolate
+    /// between them); a body's position over the window's time range stays in the box of its
+    /// positions at the window's ends and at its knots in between (its motion is linear
+    /// between knots), and its disc's centre within `|centre|` of it. A body is skipped when
+    /// the boxes are further apart than its reach plus the footprint's half diagonal plus
+    /// `|centre|`: then [`World::at_among`]'s own distance test skips it at every time of the
+    /// window, so skipping it changes no result.
+    fn window_bodies(&self, window: &[[f64; 4]], out: &mut Vec<usize>) {
+        out.clear();
+        let (t0, t1) = window
             .iter()
-            .map(|b| {
-                if b.trajectory.is_empty() {
-                    Some([0.0, 0.0, 0.0])
-                } else {
-                    pose_at(&b.trajectory, b.hold, t)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+                (a.min(p[0]), b.max(p[0]))
+            });
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in window {
+            lo = [lo[0].min(p[1]), lo[1].min(p[2])];
+            hi = [hi[0].max(p[1]), hi[1].max(p[2])];
+        }
+        for (k, b) in self.bodies.iter().enumerate() {
+            if !b.reach.is_finite() {
+                out.push(k);
+                continue;
+            }
+            let (mut blo, mut bhi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+            let mut grow = |o: [f64; 3]| {
+                blo = [blo[0].min(o[0]), blo[1].min(o[1])];
+                bhi = [bhi[0].max(o[0]), bhi[1].max(o[1])];
+            };
+            for o in [World::body_pose(b, t0), World::body_pose(b, t1)]
+                .into_iter()
+                .flatten()
+            {
+                grow(o);
+            }
+            for kn in &b.trajectory {
+                if kn[0] >= t0 - 1e-6 && kn[0] <= t1 + 1e-6 {
+                    grow([kn[1], kn[2], kn[3]]);
                 }
-            })
-            .collect()
+            }
+            if blo[0] > bhi[0] {
+                // Absent over the whole window.
+                continue;
+            }
+            let gx = (blo[0] - hi[0]).max(lo[0] - bhi[0]).max(0.0);
+            let gy = (blo[1] - hi[1]).max(lo[1] - bhi[1]).max(0.0);
+            let r = b.reach + self.half_diagonal + b.centre[0].hypot(b.centre[1]) + 1e-9;
+            if gx * gx + gy * gy <= r * r {
+                out.push(k);
+            }
+        }
     }
 
     /// Broad phase over one interval between poses `q` and `p` (`[t, x, y, heading]`), with
-    /// the bodies' poses at both ends: the bodies that may touch the footprint at some time of
-    /// it. A body is skipped when the distance between the footprint's centre and its disc,
-    /// both moving linearly over the interval, stays above the sum of the radii (with a slack
-    /// for the disc centre's turn).
-    fn candidates<'a>(
-        &'a self,
+    /// body `b`'s poses at both ends: whether it may touch the footprint at some time of it.
+    /// It is skipped when the distance between the footprint's centre and its disc, both
+    /// moving linearly over the interval, stays above the sum of the radii (with a slack for
+    /// the disc centre's turn).
+    fn near_interval(
+        &self,
+        b: &Body,
         q: [f64; 4],
         p: [f64; 4],
-        at_q: &[Option<[f64; 3]>],
-        at_p: &[Option<[f64; 3]>],
-    ) -> Vec<&'a Body> {
+        at_q: Option<[f64; 3]>,
+        at_p: Option<[f64; 3]>,
+    ) -> bool {
         let disc = |b: &Body, o: [f64; 3]| -> [f64; 2] {
             if b.centre == [0.0, 0.0] {
                 [o[0], o[1]]
@@ -256,38 +307,31 @@ impl World {
                 ]
             }
         };
-        self.bodies
-            .iter()
-            .enumerate()
-            .filter(|(k, b)| {
-                if !b.reach.is_finite() {
-                    return true;
-                }
-                let knot_inside = b.trajectory.iter().any(|kn| kn[0] > q[0] && kn[0] < p[0]);
-                let (Some(oq), Some(op)) = (at_q[*k], at_p[*k]) else {
-                    // It appears or vanishes within the interval: check it.
-                    return knot_inside || at_q[*k].is_some() || at_p[*k].is_some();
-                };
-                if knot_inside {
-                    return true;
-                }
-                let (dq, dp) = (disc(b, oq), disc(b, op));
-                let slack = b.centre[0].hypot(b.centre[1]) * (op[2] - oq[2]).abs() + 1e-9;
-                let r0 = [q[1] - dq[0], q[2] - dq[1]];
-                let r1 = [p[1] - dp[0], p[2] - dp[1]];
-                let d = [r1[0] - r0[0], r1[1] - r0[1]];
-                let dd = d[0] * d[0] + d[1] * d[1];
-                let u = if dd > 0.0 {
-                    (-(r0[0] * d[0] + r0[1] * d[1]) / dd).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
-                let (mx, my) = (r0[0] + u * d[0], r0[1] + u * d[1]);
-                let r = b.reach + self.half_diagonal + slack;
-                mx * mx + my * my <= r * r
-            })
-            .map(|(_, b)| b)
-            .collect()
+        if !b.reach.is_finite() {
+            return true;
+        }
+        let knot_inside = b.trajectory.iter().any(|kn| kn[0] > q[0] && kn[0] < p[0]);
+        let (Some(oq), Some(op)) = (at_q, at_p) else {
+            // It appears or vanishes within the interval: check it.
+            return knot_inside || at_q.is_some() || at_p.is_some();
+        };
+        if knot_inside {
+            return true;
+        }
+        let (dq, dp) = (disc(b, oq), disc(b, op));
+        let slack = b.centre[0].hypot(b.centre[1]) * (op[2] - oq[2]).abs() + 1e-9;
+        let r0 = [q[1] - dq[0], q[2] - dq[1]];
+        let r1 = [p[1] - dp[0], p[2] - dp[1]];
+        let d = [r1[0] - r0[0], r1[1] - r0[1]];
+        let dd = d[0] * d[0] + d[1] * d[1];
+        let u = if dd > 0.0 {
+            (-(r0[0] * d[0] + r0[1] * d[1]) / dd).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let (mx, my) = (r0[0] + u * d[0], r0[1] + u * d[1]);
+        let r = b.reach + self.half_diagonal + slack;
+        mx * mx + my * my <= r * r
     }
 
     fn at_among(
@@ -393,38 +437,57 @@ impl World {
                 return out;
             }
         }
-        let mut at_q = self.body_poses(p0[0]);
-        for i in 1..poses.len() {
-            let (q, p) = (poses[i - 1], poses[i]);
-            let at_p = self.body_poses(p[0]);
-            let near = self.candidates(q, p, &at_q, &at_p);
-            at_q = at_p;
-            if near.is_empty() {
+        // Windows of WINDOW intervals share a coarse broad phase; within one, each interval
+        // has its own over the window's bodies.
+        const WINDOW: usize = 8;
+        let mut window = vec![];
+        let mut near: Vec<&Body> = vec![];
+        let mut start = 1;
+        while start < poses.len() {
+            let end = (start + WINDOW - 1).min(poses.len() - 1);
+            self.window_bodies(&poses[start - 1..=end], &mut window);
+            if window.is_empty() {
+                start = end + 1;
                 continue;
             }
-            let dh = angle_diff(p[3], q[3]);
-            let travel = (p[1] - q[1]).hypot(p[2] - q[2]) + dh.abs() * self.half_diagonal;
-            let k = (travel / SUBSAMPLE).ceil().max(1.0) as usize;
-            // Sub-samples j = 1..k-1 between the samples, and j = k: the sample itself.
-            for j in 1..=k {
-                let w = j as f64 / k as f64;
-                let pose = [
-                    q[1] + w * (p[1] - q[1]),
-                    q[2] + w * (p[2] - q[2]),
-                    q[3] + w * dh,
-                ];
-                let t = if j == k {
-                    p[0]
-                } else {
-                    q[0] + w * (p[0] - q[0])
-                };
-                if let Some(h) = self.at_among(t, pose, &mut near.iter().copied()) {
-                    out.push((if w < 0.5 { i - 1 } else { i }, h));
-                    if first_only {
-                        return out;
+            for i in start..=end {
+                let (q, p) = (poses[i - 1], poses[i]);
+                near.clear();
+                for &k in &window {
+                    let b = &self.bodies[k];
+                    let (oq, op) = (World::body_pose(b, q[0]), World::body_pose(b, p[0]));
+                    if self.near_interval(b, q, p, oq, op) {
+                        near.push(b);
+                    }
+                }
+                if near.is_empty() {
+                    continue;
+                }
+                let dh = angle_diff(p[3], q[3]);
+                let travel = (p[1] - q[1]).hypot(p[2] - q[2]) + dh.abs() * self.half_diagonal;
+                let k = (travel / SUBSAMPLE).ceil().max(1.0) as usize;
+                // Sub-samples j = 1..k-1 between the samples, and j = k: the sample itself.
+                for j in 1..=k {
+                    let w = j as f64 / k as f64;
+                    let pose = [
+                        q[1] + w * (p[1] - q[1]),
+                        q[2] + w * (p[2] - q[2]),
+                        q[3] + w * dh,
+                    ];
+                    let t = if j == k {
+                        p[0]
+                    } else {
+                        q[0] + w * (p[0] - q[0])
+                    };
+                    if let Some(h) = self.at_among(t, pose, &mut near.iter().copied()) {
+                        out.push((if w < 0.5 { i - 1 } else { i }, h));
+                        if first_only {
+                            return out;
+                        }
                     }
                 }
             }
+            start = end + 1;
         }
         out
     }
@@ -482,5 +545,120 @@ fn beyond(
         Side::Left if cross < 0.0 => Some((left, dist)),
         Side::Right if cross > 0.0 => Some(([-left[0], -left[1]], dist)),
         _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+
+    /// The scan without any broad phase: every body at every sub-sample.
+    fn brute(w: &World, poses: &[[f64; 4]]) -> Vec<(usize, Hit)> {
+        let mut out = vec![];
+        let p0 = poses[0];
+        if let Some(h) = w.at(p0[0], [p0[1], p0[2], p0[3]]) {
+            out.push((0, h));
+        }
+        for i in 1..poses.len() {
+            let (q, p) = (poses[i - 1], poses[i]);
+            let dh = angle_diff(p[3], q[3]);
+            let travel = (p[1] - q[1]).hypot(p[2] - q[2]) + dh.abs() * w.half_diagonal;
+            let k = (travel / SUBSAMPLE).ceil().max(1.0) as usize;
+            for j in 1..=k {
+                let u = j as f64 / k as f64;
+                let pose = [
+                    q[1] + u * (p[1] - q[1]),
+                    q[2] + u * (p[2] - q[2]),
+                    q[3] + u * dh,
+                ];
+                let t = if j == k {
+                    p[0]
+                } else {
+                    q[0] + u * (p[0] - q[0])
+                };
+                if let Some(h) = w.at_among(t, pose, &mut w.bodies.iter()) {
+                    out.push((if u < 0.5 { i - 1 } else { i }, h));
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn broad_phases_change_no_contact() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let mut sc = Scenario::load(&root.join("scenarios/overtaking.toml")).unwrap();
+        sc.obstacles.clear();
+        // Boxes off their reference point, turning and moving, some appearing late or
+        // vanishing (no hold); circles; a finite-depth kerb and a static polygon.
+        for k in 0..24 {
+            let f = k as f64;
+            let lane = [-3.5, 0.0, 3.5, 7.0][k % 4];
+            let traj = vec![
+                [0.3 * f, -20.0 + 7.0 * f, lane, 0.1 * f],
+                [
+                    4.0 + 0.2 * f,
+                    10.0 + 5.0 * f,
+                    lane + 1.5 - 0.1 * f,
+                    -0.4 + 0.05 * f,
+                ],
+                [9.0, 30.0 + 4.0 * f, lane, 2.0],
+            ];
+            sc.obstacles.push(match k % 3 {
+                0 => Obstacle::Box {
+                    id: format!("box{k}"),
+                    center: [0.5 * f - 3.0, 0.7],
+                    size: [4.5, 1.8],
+                    heading: 0.2 * f,
+                    trajectory: traj,
+                    hold: k % 2 == 0,
+                },
+                1 => Obstacle::Circle {
+                    id: format!("ball{k}"),
+                    center: [1.5, -0.5],
+                    radius: 0.4 + 0.05 * f,
+                    trajectory: traj,
+                    hold: k % 4 == 1,
+                },
+                _ => Obstacle::Box {
+                    id: format!("still{k}"),
+                    center: [8.0 * f, lane + 0.8],
+                    size: [2.0, 1.0],
+                    heading: 0.3,
+                    trajectory: vec![],
+                    hold: false,
+                },
+            });
+        }
+        sc.obstacles.push(Obstacle::Polyline {
+            id: "kerb".into(),
+            points: vec![[-20.0, -4.0], [60.0, -3.0], [200.0, -5.0]],
+            free_side: Side::Left,
+            depth: Some(2.0),
+            trajectory: vec![],
+            hold: false,
+        });
+        let w = World::new(&sc).unwrap();
+        // A weaving path with turns, 12 s at 0.1 s.
+        let poses: Vec<[f64; 4]> = (0..121)
+            .map(|i| {
+                let t = i as f64 * 0.1;
+                [t, 11.0 * t, 3.0 * (0.6 * t).sin(), 0.5 * (0.6 * t).cos()]
+            })
+            .collect();
+        let fast = w.contacts(&poses);
+        let slow = brute(&w, &poses);
+        assert_eq!(fast, slow);
+        // The comparison means something: contacts with several bodies, and many bodies
+        // that never come near.
+        let touched: std::collections::BTreeSet<&str> =
+            fast.iter().map(|(_, h)| h.obstacle.as_str()).collect();
+        assert!(touched.len() >= 5, "{touched:?}");
+        assert!(fast.len() > 20, "{}", fast.len());
+        assert_eq!(
+            w.first_contact(&poses),
+            slow.first().map(|(_, h)| h.clone())
+        );
     }
 }

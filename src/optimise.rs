@@ -7,8 +7,12 @@
 //! ([`crate::sequence::affine`]), so the second-difference accelerations the checker judges are
 //! affine too and the Euclidean limit is one second-order cone per sample. Cones are added
 //! lazily: the program starts with the samples whose acceleration is near the limit and
-//! re-solves with every sample it violates. Nothing is trusted from the solver: a plan is
-//! returned only when the independent checker passes its output.
+//! re-solves with every sample it violates. The objective is strictly convex (the prior and
+//! goal terms), so when its unconstrained minimiser (one Cholesky factorisation) meets every
+//! constraint of a program it is that program's minimiser, and clarabel is not called; it is
+//! the exact minimiser, where clarabel's stops within its tolerances (1e-7), which in the
+//! objective's flat directions can differ from it by centimetres. Nothing is trusted from the
+//! solver: a plan is returned only when the independent checker passes its output.
 
 use crate::check::norm;
 use crate::dynamics::Integrator;
@@ -173,6 +177,10 @@ pub struct Report {
     pub angle_change: f64,
     /// Collision half-planes in the last program.
     pub collision_planes: usize,
+    /// Of `solves`, the programs whose objective's unconstrained minimiser met every one of
+    /// their constraints, so that it is their minimiser (one Cholesky factorisation, no
+    /// interior-point solve).
+    pub direct_solves: usize,
 }
 
 /// The optimised sequence.
@@ -542,6 +550,53 @@ fn lon_lat_rows(
     out
 }
 
+/// The minimiser of the objective `theta^T H theta + 2 g^T theta` without constraints,
+/// `H theta = -g` (Cholesky; None when `H` is not positive definite).
+fn minimiser(obj: &Objective, n: usize) -> Option<Vec<f64>> {
+    let h = nalgebra::DMatrix::from_row_slice(n, n, &obj.h);
+    let g = nalgebra::DVector::from_column_slice(&obj.g);
+    let x = h.cholesky()?.solve(&(-g));
+    x.iter()
+        .all(|v| v.is_finite())
+        .then(|| x.iter().copied().collect())
+}
+
+/// Whether `theta` meets every constraint of the program [`solve`] would be given: the
+/// acceleration cones at `samples` (`|a_c| <= bound`), the linear rows, the jerk cones and the
+/// trust-box bounds of the columns `boxed`.
+#[allow(clippy::too_many_arguments)]
+fn meets(
+    map: &Affine,
+    theta: &[f64],
+    v0: [f64; 2],
+    dt: f64,
+    samples: &[usize],
+    bound: f64,
+    extra: &Extra,
+    boxed: &[usize],
+    obj: &Objective,
+) -> bool {
+    let in_box = boxed
+        .iter()
+        .all(|&c| theta[c] <= obj.hi[c] && theta[c] >= obj.lo[c]);
+    let rows_ok = extra
+        .linear
+        .iter()
+        .all(|(r, rhs)| r.iter().zip(theta).map(|(a, b)| a * b).sum::<f64>() <= *rhs);
+    if !(in_box && rows_ok) {
+        return false;
+    }
+    let acc = crate::check::accelerations(&map.positions(theta), dt, v0).a;
+    let jerk_ok = extra.jerk.iter().all(|&c| {
+        c + 1 < acc.len()
+            && norm(acc[c + 1][0] - acc[c][0], acc[c + 1][1] - acc[c][1]) / dt <= extra.jerk_bound
+    });
+    jerk_ok
+        && samples
+            .iter()
+            .all(|&c| c < acc.len() && norm(acc[c][0], acc[c][1]) <= bound)
+}
+
 /// Accelerations `|a_c|` of `theta` at every judged sample (from the affine map).
 fn accel_norms(map: &Affine, theta: &[f64], v0: [f64; 2], dt: f64) -> Vec<f64> {
     let p = map.positions(theta);
@@ -673,6 +728,7 @@ pub fn optimise_with(
         converged: false,
         angle_change: f64::NAN,
         collision_planes: 0,
+        direct_solves: 0,
     };
     let mut active: Vec<usize> = warm.cones;
     let mut last_problem = String::new();
@@ -765,17 +821,39 @@ pub fn optimise_with(
         let mut theta;
         loop {
             let extra = extra_for(&active_ll, &active_jerk);
-            let (x, status, time) = solve(
-                &map,
-                &obj,
-                start.vel,
-                dt,
-                &active,
-                Some(bound),
-                &extra,
-                &active_box,
-                st.time_limit,
-            )?;
+            // The program is strictly convex: when the objective's unconstrained minimiser
+            // meets every constraint of the program, it is the program's minimiser, found by
+            // one Cholesky factorisation instead of an interior-point solve.
+            let direct = minimiser(&obj, map.n).filter(|x| {
+                meets(
+                    &map,
+                    x,
+                    start.vel,
+                    dt,
+                    &active,
+                    bound,
+                    &extra,
+                    &active_box,
+                    &obj,
+                )
+            });
+            let (x, status, time) = match direct {
+                Some(x) => {
+                    report.direct_solves += 1;
+                    (x, SolverStatus::Solved, 0.0)
+                }
+                None => solve(
+                    &map,
+                    &obj,
+                    start.vel,
+                    dt,
+                    &active,
+                    Some(bound),
+                    &extra,
+                    &active_box,
+                    st.time_limit,
+                )?,
+            };
             report.solves += 1;
             report.solve_time += time;
             if infeasible_status(status) && !planes.is_empty() {
@@ -985,4 +1063,93 @@ pub fn optimise_with(
         iterations: st.max_outer,
         problem: last_problem,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The unconstrained minimiser (Cholesky) against clarabel's interior-point solution of
+    /// the same program with a trust box that does not bind.
+    #[test]
+    fn the_direct_minimiser_is_clarabels_solution() {
+        let n = 7;
+        // H = B^T B + 0.1 I (positive definite, dense), g arbitrary.
+        let b: Vec<f64> = (0..n * n)
+            .map(|k| ((k * 37 % 11) as f64 - 5.0) / 3.0)
+            .collect();
+        let mut h = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                h[i * n + j] = (0..n).map(|k| b[k * n + i] * b[k * n + j]).sum::<f64>()
+                    + if i == j { 0.1 } else { 0.0 };
+            }
+        }
+        let g: Vec<f64> = (0..n).map(|i| (i as f64 - 3.0) * 0.7).collect();
+        let obj = Objective {
+            h,
+            g,
+            lo: vec![-1e3; n],
+            hi: vec![1e3; n],
+        };
+        let map = Affine {
+            t: vec![0.0, 0.1],
+            t0: vec![0.0],
+            n,
+            offsets: vec![0],
+            p0: vec![[0.0; 2]; 2],
+            v0: vec![[0.0; 2]; 2],
+            mx: vec![0.0; 2 * n],
+            my: vec![0.0; 2 * n],
+            mvx: vec![0.0; 2 * n],
+            mvy: vec![0.0; 2 * n],
+        };
+        let x = minimiser(&obj, n).unwrap();
+        let boxed: Vec<usize> = (0..n).collect();
+        let extra = Extra {
+            jerk_bound: f64::INFINITY,
+            ..Extra::default()
+        };
+        assert!(meets(
+            &map,
+            &x,
+            [0.0; 2],
+            0.1,
+            &[],
+            1.0,
+            &extra,
+            &boxed,
+            &obj
+        ));
+        let (y, status, _) = solve(
+            &map,
+            &obj,
+            [0.0; 2],
+            0.1,
+            &[],
+            Some(1.0),
+            &extra,
+            &boxed,
+            1.0,
+        )
+        .unwrap();
+        assert!(status_ok(status), "{status:?}");
+        for (a, b) in x.iter().zip(&y) {
+            assert!((a - b).abs() < 1e-5 * (1.0 + b.abs()), "{x:?} vs {y:?}");
+        }
+        // A box that cuts the minimiser off: it does not meet the program.
+        let mut tight = obj;
+        tight.hi[2] = x[2] - 0.1;
+        assert!(!meets(
+            &map,
+            &x,
+            [0.0; 2],
+            0.1,
+            &[],
+            1.0,
+            &extra,
+            &boxed,
+            &tight
+        ));
+    }
 }
