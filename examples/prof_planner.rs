@@ -88,6 +88,12 @@ fn main() {
     let mut other = sreq.clone();
     other.start.x = 1.4;
     let p = planner.plan(&req).unwrap();
+    if std::env::var("SHOW").is_ok() {
+        eprintln!(
+            "plan: delta_d {:?} a_max {} report {:?}",
+            p.metrics.delta_d, p.metrics.a_max, p.optimiser
+        );
+    }
     let s = p.samples[1];
     let moved = StartState {
         x: s.x,

@@ -1022,7 +1022,7 @@ fn print_plan_summary(p: &Plan, sc: &Scenario, label: &str) {
     }
     if let Some(r) = &p.optimiser {
         println!(
-            "  optimiser: {} outer iterations, {} solves ({} by the unconstrained minimiser), {} acceleration cones, setup {:.2} ms, solve {:.2} ms",
+            "  optimiser: {} outer iterations, {} solves ({} certified without clarabel), {} acceleration cones, setup {:.2} ms, solve {:.2} ms",
             r.outer_iterations,
             r.solves,
             r.direct_solves,

@@ -7,12 +7,19 @@
 //! ([`crate::sequence::affine`]), so the second-difference accelerations the checker judges are
 //! affine too and the Euclidean limit is one second-order cone per sample. Cones are added
 //! lazily: the program starts with the samples whose acceleration is near the limit and
-//! re-solves with every sample it violates. The objective is strictly convex (the prior and
-//! goal terms), so when its unconstrained minimiser (one Cholesky factorisation) meets every
-//! constraint of a program it is that program's minimiser, and clarabel is not called; it is
-//! the exact minimiser, where clarabel's stops within its tolerances (1e-7), which in the
-//! objective's flat directions can differ from it by centimetres. Nothing is trusted from the
-//! solver: a plan is returned only when the independent checker passes its output.
+//! re-solves with every sample it violates.
+//!
+//! A program is strictly convex (the prior and goal terms) with smooth constraints (a cone
+//! binds only at `|a| = bound > 0`), so a point meeting the KKT conditions is its minimiser.
+//! Each program is first tried without the interior-point solver: the objective's
+//! unconstrained minimiser (one Cholesky factorisation) when it meets every constraint, else a
+//! primal active-set method (Newton's method on each working set's equality-constrained
+//! problem) whose result is accepted only when it meets the KKT conditions; clarabel solves
+//! the others and decides every infeasibility. The certified point is the exact minimiser,
+//! where clarabel stops within its tolerances (1e-7): in the objective's flat directions its
+//! interior point can lie centimetres away and keep the binding acceleration below the bound,
+//! where the exact minimiser reaches it (`a_max = margin * accel`). Nothing is trusted from
+//! either: a plan is returned only when the independent checker passes its output.
 
 use crate::check::norm;
 use crate::dynamics::Integrator;
@@ -177,9 +184,8 @@ pub struct Report {
     pub angle_change: f64,
     /// Collision half-planes in the last program.
     pub collision_planes: usize,
-    /// Of `solves`, the programs whose objective's unconstrained minimiser met every one of
-    /// their constraints, so that it is their minimiser (one Cholesky factorisation, no
-    /// interior-point solve).
+    /// Of `solves`, the programs solved without clarabel: by the objective's unconstrained
+    /// minimiser or the active-set method, certified by the KKT conditions.
     pub direct_solves: usize,
 }
 
@@ -597,6 +603,246 @@ fn meets(
             .all(|&c| c < acc.len() && norm(acc[c][0], acc[c][1]) <= bound)
 }
 
+/// One constraint of a program as the active-set solve sees it: `|a0 + G theta| <= b` (an
+/// acceleration or jerk cone; smooth where it binds, since `b > 0`) or `r . theta <= rhs`.
+enum Con {
+    Cone {
+        a0: [f64; 2],
+        gx: Vec<f64>,
+        gy: Vec<f64>,
+        b: f64,
+    },
+    Row {
+        r: Vec<f64>,
+        rhs: f64,
+    },
+}
+
+impl Con {
+    /// How far `theta` violates it, relative to its bound (<= 0: met).
+    fn excess(&self, theta: &[f64]) -> f64 {
+        match self {
+            Con::Cone { a0, gx, gy, b } => {
+                let (ax, ay) = cone_at(a0, gx, gy, theta);
+                (norm(ax, ay) - b) / b
+            }
+            Con::Row { r, rhs } => (dot(r, theta) - rhs) / rhs.abs().max(1.0),
+        }
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+fn cone_at(a0: &[f64; 2], gx: &[f64], gy: &[f64], theta: &[f64]) -> (f64, f64) {
+    (a0[0] + dot(gx, theta), a0[1] + dot(gy, theta))
+}
+
+/// Every constraint of the program [`solve`] would be given, in [`Con`] form.
+#[allow(clippy::too_many_arguments)]
+fn constraints(
+    map: &Affine,
+    v0: [f64; 2],
+    dt: f64,
+    samples: &[usize],
+    bound: f64,
+    extra: &Extra,
+    boxed: &[usize],
+    obj: &Objective,
+) -> Vec<Con> {
+    let n = map.n;
+    let mut out = vec![];
+    for &col in boxed {
+        let unit = |v: f64| (0..n).map(|k| if k == col { v } else { 0.0 }).collect();
+        if obj.hi[col].is_finite() {
+            out.push(Con::Row {
+                r: unit(1.0),
+                rhs: obj.hi[col],
+            });
+        }
+        if obj.lo[col].is_finite() {
+            out.push(Con::Row {
+                r: unit(-1.0),
+                rhs: -obj.lo[col],
+            });
+        }
+    }
+    for (r, rhs) in &extra.linear {
+        out.push(Con::Row {
+            r: r.clone(),
+            rhs: *rhs,
+        });
+    }
+    for &c in &extra.jerk {
+        let (a0, gx, gy) = accel_rows(map, v0, dt, c);
+        let (a1, hx, hy) = accel_rows(map, v0, dt, c + 1);
+        out.push(Con::Cone {
+            a0: [(a1[0] - a0[0]) / dt, (a1[1] - a0[1]) / dt],
+            gx: hx.iter().zip(&gx).map(|(p, q)| (p - q) / dt).collect(),
+            gy: hy.iter().zip(&gy).map(|(p, q)| (p - q) / dt).collect(),
+            b: extra.jerk_bound,
+        });
+    }
+    for &c in samples {
+        let (a0, gx, gy) = accel_rows(map, v0, dt, c);
+        out.push(Con::Cone {
+            a0,
+            gx,
+            gy,
+            b: bound,
+        });
+    }
+    out
+}
+
+/// The program's minimiser without the interior-point solver, when it can be certified: the
+/// objective's unconstrained minimiser if it meets every constraint, else the result of a
+/// primal active-set method (each working set's equality-constrained problem solved by
+/// Newton's method) that meets the KKT conditions: stationarity, every constraint met, the
+/// working set's binding and its multipliers non-negative. The program is convex, so such a
+/// point is its minimiser. None: not certified (clarabel decides, including infeasibility).
+#[allow(clippy::too_many_arguments)]
+fn direct_solve(
+    map: &Affine,
+    obj: &Objective,
+    v0: [f64; 2],
+    dt: f64,
+    samples: &[usize],
+    bound: f64,
+    extra: &Extra,
+    boxed: &[usize],
+) -> Option<Vec<f64>> {
+    let n = map.n;
+    let x0 = minimiser(obj, n)?;
+    if meets(map, &x0, v0, dt, samples, bound, extra, boxed, obj) {
+        return Some(x0);
+    }
+    let cons = constraints(map, v0, dt, samples, bound, extra, boxed, obj);
+    if !extra.jerk_bound.is_finite() && !extra.jerk.is_empty() {
+        return None;
+    }
+    let most_violated = |x: &[f64], skip: &[usize]| -> Option<(usize, f64)> {
+        cons.iter()
+            .enumerate()
+            .filter(|(i, _)| !skip.contains(i))
+            .map(|(i, c)| (i, c.excess(x)))
+            .filter(|&(_, e)| e > 1e-12)
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+    };
+    let mut working: Vec<usize> = vec![most_violated(&x0, &[])?.0];
+    let mut x = x0;
+    for _ in 0..2 * cons.len() + 4 {
+        let (y, lambda) = equality_solve(obj, n, &cons, &working, &x)?;
+        // A negative multiplier: that constraint does not bind; drop the most negative.
+        let scale = lambda.iter().fold(1.0f64, |m, l| m.max(l.abs()));
+        if let Some((k, _)) = lambda
+            .iter()
+            .enumerate()
+            .filter(|(_, &l)| l < -1e-9 * scale)
+            .min_by(|a, b| a.1.total_cmp(b.1))
+        {
+            working.remove(k);
+            x = y;
+            if working.is_empty() {
+                return None;
+            }
+            continue;
+        }
+        match most_violated(&y, &working) {
+            Some((i, _)) => {
+                working.push(i);
+                x = y;
+            }
+            None => {
+                // Certified: the working set binds (Newton's tolerance), every other
+                // constraint is met, the multipliers are non-negative.
+                return meets_relaxed(&cons, &y).then_some(y);
+            }
+        }
+    }
+    None
+}
+
+/// Every constraint met to round-off (the working set's ones bind to Newton's tolerance).
+fn meets_relaxed(cons: &[Con], x: &[f64]) -> bool {
+    cons.iter().all(|c| c.excess(x) <= 1e-12)
+}
+
+/// Newton's method on the KKT system of `min f` subject to the working constraints as
+/// equalities (a cone as `(|a|^2 - b^2) / 2 = 0`), from `x`: the point and its multipliers,
+/// None when it does not converge to 1e-12 (relative) in 30 steps.
+fn equality_solve(
+    obj: &Objective,
+    n: usize,
+    cons: &[Con],
+    working: &[usize],
+    x: &[f64],
+) -> Option<(Vec<f64>, Vec<f64>)> {
+    let m = working.len();
+    let mut x = x.to_vec();
+    let mut lambda = vec![0.0; m];
+    for _ in 0..30 {
+        let mut jac = nalgebra::DMatrix::<f64>::zeros(n + m, n + m);
+        let mut f = nalgebra::DVector::<f64>::zeros(n + m);
+        for a in 0..n {
+            let mut grad = 2.0 * obj.g[a];
+            for b in 0..n {
+                jac[(a, b)] = 2.0 * obj.h[a * n + b];
+                grad += 2.0 * obj.h[a * n + b] * x[b];
+            }
+            f[a] = grad;
+        }
+        let mut size = f.amax().max(1.0);
+        for (k, &i) in working.iter().enumerate() {
+            let l = lambda[k];
+            match &cons[i] {
+                Con::Cone { a0, gx, gy, b } => {
+                    let (ax, ay) = cone_at(a0, gx, gy, &x);
+                    for a in 0..n {
+                        let da = gx[a] * ax + gy[a] * ay;
+                        f[a] += l * da;
+                        jac[(a, n + k)] = da;
+                        jac[(n + k, a)] = da;
+                        if l != 0.0 {
+                            for c in 0..n {
+                                jac[(a, c)] += l * (gx[a] * gx[c] + gy[a] * gy[c]);
+                            }
+                        }
+                    }
+                    f[n + k] = 0.5 * (ax * ax + ay * ay - b * b);
+                    size = size.max(b * b);
+                }
+                Con::Row { r, rhs } => {
+                    for a in 0..n {
+                        f[a] += l * r[a];
+                        jac[(a, n + k)] = r[a];
+                        jac[(n + k, a)] = r[a];
+                    }
+                    f[n + k] = dot(r, &x) - rhs;
+                    size = size.max(rhs.abs());
+                }
+            }
+        }
+        let step = jac.lu().solve(&(-&f))?;
+        if !step.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        for a in 0..n {
+            x[a] += step[a];
+        }
+        for k in 0..m {
+            lambda[k] += step[n + k];
+        }
+        let xs = x.iter().fold(1.0f64, |s, v| s.max(v.abs()));
+        let dx = step.rows(0, n).amax();
+        if dx <= 1e-10 * xs && f.amax() <= 1e-6 * size {
+            return Some((x, lambda));
+        }
+    }
+    None
+}
+
 /// Accelerations `|a_c|` of `theta` at every judged sample (from the affine map).
 fn accel_norms(map: &Affine, theta: &[f64], v0: [f64; 2], dt: f64) -> Vec<f64> {
     let p = map.positions(theta);
@@ -821,26 +1067,24 @@ pub fn optimise_with(
         let mut theta;
         loop {
             let extra = extra_for(&active_ll, &active_jerk);
-            // The program is strictly convex: when the objective's unconstrained minimiser
-            // meets every constraint of the program, it is the program's minimiser, found by
-            // one Cholesky factorisation instead of an interior-point solve.
-            let direct = minimiser(&obj, map.n).filter(|x| {
-                meets(
-                    &map,
-                    x,
-                    start.vel,
-                    dt,
-                    &active,
-                    bound,
-                    &extra,
-                    &active_box,
-                    &obj,
-                )
-            });
+            // The program is strictly convex with smooth constraints: a point that meets the
+            // KKT conditions is its minimiser. Tried first: the objective's unconstrained
+            // minimiser, then an active-set solve; clarabel when neither is certified.
+            let t_direct = std::time::Instant::now();
+            let direct = direct_solve(
+                &map,
+                &obj,
+                start.vel,
+                dt,
+                &active,
+                bound,
+                &extra,
+                &active_box,
+            );
             let (x, status, time) = match direct {
                 Some(x) => {
                     report.direct_solves += 1;
-                    (x, SolverStatus::Solved, 0.0)
+                    (x, SolverStatus::Solved, t_direct.elapsed().as_secs_f64())
                 }
                 None => solve(
                     &map,
@@ -1151,5 +1395,101 @@ mod tests {
             &boxed,
             &tight
         ));
+    }
+
+    /// The active-set solve against clarabel on a program whose unconstrained minimiser
+    /// breaks several acceleration cones (a well-conditioned objective, so that both points
+    /// are close, not only their objective values).
+    #[test]
+    fn the_active_set_solve_is_clarabels_solution() {
+        let (n, nt, dt) = (6, 14, 0.1);
+        let mut seed = 12345u64;
+        let mut rnd = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        };
+        let mut h = vec![0.0; n * n];
+        let b: Vec<f64> = (0..n * n).map(|_| rnd()).collect();
+        for i in 0..n {
+            for j in 0..n {
+                h[i * n + j] = (0..n).map(|k| b[k * n + i] * b[k * n + j]).sum::<f64>()
+                    + if i == j { 1.0 } else { 0.0 };
+            }
+        }
+        let g: Vec<f64> = (0..n).map(|_| 4.0 * rnd()).collect();
+        let obj = Objective {
+            h,
+            g,
+            lo: vec![-1e3; n],
+            hi: vec![1e3; n],
+        };
+        let scale = dt * dt;
+        let map = Affine {
+            t: (0..nt).map(|i| i as f64 * dt).collect(),
+            t0: vec![0.0],
+            n,
+            offsets: vec![0],
+            p0: (0..nt).map(|_| [scale * rnd(), scale * rnd()]).collect(),
+            v0: vec![[0.0; 2]; nt],
+            mx: (0..nt * n).map(|_| scale * rnd()).collect(),
+            my: (0..nt * n).map(|_| scale * rnd()).collect(),
+            mvx: vec![0.0; nt * n],
+            mvy: vec![0.0; nt * n],
+        };
+        let extra = Extra {
+            jerk_bound: f64::INFINITY,
+            ..Extra::default()
+        };
+        let samples: Vec<usize> = (0..nt - 1).collect();
+        let free = minimiser(&obj, n).unwrap();
+        let peak = accel_norms(&map, &free, [0.0; 2], dt)
+            .into_iter()
+            .fold(0.0, f64::max);
+        let bound = 0.6 * peak;
+        let broken = accel_norms(&map, &free, [0.0; 2], dt)
+            .iter()
+            .filter(|&&a| a > bound)
+            .count();
+        assert!(broken >= 2, "{broken}");
+        let x = direct_solve(&map, &obj, [0.0; 2], dt, &samples, bound, &extra, &[]).unwrap();
+        let (y, status, _) = solve(
+            &map,
+            &obj,
+            [0.0; 2],
+            dt,
+            &samples,
+            Some(bound),
+            &extra,
+            &[],
+            1.0,
+        )
+        .unwrap();
+        assert!(status_ok(status), "{status:?}");
+        let f = |z: &[f64]| {
+            (0..n)
+                .map(|a| {
+                    2.0 * obj.g[a] * z[a]
+                        + (0..n).map(|b| z[a] * obj.h[a * n + b] * z[b]).sum::<f64>()
+                })
+                .sum::<f64>()
+        };
+        assert!(
+            f(&x) <= f(&y) + 1e-9 * f(&y).abs(),
+            "{} vs {}",
+            f(&x),
+            f(&y)
+        );
+        for (a, b) in x.iter().zip(&y) {
+            assert!((a - b).abs() < 1e-4 * (1.0 + b.abs()), "{x:?} vs {y:?}");
+        }
+        let worst = accel_norms(&map, &x, [0.0; 2], dt)
+            .into_iter()
+            .fold(0.0, f64::max);
+        assert!(
+            worst <= bound * (1.0 + 1e-12) && worst >= bound * (1.0 - 1e-9),
+            "{worst} {bound}"
+        );
     }
 }
