@@ -219,6 +219,74 @@ impl World {
         self.at_among(t, pose, &mut self.bodies.iter())
     }
 
+    /// Whether the footprint at `pose` and a ball or convex polygon placed at `shape` (both
+    /// `[x, y, heading]`) are more than 1e-9 m apart along a separating axis (the footprint's
+    /// axes, the polygon's edge normals; for a ball its distance to the footprint): then they
+    /// do not touch, and parry's contact query (which decides every other case) is skipped.
+    fn apart(&self, pose: [f64; 3], geometry: &Geometry, shape: [f64; 3]) -> bool {
+        const GAP: f64 = 1e-9;
+        let (hl, hw) = (self.footprint.half_extents.x, self.footprint.half_extents.y);
+        let (c, s) = (pose[2].cos(), pose[2].sin());
+        // A world point in the footprint's frame.
+        let local = |x: f64, y: f64| {
+            let (dx, dy) = (x - pose[0], y - pose[1]);
+            [c * dx + s * dy, -s * dx + c * dy]
+        };
+        match geometry {
+            Geometry::Ball(ball) => {
+                let p = local(shape[0], shape[1]);
+                let ex = (p[0].abs() - hl).max(0.0);
+                let ey = (p[1].abs() - hw).max(0.0);
+                let r = ball.radius + GAP;
+                ex * ex + ey * ey > r * r
+            }
+            Geometry::Polygon(poly) => {
+                let (oc, os) = (shape[2].cos(), shape[2].sin());
+                let mut v = [[0.0; 2]; 16];
+                let pts = poly.points();
+                if pts.len() > v.len() {
+                    return false;
+                }
+                for (k, q) in pts.iter().enumerate() {
+                    v[k] = local(
+                        shape[0] + oc * q.x - os * q.y,
+                        shape[1] + os * q.x + oc * q.y,
+                    );
+                }
+                let v = &v[..pts.len()];
+                // The footprint's axes.
+                let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+                for p in v {
+                    lo = [lo[0].min(p[0]), lo[1].min(p[1])];
+                    hi = [hi[0].max(p[0]), hi[1].max(p[1])];
+                }
+                if lo[0] > hl + GAP || hi[0] < -hl - GAP || lo[1] > hw + GAP || hi[1] < -hw - GAP {
+                    return true;
+                }
+                // The polygon's edge normals (either orientation: both sides are tested).
+                let m = v.len();
+                (0..m).any(|k| {
+                    let (a, b) = (v[k], v[(k + 1) % m]);
+                    let (nx, ny) = (b[1] - a[1], a[0] - b[0]);
+                    let l = nx.hypot(ny);
+                    if l == 0.0 {
+                        return false;
+                    }
+                    let (nx, ny) = (nx / l, ny / l);
+                    let (plo, phi) =
+                        v.iter()
+                            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
+                                let d = nx * p[0] + ny * p[1];
+                                (l.min(d), h.max(d))
+                            });
+                    let r = hl * nx.abs() + hw * ny.abs();
+                    plo > r + GAP || phi < -r - GAP
+                })
+            }
+            Geometry::Polyline(..) => false,
+        }
+    }
+
     /// Body `b`'s pose at `t` (None when it is absent then).
     fn body_pose(b: &Body, t: f64) -> Option<[f64; 3]> {
         if b.trajectory.is_empty() {
@@ -391,6 +459,13 @@ impl World {
                     }
                     continue;
                 }
+            }
+            let at_shape = match b.geometry {
+                Geometry::Ball(_) => [dc[0], dc[1], obs[2]],
+                _ => obs,
+            };
+            if self.apart(pose, &b.geometry, at_shape) {
+                continue;
             }
             let hit =
                 match query::contact(&car, &self.footprint, &shape_pose, b.geometry.shape(), 0.0) {
@@ -660,5 +735,61 @@ mod tests {
             w.first_contact(&poses),
             slow.first().map(|(_, h)| h.clone())
         );
+    }
+
+    /// The separating-axis pre-test never skips a pair that parry finds touching, and skips
+    /// most of the pairs that are apart.
+    #[test]
+    fn the_separating_axis_test_skips_only_pairs_apart() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let mut sc = Scenario::load(&root.join("scenarios/overtaking.toml")).unwrap();
+        sc.obstacles.clear();
+        for k in 0..6 {
+            let f = k as f64;
+            sc.obstacles.push(Obstacle::Box {
+                id: format!("box{k}"),
+                center: [0.3 * f, -0.2 * f],
+                size: [1.0 + f, 0.8 + 0.3 * f],
+                heading: 0.4 * f,
+                trajectory: vec![],
+                hold: false,
+            });
+            sc.obstacles.push(Obstacle::Circle {
+                id: format!("ball{k}"),
+                center: [0.0, 0.0],
+                radius: 0.3 + 0.4 * f,
+                trajectory: vec![],
+                hold: false,
+            });
+        }
+        sc.obstacles.push(Obstacle::Polygon {
+            id: "tri".into(),
+            points: vec![[0.0, 0.0], [3.0, 0.5], [1.0, 2.5]],
+            trajectory: vec![],
+            hold: false,
+        });
+        let w = World::new(&sc).unwrap();
+        let (mut skipped, mut apart, mut touching) = (0, 0, 0);
+        for i in 0..4000 {
+            let f = i as f64;
+            let pose = [8.0 * (0.37 * f).sin(), 6.0 * (0.23 * f).cos(), 0.71 * f];
+            let car = Pose2::new(Vec2::new(pose[0], pose[1]), pose[2]);
+            for b in &w.bodies {
+                let shape = [1.0 - 0.001 * f, -0.5, 0.9 + 0.013 * f];
+                let sp = Pose2::new(Vec2::new(shape[0], shape[1]), shape[2]);
+                let ct = query::contact(&car, &w.footprint, &sp, b.geometry.shape(), 0.0).unwrap();
+                let touches = matches!(ct, Some(c) if c.dist <= 0.0);
+                let skip = w.apart(pose, &b.geometry, shape);
+                assert!(!(skip && touches), "{} at {pose:?}", b.id);
+                if touches {
+                    touching += 1;
+                } else {
+                    apart += 1;
+                    skipped += skip as usize;
+                }
+            }
+        }
+        assert!(touching > 1000 && apart > 1000, "{touching} {apart}");
+        assert!(skipped as f64 > 0.9 * apart as f64, "{skipped} of {apart}");
     }
 }
