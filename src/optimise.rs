@@ -1033,6 +1033,9 @@ pub fn optimise_with(
         };
         // Samples near or over the longitudinal, lateral and jerk limits.
         let lon_lat_jerk = |theta: &[f64]| -> (Vec<usize>, Vec<usize>) {
+            if lon.is_none() && lat.is_none() && jerk.is_none() {
+                return (vec![], vec![]);
+            }
             let acc = crate::check::accelerations(&map.positions(theta), dt, start.vel);
             let mut ll = vec![];
             let mut jk = vec![];

@@ -274,10 +274,20 @@ struct Resolved<'a> {
     start: Start,
     entries: Vec<Entry<'a>>,
     rounded: Vec<Rounded>,
-    world: crate::collision::World,
+    world: std::sync::Arc<crate::collision::World>,
 }
 
 fn resolve<'a>(sc: &Scenario, lib: &'a Library) -> Result<Resolved<'a>, PlanError> {
+    resolve_in(sc, lib, None)
+}
+
+/// [`resolve`], with the request's world given when the caller has built it from the same
+/// obstacles and vehicle (a selection's candidates share one).
+fn resolve_in<'a>(
+    sc: &Scenario,
+    lib: &'a Library,
+    world: Option<&std::sync::Arc<crate::collision::World>>,
+) -> Result<Resolved<'a>, PlanError> {
     sc.validate().map_err(PlanError::Scenario)?;
     let mut entries = vec![];
     let mut rounded = vec![];
@@ -309,7 +319,10 @@ fn resolve<'a>(sc: &Scenario, lib: &'a Library) -> Result<Resolved<'a>, PlanErro
         vel: [st.speed * st.heading.cos(), st.speed * st.heading.sin()],
         heading: st.heading,
     };
-    let world = crate::collision::World::new(sc).map_err(PlanError::Scenario)?;
+    let world = match world {
+        Some(w) => w.clone(),
+        None => std::sync::Arc::new(crate::collision::World::new(sc).map_err(PlanError::Scenario)?),
+    };
     if let Some(h) = world.at(0.0, [st.x, st.y, st.heading]) {
         let i = sc
             .obstacles
@@ -513,7 +526,21 @@ pub(crate) fn plan_with(
     unoptimised: bool,
     quick: bool,
 ) -> Result<(Plan, Option<Plan>), PlanError> {
-    let r = resolve(sc, lib)?;
+    plan_in(sc, lib, bases, from, unoptimised, quick, None)
+}
+
+/// [`plan_with`] in a world the caller built from `sc`'s obstacles and vehicle
+/// ([`crate::collision::World::new`]), so that requests sharing them build it once.
+pub(crate) fn plan_in(
+    sc: &Scenario,
+    lib: &Library,
+    bases: &BasisSource,
+    from: Option<&Memory>,
+    unoptimised: bool,
+    quick: bool,
+    world: Option<&std::sync::Arc<crate::collision::World>>,
+) -> Result<(Plan, Option<Plan>), PlanError> {
+    let r = resolve_in(sc, lib, world)?;
     let js = join_settings(sc);
     let basis = bases(&r.entries, sc.dt, &js).map_err(PlanError::Join)?;
     let warm = from.and_then(|m| Some((with_theta(&r.entries, &m.theta)?, m)));

@@ -213,16 +213,22 @@ impl Planner {
         let reqs = candidates(request, &self.lib)?;
         let bases = |e: &[Entry], h: f64, js: &JoinSettings| self.basis(e, h, js);
         let limit = request.limits.map(|l| l.accel).unwrap_or(1.0);
+        // Every candidate has the request's obstacles and vehicle: one world serves them all.
+        let world = std::sync::Arc::new(
+            crate::collision::World::new(request).map_err(PlanError::Scenario)?,
+        );
         let run = |(index, (seq, req)): (usize, (Vec<SequenceEntry>, Result<Scenario, String>))| {
             let (plan, rejected) = match req {
                 Err(why) => (None, Some(why)),
-                Ok(r) => match plan::plan_with(&r, &self.lib, &bases, None, false, true) {
-                    Err(e) => (None, Some(e.to_string())),
-                    Ok((p, _)) => {
-                        let why = verdict(&p);
-                        (Some(p), why)
+                Ok(r) => {
+                    match plan::plan_in(&r, &self.lib, &bases, None, false, true, Some(&world)) {
+                        Err(e) => (None, Some(e.to_string())),
+                        Ok((p, _)) => {
+                            let why = verdict(&p);
+                            (Some(p), why)
+                        }
                     }
-                },
+                }
             };
             Ranked {
                 index,
@@ -259,9 +265,15 @@ impl Planner {
         // place (the ranking is of the screening plans).
         if let Some(w) = ranking.first_mut().filter(|r| r.cost.is_some()) {
             if let Some(m) = w.plan.as_ref().and_then(|p| p.memory.clone()) {
-                if let Ok((p, _)) =
-                    plan::plan_with(&m.request, &self.lib, &bases, Some(&m), false, false)
-                {
+                if let Ok((p, _)) = plan::plan_in(
+                    &m.request,
+                    &self.lib,
+                    &bases,
+                    Some(&m),
+                    false,
+                    false,
+                    Some(&world),
+                ) {
                     if verdict(&p).is_none() {
                         w.cost = Some(cost(&p, limit));
                         w.plan = Some(p);
