@@ -13,15 +13,17 @@
 //! Selection plans every candidate (every combination of the durations of every
 //! `[[select.candidates]]`) on rayon's thread pool and ranks the compliant, collision-free
 //! ones by [`cost`]. Its cost is one optimised plan per candidate: a screening plan (the
-//! optimiser's first compliant, collision-free output, usually one clarabel solve and one
-//! collision scan, 3.5-4.5 M instructions with the bases kept and about 2.2 M more to
-//! integrate a basis the first time, that is 0.25-0.4 ms of one idle core), spread over
-//! rayon's threads; the winner is then optimised on to convergence. Candidates whose
-//! primitives cannot reach the goal's side are rejected before any planning. A candidate
-//! that must steer round an obstacle costs far more (in `scenarios/select_lane_change.toml`
-//! the two that pass close behind the truck take 3-4 outer iterations with 150-230 collision
-//! half-planes, 20-30 ms each, most of that selection's time). README.md has the measured
-//! figures (100 candidates clear of the obstacles: 25-53 ms on 2 shared cores).
+//! optimiser's first compliant, collision-free output, usually one program and one collision
+//! scan; a program is mostly solved without clarabel, by the objective's unconstrained
+//! minimiser or the active-set method, see [`crate::optimise`]), spread over rayon's threads;
+//! the winner is then optimised on to convergence. All candidates share one collision world.
+//! Every candidate is planned: nothing is screened out before planning except candidates
+//! whose primitives cannot reach the goal's side. By callgrind, a candidate of
+//! benches/planner.rs (two primitives, 20 moving cars) costs about 1.5 M instructions with its
+//! basis kept and about 1.5 M more to integrate the basis the first time (0.1-0.2 ms of one
+//! idle core). A candidate that must steer round an obstacle costs more (in
+//! `scenarios/select_lane_change.toml` the ones that pass close behind the truck take several
+//! outer iterations with collision half-planes). README.md has the measured figures.
 //!
 //! ```
 //! use primo::library::Library;
