@@ -1,5 +1,12 @@
-//! Profiling harness (callgrind): `prof_planner MODE N` runs the benches/planner.rs workloads
-//! N times after one warm-up; compare instruction counts of N = 1 and N = 3.
+//! Profiling harness for instruction counts: the workloads of benches/planner.rs with a
+//! sequential planner (`Settings::parallel = false`), N times in `measured` after one warm-up.
+//! MODE is `cold0`, `replan0`, `cold20`, `replan20`, `selectwarm0`, `selectcold0`,
+//! `selectwarm20` or `selectcold20` (the number: obstacles). With `SHOW` set it prints the
+//! first plan's figures and the selection's ranking to stderr.
+//!
+//! `cargo build --release --example prof_planner` and
+//! `valgrind --tool=callgrind --toggle-collect='prof_planner::measured' target/release/examples/prof_planner MODE N`:
+//! the collected count divided by N is one call's.
 use primo::library::Library;
 use primo::planner::{Planner, Settings};
 use primo::scenario::{Candidate, Limits, Obstacle, Scenario, Select, StartState};
