@@ -164,3 +164,60 @@ fn check_command_exit_statuses() {
         );
     }
 }
+
+/// `[optimiser] solver = "clarabel"` (every program by clarabel, as SPEC.md §4 states it) and
+/// the default `auto` (exact minimisers certified by their KKT conditions first) solve the same
+/// programs: both plans pass the independent checks and their targets agree to millimetres.
+#[test]
+fn both_solvers_solve_the_same_programs() {
+    use primo::collision::{self, World};
+    use primo::optimise::Solver;
+    let lib = shipped();
+    for file in [
+        "table2_high_speed.toml",
+        "table2_low_speed.toml",
+        "parked_car.toml",
+        "turn_with_kerb.toml",
+    ] {
+        let mut sc = Scenario::load(&root().join("scenarios").join(file)).unwrap();
+        let mut plans = vec![];
+        for solver in [Solver::Auto, Solver::Clarabel] {
+            sc.optimiser.solver = solver;
+            let (p, _) = plan::plan_optimised(&sc, &lib).unwrap();
+            assert!(
+                p.compliance.as_ref().unwrap().compliant,
+                "{file} {solver:?}"
+            );
+            let world = World::new(&sc).unwrap();
+            assert!(
+                world.first_contact(&collision::poses(&p)).is_none(),
+                "{file}"
+            );
+            let report = p.optimiser.as_ref().unwrap();
+            if solver == Solver::Clarabel {
+                assert_eq!(report.direct_solves, 0, "{file}: clarabel only");
+            }
+            plans.push(p);
+        }
+        for (a, b) in plans[0]
+            .metrics
+            .delta_d
+            .iter()
+            .zip(&plans[1].metrics.delta_d)
+        {
+            assert!(
+                (a - b).abs() < 5e-3,
+                "{file}: target deviations {a} vs {b} m"
+            );
+        }
+    }
+    // The setting reads from the scenario file.
+    let text = std::fs::read_to_string(root().join("scenarios/parked_car.toml")).unwrap();
+    assert!(!text.contains("[optimiser]"));
+    let sc = Scenario::from_toml(
+        "x.toml",
+        &format!("{text}\n[optimiser]\nsolver = \"clarabel\"\n"),
+    )
+    .unwrap();
+    assert_eq!(sc.optimiser.solver, Solver::Clarabel);
+}
