@@ -816,7 +816,9 @@ fn direct_solve(
     };
     let mut working: Vec<usize> = vec![most_violated(&x0, &[])?.0];
     let mut x = x0;
-    for _ in 0..2 * cons.len() + 4 {
+    // A few working-set changes certify the programs of a warm or lightly constrained start;
+    // beyond that clarabel is faster than dense Newton solves of a growing working set.
+    for _ in 0..(2 * cons.len() + 4).min(MAX_WORKING_SET_CHANGES) {
         let (y, lambda) = equality_solve(obj, n, &cons, &working, &x)?;
         // A negative multiplier: that constraint does not bind; drop the most negative.
         let scale = lambda.iter().fold(1.0f64, |m, l| m.max(l.abs()));
@@ -847,6 +849,9 @@ fn direct_solve(
     }
     None
 }
+
+/// The most working-set changes of one active-set solve before clarabel takes the program.
+const MAX_WORKING_SET_CHANGES: usize = 16;
 
 /// Every constraint met to round-off (the working set's ones bind to Newton's tolerance).
 fn meets_relaxed(cons: &[Con], x: &[f64]) -> bool {
