@@ -1,8 +1,8 @@
 //! # primo: motion primitives learned from human driving
 //!
 //! primo learns motion primitives (lane change, turn, lane keeping, ...) from human driving
-//! demonstrations, regenerates them for new start points, goals and durations, and (in later
-//! modules) joins several into one smooth trajectory. It follows Wang, Gong, Liang and Chen,
+//! demonstrations, regenerates them for new start points, goals and durations, and joins
+//! several into one smooth trajectory under acceleration limits, among obstacles. It follows Wang, Gong, Liang and Chen,
 //! *Regeneration and Joining of the Learned Motion Primitives for Automated Vehicle Motion
 //! Planning Applications*, as restated without ambiguity in the project's SPEC.md.
 //!
@@ -29,8 +29,12 @@
 //! [`demo`] reads and prepares demonstrations, [`learn`] learns a [`library::PrimitiveType`]
 //! from them, [`library`] stores types as TOML, [`primitive`] holds the equations,
 //! [`dynamics`] the one integrator, [`regen`] regenerates a primitive, [`eval`] measures the
-//! representation. [`ngsim`] turns the NGSIM segments into demonstration files. A motion
-//! planner embeds [`planner::Planner`]: plan, re-plan and select among candidate sequences.
+//! representation. [`ngsim`] turns the NGSIM segments into demonstration files. A
+//! [`scenario::Scenario`] is planned by [`plan`] ([`sequence`] joins, [`optimise`] keeps the
+//! limits, [`collision`] the obstacles, [`check`] judges); a motion planner embeds
+//! [`planner::Planner`]: plan, re-plan and select among candidate sequences. [`import`] makes
+//! scenarios of recorded traffic (NGSIM replays, CommonRoad files) and [`replay`] judges plans
+//! against the recorded human.
 //!
 //! ```
 //! use primo::{library::Library, regen::{self, Request}, dynamics::Integrator};
