@@ -2,9 +2,10 @@
 //!
 //! primo learns motion primitives (lane change, turn, lane keeping, ...) from human driving
 //! demonstrations, regenerates them for new start points, goals and durations, and joins
-//! several into one smooth trajectory under acceleration limits, among obstacles. It follows Wang, Gong, Liang and Chen,
-//! *Regeneration and Joining of the Learned Motion Primitives for Automated Vehicle Motion
-//! Planning Applications*, as restated without ambiguity in the project's SPEC.md.
+//! several into one smooth trajectory under acceleration limits, among obstacles. It follows
+//! Wang, Gong, Liang and Chen, *Regeneration and Joining of the Learned Motion Primitives for
+//! Automated Vehicle Motion Planning Applications*, as restated without ambiguity in the
+//! project's SPEC.md.
 //!
 //! ## Notation (one place for the whole crate)
 //!
