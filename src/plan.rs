@@ -518,20 +518,9 @@ fn with_theta<'a>(entries: &[Entry<'a>], theta: &[f64]) -> Option<Vec<Entry<'a>>
 /// `unoptimised`, the proposed joining is returned as a plan too (cold starts only). With
 /// `quick`, the optimiser returns its first compliant, collision-free output
 /// ([`crate::optimise::Warm::first_compliant`]).
-pub(crate) fn plan_with(
-    sc: &Scenario,
-    lib: &Library,
-    bases: &BasisSource,
-    from: Option<&Memory>,
-    unoptimised: bool,
-    quick: bool,
-) -> Result<(Plan, Option<Plan>), PlanError> {
-    plan_in(sc, lib, bases, from, unoptimised, quick, None)
-}
-
-/// [`plan_with`] in a world the caller built from `sc`'s obstacles and vehicle
+/// With `world`, the collision world the caller built from `sc`'s obstacles and vehicle
 /// ([`crate::collision::World::new`]), so that requests sharing them build it once.
-pub(crate) fn plan_in(
+pub(crate) fn plan_with(
     sc: &Scenario,
     lib: &Library,
     bases: &BasisSource,
@@ -640,7 +629,7 @@ pub fn plan_optimised(sc: &Scenario, lib: &Library) -> Result<(Plan, Plan), Plan
     let fresh = |e: &[Entry], h: f64, js: &JoinSettings| {
         sequence::Basis::new(e, h, js, &Integrator::default()).map(std::sync::Arc::new)
     };
-    let (mut plan, unopt) = plan_with(sc, lib, &fresh, None, true, false)?;
+    let (mut plan, unopt) = plan_with(sc, lib, &fresh, None, true, false, None)?;
     plan.memory = None;
     let unopt = unopt.ok_or(PlanError::NoLimits)?;
     Ok((plan, unopt))

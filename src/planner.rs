@@ -164,7 +164,7 @@ impl Planner {
     /// [`Planner::replan`] reuses.
     pub fn plan(&self, request: &Scenario) -> Result<Plan, PlanError> {
         let bases = |e: &[Entry], h: f64, js: &JoinSettings| self.basis(e, h, js);
-        Ok(plan::plan_with(request, &self.lib, &bases, None, false, false)?.0)
+        Ok(plan::plan_with(request, &self.lib, &bases, None, false, false, None)?.0)
     }
 
     /// Re-plans `previous`'s request from `start` (the vehicle moved on; sequence, targets,
@@ -188,10 +188,10 @@ impl Planner {
     pub fn replan_request(&self, previous: &Plan, request: &Scenario) -> Result<Plan, PlanError> {
         let memory = memory_of(previous)?;
         let bases = |e: &[Entry], h: f64, js: &JoinSettings| self.basis(e, h, js);
-        match plan::plan_with(request, &self.lib, &bases, Some(memory), false, true) {
+        match plan::plan_with(request, &self.lib, &bases, Some(memory), false, true, None) {
             Ok((p, _)) => Ok(p),
             Err(PlanError::Optimise(_)) => {
-                Ok(plan::plan_with(request, &self.lib, &bases, None, false, false)?.0)
+                Ok(plan::plan_with(request, &self.lib, &bases, None, false, false, None)?.0)
             }
             Err(e) => Err(e),
         }
@@ -223,7 +223,7 @@ impl Planner {
             let (plan, rejected) = match req {
                 Err(why) => (None, Some(why)),
                 Ok(r) => {
-                    match plan::plan_in(&r, &self.lib, &bases, None, false, true, Some(&world)) {
+                    match plan::plan_with(&r, &self.lib, &bases, None, false, true, Some(&world)) {
                         Err(e) => (None, Some(e.to_string())),
                         Ok((p, _)) => {
                             let why = verdict(&p);
@@ -267,7 +267,7 @@ impl Planner {
         // place (the ranking is of the screening plans).
         if let Some(w) = ranking.first_mut().filter(|r| r.cost.is_some()) {
             if let Some(m) = w.plan.as_ref().and_then(|p| p.memory.clone()) {
-                if let Ok((p, _)) = plan::plan_in(
+                if let Ok((p, _)) = plan::plan_with(
                     &m.request,
                     &self.lib,
                     &bases,

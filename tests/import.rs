@@ -502,6 +502,22 @@ fn import_errors_say_what_to_fix() {
     )
     .unwrap_err();
     assert!(e.to_string().contains("planning problem"), "{e}");
+    // A state without an orientation is an error, not a heading of 0.
+    let e = commonroad::import(
+        &write(
+            "d.xml",
+            r#"<commonRoad commonRoadVersion="2020a" benchmarkID="X" timeStepSize="0.1"><planningProblem id="1"><initialState><position><point><x>0</x><y>0</y></point></position><time><exact>0</exact></time><velocity><exact>5</exact></velocity></initialState></planningProblem></commonRoad>"#,
+        ),
+        None,
+        None,
+        &lib,
+    )
+    .unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("planningProblem/initialState: no <orientation>"),
+        "{e}"
+    );
     let file = root().join("data/commonroad/USA_US101-3_3_T-1.xml.gz");
     let e = commonroad::import(&file, None, Some(7), &lib).unwrap_err();
     assert!(e.to_string().contains("has 396"), "{e}");

@@ -275,18 +275,9 @@ fn selection_ranks_compliant_candidates_and_says_why_others_fail() {
         let expect = d + (p.metrics.a_max / 2.5).powi(2);
         assert!((r.cost.unwrap() - expect).abs() < 1e-12);
         assert_eq!(planner::cost(p, 2.5), r.cost.unwrap());
-        let mut one = sc.clone();
-        one.select = None;
-        one.sequence = r
-            .sequence
-            .iter()
-            .map(|c| SequenceEntry {
-                primitive: c.primitive.clone(),
-                duration: c.duration,
-                target: c.target,
-                s: None,
-            })
-            .collect();
+        let one = r.request(&sc);
+        assert!(one.select.is_none());
+        assert_eq!(one.sequence.len(), r.sequence.len());
         let (ok, free) = independent(&one, p);
         assert!(ok && free, "candidate {}", r.index);
     }

@@ -176,10 +176,8 @@ impl Reader {
     fn state(&mut self, n: Node, at: &str) -> Result<([f64; 2], f64, f64), ImportError> {
         let pos = child(n, "position").ok_or_else(|| self.error(at, "no <position>"))?;
         let p = self.position(pos, &format!("{at}/position"))?;
-        let o = match child(n, "orientation") {
-            Some(o) => self.value(o, &format!("{at}/orientation"))?,
-            None => 0.0,
-        };
+        let o = child(n, "orientation").ok_or_else(|| self.error(at, "no <orientation>"))?;
+        let o = self.value(o, &format!("{at}/orientation"))?;
         let t = child(n, "time").ok_or_else(|| self.error(at, "no <time>"))?;
         let t = self.value(t, &format!("{at}/time"))?;
         Ok((p, o, t))

@@ -32,21 +32,23 @@ pub struct Lanelet {
 }
 
 impl Lanelet {
-    /// The lanelet's outline: the left bound, then the right bound backwards.
-    fn outline(&self) -> impl Iterator<Item = &[f64; 2]> {
-        self.left.iter().chain(self.right.iter().rev())
-    }
-
-    /// Whether `p` lies inside the lanelet's outline (even-odd rule).
+    /// Whether `p` lies inside the lanelet's outline, the left bound then the right bound
+    /// backwards (even-odd rule).
     pub fn contains(&self, p: [f64; 2]) -> bool {
-        let pts: Vec<&[f64; 2]> = self.outline().collect();
-        let n = pts.len();
+        let (nl, n) = (self.left.len(), self.left.len() + self.right.len());
         if n < 3 {
             return false;
         }
+        let at = |i: usize| {
+            if i < nl {
+                self.left[i]
+            } else {
+                self.right[n - 1 - i]
+            }
+        };
         let mut inside = false;
         for i in 0..n {
-            let (a, b) = (pts[i], pts[(i + 1) % n]);
+            let (a, b) = (at(i), at((i + 1) % n));
             if (a[1] > p[1]) != (b[1] > p[1]) {
                 let x = a[0] + (p[1] - a[1]) / (b[1] - a[1]) * (b[0] - a[0]);
                 if p[0] < x {
