@@ -178,10 +178,10 @@ pub fn metrics(
     m
 }
 
-/// Poses `(t, x, y, heading)` of a plan CSV: the `heading` column where there is one, else the
+/// Poses `(t, x, y, heading)` of a plan file (CSV or JSON, see [`read_table`]): the `heading` column where there is one, else the
 /// direction of the central-difference velocity (one-sided at the ends).
 pub fn read_poses(path: &std::path::Path) -> Result<Vec<[f64; 4]>, String> {
-    let table = crate::csv::read(path).map_err(|e| e.to_string())?;
+    let table = read_table(path)?;
     let (p, h) = positions_of(&table)?;
     let hc = table.column("heading");
     let t0 = table
@@ -202,10 +202,10 @@ pub fn read_poses(path: &std::path::Path) -> Result<Vec<[f64; 4]>, String> {
         .collect()
 }
 
-/// Positions of a plan read from a CSV file with columns `t, x, y` (others ignored), and its
-/// sample interval. The samples must be evenly spaced in time (to 1e-9 relative).
+/// Positions of a plan read from a file with columns `t, x, y` (others ignored; CSV or JSON,
+/// see [`read_table`]), and its sample interval. The samples must be evenly spaced in time (to 1e-9 relative).
 pub fn read_positions(path: &std::path::Path) -> Result<(Vec<[f64; 2]>, f64), String> {
-    let table = crate::csv::read(path).map_err(|e| e.to_string())?;
+    let table = read_table(path)?;
     positions_of(&table)
 }
 
@@ -247,4 +247,58 @@ fn positions_of(table: &crate::csv::Table) -> Result<(Vec<[f64; 2]>, f64), Strin
         }
     }
     Ok((p, h))
+}
+
+/// A plan file as a table: CSV, or the JSON `primo plan --out x.json` writes (`{"samples":
+/// {"t": [...], "x": [...], ...}}`, one array per column), by the extension `.json`. A JSON
+/// table's "lines" are its sample numbers (1-based).
+pub fn read_table(path: &std::path::Path) -> Result<crate::csv::Table, String> {
+    if path.extension().and_then(|e| e.to_str()) != Some("json") {
+        return crate::csv::read(path).map_err(|e| e.to_string());
+    }
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{file}: cannot read: {e}"))?;
+    let v: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| format!("{file}: not JSON: {e}"))?;
+    let cols = v
+        .get("samples")
+        .and_then(|s| s.as_object())
+        .ok_or_else(|| {
+            format!(
+                "{file}: no \"samples\" object of columns (as `primo plan --out x.json` writes)"
+            )
+        })?;
+    let mut header = vec![];
+    let mut columns: Vec<Vec<String>> = vec![];
+    for (name, values) in cols {
+        let values = values
+            .as_array()
+            .ok_or_else(|| format!("{file}: samples.{name}: expected an array of numbers"))?;
+        let mut col = vec![];
+        for (i, x) in values.iter().enumerate() {
+            match x.as_f64() {
+                Some(x) => col.push(x.to_string()),
+                None => return Err(format!("{file}: samples.{name}[{i}]: {x} is not a number")),
+            }
+        }
+        header.push(name.clone());
+        columns.push(col);
+    }
+    let n = columns.first().map(|c| c.len()).unwrap_or(0);
+    if let Some((k, c)) = columns.iter().enumerate().find(|(_, c)| c.len() != n) {
+        return Err(format!(
+            "{file}: samples.{} has {} values, samples.{} {n}",
+            header[k],
+            c.len(),
+            header[0]
+        ));
+    }
+    Ok(crate::csv::Table {
+        file,
+        header,
+        rows: (0..n)
+            .map(|i| columns.iter().map(|c| c[i].clone()).collect())
+            .collect(),
+        lines: (1..=n).collect(),
+    })
 }

@@ -1,22 +1,96 @@
 //! The `primo` command line: parses arguments (clap), calls the library, prints. It holds no
-//! method. Results go to stdout (as JSON with `--json`), progress to stderr; a failure is a
-//! message on stderr and a non-zero exit status.
+//! method. Results go to stdout (as one JSON document with `--json`), progress, warnings and
+//! timings to stderr; a failure is a message on stderr (with `--json` also an error document on
+//! stdout) and the exit status of the command-line contract (docs/errors.md): 0 success, 1 a
+//! plan that misses a limit or a target or collides, 2 wrong input, 3 no plan found, 4 an output
+//! that could not be written.
 
 use crate::demo::{self, Preparation, Smoothing};
 use crate::dynamics::Integrator;
 use crate::eval;
 use crate::learn::{self, JChoice, LearnSettings};
-use crate::library::{self, Library, PrimitiveType};
+use crate::library::{Library, PrimitiveType};
 use crate::ngsim;
-use crate::plan::{self, JoinMode, Plan};
+use crate::optimise::OptimiseError;
+use crate::plan::{self, JoinMode, Plan, PlanError};
 use crate::primitive::Model;
 use crate::regen::{self, Request};
 use crate::scenario::{Protocol, Scenario};
-use crate::sequence::KernelWidth;
+use crate::sequence::{JoinError, KernelWidth};
 use crate::Error;
 use clap::{Args, Parser, Subcommand};
 use serde_json::json;
+use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Mutex;
+
+/// The exit statuses of the command-line contract (docs/errors.md, "Command-line contract").
+pub mod status {
+    /// Success.
+    pub const SUCCESS: i32 = 0;
+    /// A plan was returned (and its outputs written) but it misses a limit or a target, or
+    /// collides; for `primo check`: the plan is not compliant.
+    pub const MISSED: i32 = 1;
+    /// The input is wrong: a malformed or missing file, a bad value, an unknown type, bad flags.
+    pub const INPUT: i32 = 2;
+    /// No plan was found (the JSON error's `kind` says why: `infeasible`, `blocked`, `budget`,
+    /// ...).
+    pub const NO_PLAN: i32 = 3;
+    /// An output could not be written.
+    pub const OUTPUT: i32 = 4;
+}
+
+/// Set once stdout is closed (a reader such as `head` went away) or failed: nothing more is
+/// printed there.
+static STDOUT_CLOSED: AtomicBool = AtomicBool::new(false);
+/// A failure of stdout other than a closed pipe (a full disk behind a redirection).
+static STDOUT_ERROR: Mutex<Option<String>> = Mutex::new(None);
+
+/// Prints one line on stdout. A closed pipe (`BrokenPipe`) means "stop printing": this line
+/// and every later one are dropped quietly and the command ends with the status it would have
+/// had. Any other failure is remembered, and a command that otherwise succeeded exits 4.
+pub fn stdout_line(args: std::fmt::Arguments) {
+    if STDOUT_CLOSED.load(Ordering::Relaxed) {
+        return;
+    }
+    let mut out = std::io::stdout().lock();
+    let r = out
+        .write_fmt(args)
+        .and_then(|_| out.write_all(b"\n"))
+        .and_then(|_| out.flush());
+    if let Err(e) = r {
+        STDOUT_CLOSED.store(true, Ordering::Relaxed);
+        if e.kind() != std::io::ErrorKind::BrokenPipe {
+            if let Ok(mut slot) = STDOUT_ERROR.lock() {
+                slot.get_or_insert_with(|| format!("stdout: cannot write: {e}"));
+            }
+        }
+    }
+}
+
+/// Prints one line on stderr; a failure to do so is ignored (there is nowhere left to say it).
+pub fn stderr_line(args: std::fmt::Arguments) {
+    let mut err = std::io::stderr().lock();
+    let _ = err.write_fmt(args).and_then(|_| err.write_all(b"\n"));
+}
+
+// Every `println!` / `eprintln!` of this module goes through `stdout_line` / `stderr_line`, so
+// that no print can panic on a closed pipe (these shadow the std macros in this file).
+macro_rules! println {
+    () => {
+        $crate::cli::stdout_line(format_args!(""))
+    };
+    ($($arg:tt)*) => {
+        $crate::cli::stdout_line(format_args!($($arg)*))
+    };
+}
+
+macro_rules! eprintln {
+    ($($arg:tt)*) => {
+        $crate::cli::stderr_line(format_args!($($arg)*))
+    };
+}
 
 /// primo: motion primitives learned from human driving.
 #[derive(Parser, Debug)]
@@ -25,9 +99,10 @@ pub struct Cli {
     /// Print results as JSON on stdout.
     #[arg(long, global = true)]
     pub json: bool,
-    /// The primitive library directory.
-    #[arg(long, global = true, default_value = "library")]
-    pub library: PathBuf,
+    /// The primitive library directory (default `library`). Given, it beats a scenario's own
+    /// `library` key.
+    #[arg(long, global = true)]
+    pub library: Option<PathBuf>,
     #[command(subcommand)]
     command: Command,
 }
@@ -332,28 +407,193 @@ fn pair(s: &str) -> Result<[f64; 2], String> {
     Ok([v[0], v[1]])
 }
 
-/// A failure of a command: its message and exit status.
+/// The library directory when neither `--library` nor a scenario names one.
+pub const DEFAULT_LIBRARY: &str = "library";
+
+impl Cli {
+    /// The library directory of commands without a scenario: `--library`, else the default.
+    fn library_dir(&self) -> PathBuf {
+        self.library
+            .clone()
+            .unwrap_or_else(|| PathBuf::from(DEFAULT_LIBRARY))
+    }
+}
+
+/// A failure of a command: its message, exit status and the kind its JSON error document
+/// names.
 #[derive(Debug)]
 pub struct Failure {
     /// What went wrong and what to do.
     pub message: String,
-    /// Exit status.
+    /// Exit status (see [`status`]).
     pub code: i32,
+    /// The JSON error's `kind`: `input`, `usage`, `infeasible`, `blocked`, `budget`,
+    /// `no_convergence`, `solver`, `no_candidate`, `output`, `missed`, `not_compliant`.
+    pub kind: &'static str,
+    /// Further keys of the JSON error (the limit, the obstacle, the path, ...).
+    pub details: serde_json::Map<String, serde_json::Value>,
+    /// The command already printed its result document (a plan that misses, a check that
+    /// fails): with `--json` no error document follows it.
+    pub reported: bool,
+}
+
+impl Failure {
+    /// A failure of `kind` with exit status `code`.
+    pub fn new(code: i32, kind: &'static str, message: impl Into<String>) -> Failure {
+        Failure {
+            message: message.into(),
+            code,
+            kind,
+            details: serde_json::Map::new(),
+            reported: false,
+        }
+    }
+
+    /// The JSON error document: `{"error": {"kind": ..., "message": ..., ...}}`.
+    pub fn json(&self) -> serde_json::Value {
+        let mut e = self.details.clone();
+        e.insert("kind".into(), json!(self.kind));
+        e.insert("message".into(), json!(self.message));
+        e.insert("status".into(), json!(self.code));
+        json!({ "error": e })
+    }
+
+    fn with(mut self, key: &str, value: serde_json::Value) -> Failure {
+        self.details.insert(key.into(), value);
+        self
+    }
 }
 
 impl<E: Into<Error>> From<E> for Failure {
     fn from(e: E) -> Self {
-        Failure {
-            message: e.into().to_string(),
-            code: 2,
+        let e = e.into();
+        let f = Failure::new(status::INPUT, "input", e.to_string());
+        match &e {
+            Error::Write { path, .. } => {
+                let mut f = f.with("path", json!(path));
+                f.code = status::OUTPUT;
+                f.kind = "output";
+                f
+            }
+            Error::Library(crate::library::LibraryError::Io {
+                path,
+                action: "write",
+                ..
+            }) => {
+                let mut f = f.with("path", json!(path));
+                f.code = status::OUTPUT;
+                f.kind = "output";
+                f
+            }
+            Error::Plan(PlanError::Optimise(o)) => no_plan(f, o),
+            Error::Plan(PlanError::Join(JoinError::NoConvergence { iterations, .. })) => {
+                let mut f = f.with("iterations", json!(iterations));
+                f.code = status::NO_PLAN;
+                f.kind = "no_convergence";
+                f
+            }
+            _ => f,
         }
     }
 }
 
-fn fail(message: impl Into<String>) -> Failure {
+/// The exit status and kind of an optimiser error: no plan was found (3), except for a request
+/// it cannot join at all (2).
+fn no_plan(f: Failure, e: &OptimiseError) -> Failure {
+    let (kind, f) = match e {
+        OptimiseError::Infeasible {
+            limit,
+            bound,
+            smallest,
+            at,
+        } => (
+            "infeasible",
+            f.with("limit", json!(limit))
+                .with("bound", json!(bound))
+                .with("smallest_feasible", json!(smallest))
+                .with("binding_t", json!(at)),
+        ),
+        OptimiseError::Collision { obstacle, t, .. } => (
+            "blocked",
+            f.with("obstacle", json!(obstacle)).with("t", json!(t)),
+        ),
+        // The optimiser's budget ran out. The work budget's `OptimiseError::Budget { .. }`
+        // (branch i12-det) joins this arm: `TimeLimit { .. } | Budget { .. } => ("budget", f)`.
+        OptimiseError::TimeLimit { .. } => ("budget", f),
+        OptimiseError::NoConvergence { iterations, .. } => {
+            ("no_convergence", f.with("iterations", json!(iterations)))
+        }
+        OptimiseError::Join(JoinError::NoConvergence { iterations, .. }) => {
+            ("no_convergence", f.with("iterations", json!(iterations)))
+        }
+        OptimiseError::Solver { status } => ("solver", f.with("solver_status", json!(status))),
+        OptimiseError::Join(_) => return f,
+    };
     Failure {
-        message: message.into(),
-        code: 2,
+        code: status::NO_PLAN,
+        kind,
+        ..f
+    }
+}
+
+fn fail(message: impl Into<String>) -> Failure {
+    Failure::new(status::INPUT, "input", message)
+}
+
+/// An output path that cannot be written (exit 4).
+fn unwritable(path: &Path, why: impl std::fmt::Display) -> Failure {
+    Failure::new(
+        status::OUTPUT,
+        "output",
+        format!("{}: cannot write: {why}", path.display()),
+    )
+    .with("path", json!(path.display().to_string()))
+}
+
+/// The whole `primo` program: parses the command line, runs it, prints a failure (on stderr
+/// and, with `--json`, as the error document on stdout) and returns the exit status.
+pub fn main() -> i32 {
+    let json_flag = std::env::args_os().skip(1).any(|a| a == "--json");
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            if !e.use_stderr() {
+                // --help, --version: their text is the result.
+                let text = e.render().to_string();
+                stdout_line(format_args!("{}", text.trim_end()));
+                return status::SUCCESS;
+            }
+            if json_flag {
+                let text = e.render().to_string();
+                let first = text
+                    .lines()
+                    .next()
+                    .unwrap_or("")
+                    .trim_start_matches("error: ");
+                let f = Failure::new(status::INPUT, "usage", first);
+                stdout_line(format_args!("{}", f.json()));
+            }
+            let _ = e.print();
+            return status::INPUT;
+        }
+    };
+    let json = cli.json;
+    let code = match run(cli) {
+        Ok(()) => status::SUCCESS,
+        Err(f) => {
+            stderr_line(format_args!("primo: {}", f.message));
+            if json && !f.reported {
+                stdout_line(format_args!("{}", f.json()));
+            }
+            f.code
+        }
+    };
+    match STDOUT_ERROR.lock().ok().and_then(|s| s.clone()) {
+        Some(e) if code == status::SUCCESS => {
+            stderr_line(format_args!("primo: {e}"));
+            status::OUTPUT
+        }
+        _ => code,
     }
 }
 
@@ -405,6 +645,7 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
             data,
             out,
         }) => {
+            check_output(out)?;
             let started = std::time::Instant::now();
             let d = crate::import::ngsim::Data::load_scenario(data, scenario)?;
             let sc = d.replay(scenario, ego)?;
@@ -416,13 +657,14 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
             sequence,
             planning_problem,
         }) => {
+            check_output(out)?;
             let started = std::time::Instant::now();
             let seq = sequence
                 .as_deref()
                 .map(crate::import::commonroad::parse_sequence)
                 .transpose()
                 .map_err(fail)?;
-            let lib = Library::load(&cli.library)?;
+            let lib = Library::load(&cli.library_dir())?;
             let sc =
                 crate::import::commonroad::import(file, seq.as_deref(), *planning_problem, &lib)?;
             write_imported(&cli, &sc, out, started)
@@ -438,7 +680,6 @@ fn write_imported(
     started: std::time::Instant,
 ) -> Result<(), Failure> {
     write_file(out, &sc.to_toml())?;
-    eprintln!("wrote {}", out.display());
     let moving = sc
         .obstacles
         .iter()
@@ -472,7 +713,7 @@ fn write_imported(
                 "road_boundaries": boundaries,
                 "limit_accel": sc.limits.map(|l| l.accel),
                 "unsupported": unsupported,
-                "run_time_s": run_time,
+                "timing": {"run_time_s": run_time},
             })
         );
     } else {
@@ -485,8 +726,9 @@ fn write_imported(
                 .unwrap_or_default()
         );
         for u in &unsupported {
-            println!("not imported: {u}");
+            eprintln!("not imported: {u}");
         }
+        eprintln!("imported in {:.2} ms", run_time * 1e3);
     }
     Ok(())
 }
@@ -528,14 +770,19 @@ fn eval_replay(cli: &Cli, scenarios: &[PathBuf]) -> Result<(), Failure> {
                         v["plan_peak_accel"] = json!(p.peaks.accel);
                         v["plan_peak_lon_1s"] = json!(p.peaks.lon_1s);
                         v["plan_peak_lat_1s"] = json!(p.peaks.lat_1s);
-                        v["run_time_s"] = json!(p.run_time);
                     }
                     Err(e) => v["error"] = json!(e),
                 }
                 v
             })
             .collect();
-        println!("{}", json!({ "replays": v }));
+        let timing: Vec<serde_json::Value> = rows
+            .iter()
+            .map(|(path, r)| {
+                json!({"scenario": path, "run_time_s": r.plan.as_ref().ok().map(|p| p.run_time)})
+            })
+            .collect();
+        println!("{}", json!({ "replays": v, "timing": {"replays": timing} }));
         return Ok(());
     }
     println!(
@@ -593,13 +840,95 @@ fn eval_replay(cli: &Cli, scenarios: &[PathBuf]) -> Result<(), Failure> {
 }
 
 fn write_file(path: &Path, text: &str) -> Result<(), Failure> {
-    library::write_atomic(path, text.as_bytes()).map_err(|source| {
-        Error::Write {
-            path: path.display().to_string(),
-            source,
+    write_outputs(vec![(path.to_path_buf(), text.as_bytes().to_vec())])
+}
+
+/// The directory `path` is written into.
+fn parent_dir(path: &Path) -> PathBuf {
+    match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
+}
+
+/// Checks, before any work, that `path` can be written: it is not a directory, its directory
+/// exists and a file can be created there (a probe file, removed at once). Exit 4 when not.
+fn check_output(path: &Path) -> Result<(), Failure> {
+    if path.is_dir() || path.as_os_str().to_string_lossy().ends_with('/') {
+        return Err(unwritable(path, "it is a directory; give a file name"));
+    }
+    let dir = parent_dir(path);
+    match std::fs::metadata(&dir) {
+        Err(e) => return Err(unwritable(path, e)),
+        Ok(m) if !m.is_dir() => {
+            return Err(unwritable(
+                path,
+                format!("{} is not a directory", dir.display()),
+            ))
         }
-        .into()
-    })
+        Ok(_) => {}
+    }
+    let probe = dir.join(format!(".primo-probe.{}", std::process::id()));
+    match std::fs::File::create(&probe) {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+            Ok(())
+        }
+        Err(e) => Err(unwritable(path, e)),
+    }
+}
+
+/// Checks every given output path (see [`check_output`]).
+fn check_outputs<'a>(paths: impl IntoIterator<Item = &'a Option<PathBuf>>) -> Result<(), Failure> {
+    for p in paths.into_iter().flatten() {
+        check_output(p)?;
+    }
+    Ok(())
+}
+
+/// Writes every output, all or none: each goes to a temporary file beside its path (written
+/// and synced), and only when all of them are there are they renamed over their paths. A
+/// failure removes the temporaries and leaves every path as it was (exit 4).
+fn write_outputs(files: Vec<(PathBuf, Vec<u8>)>) -> Result<(), Failure> {
+    let mut staged: Vec<(PathBuf, PathBuf)> = vec![];
+    let cleanup = |staged: &[(PathBuf, PathBuf)]| {
+        for (tmp, _) in staged {
+            let _ = std::fs::remove_file(tmp);
+        }
+    };
+    for (path, bytes) in &files {
+        let name = match path.file_name() {
+            Some(n) => n.to_string_lossy().to_string(),
+            None => {
+                cleanup(&staged);
+                return Err(unwritable(path, "no file name"));
+            }
+        };
+        let tmp = parent_dir(path).join(format!(".{name}.{}.tmp", std::process::id()));
+        let r = (|| {
+            let mut f = std::fs::File::create(&tmp)?;
+            f.write_all(bytes)?;
+            f.sync_all()
+        })();
+        staged.push((tmp, path.clone()));
+        if let Err(e) = r {
+            cleanup(&staged);
+            return Err(unwritable(path, e));
+        }
+    }
+    for (k, (tmp, path)) in staged.iter().enumerate() {
+        if let Err(e) = std::fs::rename(tmp, path) {
+            cleanup(&staged[k..]);
+            return Err(unwritable(path, e));
+        }
+        if let Ok(d) = std::fs::File::open(parent_dir(path)) {
+            let _ = d.sync_all();
+        }
+    }
+    for (path, _) in &files {
+        eprintln!("wrote {}", path.display());
+    }
+    Ok(())
 }
 
 fn demos_ngsim(
@@ -609,18 +938,25 @@ fn demos_ngsim(
     out: &Path,
     split: Option<f64>,
 ) -> Result<(), Failure> {
+    if out.exists() && !out.is_dir() {
+        return Err(unwritable(out, "it is not a directory"));
+    }
+    if !out.exists() {
+        check_output(out)?;
+    }
     let files = ngsim::demo_files(segments, index, split)?;
     std::fs::create_dir_all(out).map_err(|source| Error::Write {
         path: out.display().to_string(),
         source,
     })?;
     let mut report = vec![];
+    let mut outputs = vec![];
     for (ty, (n, text)) in &files {
         let path = out.join(format!("{ty}.csv"));
-        write_file(&path, text)?;
-        eprintln!("wrote {} ({n} segments)", path.display());
+        outputs.push((path.clone(), text.as_bytes().to_vec()));
         report.push(json!({"type": ty, "file": path.display().to_string(), "segments": n}));
     }
+    write_outputs(outputs)?;
     if cli.json {
         println!("{}", json!({ "files": report }));
     } else {
@@ -694,6 +1030,7 @@ fn learn_cmd(cli: &Cli, a: &LearnArgs) -> Result<(), Failure> {
             max_accel: a.max_accel,
         },
     };
+    check_output(&a.out)?;
     let demos = demo::read_file(&a.demos)?;
     let learned = learn::learn(&a.type_id, &demos, &provenance(&a.demos, &a.out), &settings)?;
     let ty = &learned.ty;
@@ -771,7 +1108,7 @@ fn existing_accuracy(path: &Path, demos: &[demo::Demonstration]) -> Result<f64, 
 }
 
 fn regen_cmd(cli: &Cli, a: &RegenArgs) -> Result<(), Failure> {
-    let lib = Library::load(&cli.library)?;
+    let lib = Library::load(&cli.library_dir())?;
     let ty = lib.get(&a.type_id)?;
     let nominal = Request::nominal(ty);
     let parse_s = |flag: &str, v: &Option<String>, default: Vec<f64>| match v {
@@ -795,6 +1132,7 @@ fn regen_cmd(cli: &Cli, a: &RegenArgs) -> Result<(), Failure> {
         )));
     }
     regen::validate(ty, &req)?;
+    check_output(&a.out)?;
     if req.duration / a.dt > 1e6 {
         return Err(fail(
             "--dt: more than a million samples; use a larger interval",
@@ -849,7 +1187,7 @@ fn eval_representation(
     holdout: Option<usize>,
     js: &[usize],
 ) -> Result<(), Failure> {
-    let lib = Library::load(&cli.library)?;
+    let lib = Library::load(&cli.library_dir())?;
     let integ = Integrator::default();
     let mut out = vec![];
     if let Some(k) = holdout {
@@ -952,9 +1290,14 @@ fn eval_representation(
     Ok(())
 }
 
+/// A scenario and its library: `--library` when given (an explicit flag beats the file's key),
+/// else the scenario's `library` (relative to its file), else the default `library`.
 fn load_scenario(cli: &Cli, path: &Path) -> Result<(Scenario, Library), Failure> {
     let sc = Scenario::load(path)?;
-    let dir = sc.library_dir(Some(path), &cli.library);
+    let dir = match &cli.library {
+        Some(flag) => flag.clone(),
+        None => sc.library_dir(Some(path), Path::new(DEFAULT_LIBRARY)),
+    };
     let lib = Library::load(&dir)?;
     Ok((sc, lib))
 }
@@ -1064,11 +1407,110 @@ fn print_plan_summary(p: &Plan, sc: &Scenario, label: &str) {
     }
     if let Some(r) = &p.optimiser {
         println!(
-            "  optimiser: {} outer iterations, {} solves ({} certified without clarabel), {} acceleration cones, setup {:.2} ms, solve {:.2} ms",
+            "  optimiser: {} outer iterations, {} solves ({} certified without clarabel), {} acceleration cones",
             r.outer_iterations,
             r.solves,
             r.direct_solves,
-            r.cones,
+            r.cones
+        );
+    }
+}
+
+/// What a returned plan means for the exit status: the problems that make it miss (none:
+/// success, exit 0; any: exit 1, its outputs written as the evidence).
+#[derive(Debug, Default)]
+struct Outcome {
+    problems: Vec<String>,
+}
+
+impl Outcome {
+    fn status(&self) -> i32 {
+        if self.problems.is_empty() {
+            status::SUCCESS
+        } else {
+            status::MISSED
+        }
+    }
+
+    fn json(&self) -> serde_json::Value {
+        json!({"status": self.status(), "problems": self.problems})
+    }
+
+    /// Ok for a plan without problems, else the exit-1 failure (the result is already printed).
+    fn result(self) -> Result<(), Failure> {
+        if self.problems.is_empty() {
+            return Ok(());
+        }
+        let mut f = Failure::new(
+            status::MISSED,
+            "missed",
+            format!("the plan {}", self.problems.join("; ")),
+        );
+        f.details.insert("problems".into(), json!(self.problems));
+        f.reported = true;
+        Err(f)
+    }
+}
+
+/// The verdict on a returned plan, in one place: every limit it breaks (the checker's
+/// violations) and the obstacle it touches. The target verdict (`Plan::missed_targets()`,
+/// branch i12-verdict) is one more line here.
+fn plan_status(p: &Plan) -> Outcome {
+    let mut problems = vec![];
+    for v in p.compliance.iter().flat_map(|c| &c.violations) {
+        problems.push(format!(
+            "breaks the {} limit {}: {:.4} at t = {:.2} s",
+            v.limit, v.bound, v.worst, v.t
+        ));
+    }
+    if let Some(h) = &p.collision {
+        problems.push(format!(
+            "touches obstacle {:?} at t = {:.2} s (by {:.3} m)",
+            h.obstacle, h.t, h.depth
+        ));
+    }
+    Outcome { problems }
+}
+
+/// `--out`'s format must be known before planning (wrong input, exit 2).
+fn check_samples_path(path: &Option<PathBuf>) -> Result<(), Failure> {
+    match path {
+        Some(p) if !matches!(p.extension().and_then(|e| e.to_str()), Some("csv" | "json")) => {
+            Err(fail(format!(
+                "--out {}: the extension must be .csv or .json",
+                p.display()
+            )))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// The plan's timings: the only part of `primo plan --json` that varies between runs.
+fn plan_timing(run_time: f64, p: &Plan) -> serde_json::Value {
+    let mut t = json!({ "run_time_s": run_time });
+    if let Some(r) = &p.optimiser {
+        t["optimiser_setup_s"] = json!(r.setup_time);
+        t["optimiser_solve_s"] = json!(r.solve_time);
+    }
+    t
+}
+
+/// The optimiser's report without its timings (those go under `timing`).
+fn optimiser_json(r: &crate::optimise::Report) -> serde_json::Value {
+    let mut v = json!(r);
+    if let Some(m) = v.as_object_mut() {
+        m.remove("setup_time");
+        m.remove("solve_time");
+    }
+    v
+}
+
+/// Prints a plan's timings on stderr (text mode).
+fn print_timing(run_time: f64, p: &Plan) {
+    eprintln!("planned in {:.2} ms", run_time * 1e3);
+    if let Some(r) = &p.optimiser {
+        eprintln!(
+            "optimiser: setup {:.2} ms, solve {:.2} ms",
             r.setup_time * 1e3,
             r.solve_time * 1e3
         );
@@ -1077,6 +1519,9 @@ fn print_plan_summary(p: &Plan, sc: &Scenario, label: &str) {
 
 fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
     let (sc, lib) = load_scenario(cli, &a.scenario)?;
+    // Every output is checked before planning.
+    check_samples_path(&a.out)?;
+    check_outputs([&a.out, &a.svg, &a.commonroad_solution])?;
     if sc.select.is_some() {
         return select_cmd(cli, a, sc, lib);
     }
@@ -1092,43 +1537,40 @@ fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
         }
     };
     let run_time = started.elapsed().as_secs_f64();
-    // Check the output paths before writing anything.
-    let text = a.out.as_ref().map(|o| samples_text(&p, o)).transpose()?;
-    let solution = a
-        .commonroad_solution
-        .as_ref()
-        .map(|_| crate::import::commonroad::solution(&sc, &p, run_time))
-        .transpose()?;
-    if let (Some(o), Some(t)) = (&a.out, &text) {
-        write_file(o, t)?;
-        eprintln!("wrote {}", o.display());
+    let outcome = plan_status(&p);
+    // Every output is made first, then all are written or none.
+    let mut outputs = vec![];
+    if let Some(o) = &a.out {
+        outputs.push((o.clone(), samples_text(&p, o)?.into_bytes()));
     }
     if let Some(svg) = &a.svg {
-        write_file(svg, &crate::svg::picture(&sc, &p))?;
-        eprintln!("wrote {}", svg.display());
+        outputs.push((svg.clone(), crate::svg::picture(&sc, &p).into_bytes()));
     }
-    if let (Some(path), Some(xml)) = (&a.commonroad_solution, &solution) {
-        write_file(path, xml)?;
-        eprintln!("wrote {}", path.display());
+    if let Some(path) = &a.commonroad_solution {
+        let xml = crate::import::commonroad::solution(&sc, &p, run_time)?;
+        outputs.push((path.clone(), xml.into_bytes()));
     }
+    write_outputs(outputs)?;
     if cli.json {
         let mut v = plan_json(&p);
         v["scenario"] = json!(a.scenario.display().to_string());
-        v["run_time_s"] = json!(run_time);
+        v["library"] = json!(lib.dir.display().to_string());
+        v["outcome"] = outcome.json();
         if let Some(u) = &unoptimised {
             v["unoptimised"] = plan_json(u);
         }
         if let Some(r) = &p.optimiser {
-            v["optimiser"] = json!(r);
+            v["optimiser"] = optimiser_json(r);
         }
+        v["timing"] = plan_timing(run_time, &p);
         println!("{v}");
-        return Ok(());
+        return outcome.result();
     }
     println!(
-        "{}: {} primitives, {:.2} ms",
+        "{}: {} primitives, library {}",
         a.scenario.display(),
         sc.sequence.len(),
-        run_time * 1e3
+        lib.dir.display()
     );
     if let Some(u) = &unoptimised {
         print_plan_summary(u, &sc, "unoptimised");
@@ -1143,7 +1585,7 @@ fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
         },
     );
     for r in &p.rounded {
-        println!(
+        eprintln!(
             "note: sequence entry {} duration {} s rounded to {} s (output interval {} s)",
             r.entry + 1,
             r.given,
@@ -1151,11 +1593,12 @@ fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
             p.dt
         );
     }
-    Ok(())
+    print_timing(run_time, &p);
+    outcome.result()
 }
 
 /// `primo plan` of a `sequence = "auto"` scenario: every candidate planned, the ranking
-/// printed, the best plan written like any plan.
+/// printed, the best plan written like any plan (its output paths already checked).
 fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(), Failure> {
     if matches!(a.join, JoinArg::Simple) || a.no_optimise {
         return Err(fail(
@@ -1163,40 +1606,74 @@ fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(),
                 .to_string(),
         ));
     }
+    if a.commonroad_solution.is_some() {
+        return Err(fail(
+            "--commonroad-solution: not with sequence = \"auto\" (plan the selected sequence itself)",
+        ));
+    }
+    let library = lib.dir.display().to_string();
     let planner = crate::planner::Planner::new(lib);
     let started = std::time::Instant::now();
     let sel = planner.select(&sc)?;
     let run_time = started.elapsed().as_secs_f64();
     let best = sel.best.map(|i| &sel.ranking[i]);
+    let outcome =
+        best.map(|w| plan_status(w.plan.as_ref().expect("a ranked candidate has its plan")));
     if let Some(w) = best {
         let p = w.plan.as_ref().expect("a ranked candidate has its plan");
-        let text = a.out.as_ref().map(|o| samples_text(p, o)).transpose()?;
-        if let (Some(o), Some(t)) = (&a.out, &text) {
-            write_file(o, t)?;
-            eprintln!("wrote {}", o.display());
+        let mut outputs = vec![];
+        if let Some(o) = &a.out {
+            outputs.push((o.clone(), samples_text(p, o)?.into_bytes()));
         }
         if let Some(svg) = &a.svg {
-            write_file(svg, &crate::svg::picture(&w.request(&sc), p))?;
-            eprintln!("wrote {}", svg.display());
+            outputs.push((
+                svg.clone(),
+                crate::svg::picture(&w.request(&sc), p).into_bytes(),
+            ));
         }
+        write_outputs(outputs)?;
     }
+    let no_candidate = || {
+        Failure::new(
+            status::NO_PLAN,
+            "no_candidate",
+            "no candidate is compliant and collision-free (see the reasons above): raise the limits, add longer durations or other sequences",
+        )
+        .with("candidates", json!(sel.ranking.len()))
+    };
     if cli.json {
         let mut v = json!({
             "scenario": a.scenario.display().to_string(),
-            "run_time_s": run_time,
+            "library": library,
             "candidates": sel.ranking.len(),
             "ranking": sel.ranking,
         });
         if let Some(w) = best {
             v["best"] = plan_json(w.plan.as_ref().expect("ranked"));
         }
+        match &outcome {
+            Some(o) => v["outcome"] = o.json(),
+            None => {
+                // No plan: the document is the error, with the ranking that explains it.
+                let f = no_candidate();
+                let mut doc = f.json();
+                doc["ranking"] = v["ranking"].take();
+                doc["timing"] = json!({ "run_time_s": run_time });
+                println!("{doc}");
+                return Err(Failure {
+                    reported: true,
+                    ..f
+                });
+            }
+        }
+        v["timing"] = json!({ "run_time_s": run_time });
         println!("{v}");
     } else {
         println!(
-            "{}: {} candidates, {:.2} ms (goal: offset {} m)",
+            "{}: {} candidates, library {} (goal: offset {} m)",
             a.scenario.display(),
             sel.ranking.len(),
-            run_time * 1e3,
+            library,
             sel.offset
         );
         println!("rank  cost        sequence");
@@ -1219,13 +1696,16 @@ fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(),
             let p = w.plan.as_ref().expect("ranked");
             print_plan_summary(p, &w.request(&sc), "best");
         }
+        eprintln!(
+            "planned {} candidates in {:.2} ms",
+            sel.ranking.len(),
+            run_time * 1e3
+        );
     }
-    if best.is_none() {
-        return Err(fail(
-            "no candidate is compliant and collision-free (see the reasons above): raise the limits, add longer durations or other sequences".to_string(),
-        ));
+    match outcome {
+        Some(o) => o.result(),
+        None => Err(no_candidate()),
     }
-    Ok(())
 }
 
 /// `to` relative to the directory `from`, when both exist.
@@ -1256,14 +1736,16 @@ fn scenario_table2(
     if !(dt.is_finite() && dt > 0.0 && dt <= 1.0) {
         return Err(fail(format!("--dt must be in (0, 1] s, got {dt}")));
     }
-    let lib = Library::load(&cli.library)?;
+    let library = cli.library_dir();
+    let lib = Library::load(&library)?;
     let ids: Vec<&str> = types.iter().map(|s| s.as_str()).collect();
+    check_output(out)?;
     let mut sc = plan::table2_scenario(&lib, &ids, dt)?;
     let dir = match out.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    sc.library = relative(&cli.library, &dir);
+    sc.library = relative(&library, &dir);
     sc.limits = accel.map(|a| crate::scenario::Limits {
         accel: a,
         lon: None,
@@ -1281,7 +1763,6 @@ fn scenario_table2(
     // The written file must read back as the same scenario.
     Scenario::from_toml(&out.display().to_string(), &text)?;
     write_file(out, &text)?;
-    eprintln!("wrote {}", out.display());
     if cli.json {
         println!(
             "{}",
@@ -1381,11 +1862,23 @@ fn eval_joining(
             "ratio_join": ratio,
         });
         if let Some(l) = &sc.limits {
-            let (optimised, _) = plan::plan_optimised(&sc, &lib)?;
-            entry["optimised"] = fig(&optimised);
             entry["accel_limit"] = json!(l.accel);
-            entry["ratio_join_optimised"] =
-                json!(optimised.metrics.a_max_join / simple.metrics.a_max_join);
+            // An optimised plan that cannot be had is a result of the evaluation, not its
+            // failure: the entry holds the error (wrong input still fails the command).
+            match plan::plan_optimised(&sc, &lib) {
+                Ok((optimised, _)) => {
+                    entry["optimised"] = fig(&optimised);
+                    entry["ratio_join_optimised"] =
+                        json!(optimised.metrics.a_max_join / simple.metrics.a_max_join);
+                }
+                Err(e) => {
+                    let f = Failure::from(e);
+                    if f.code == status::INPUT {
+                        return Err(f);
+                    }
+                    entry["optimised_error"] = f.json()["error"].take();
+                }
+            }
         }
         out.push(entry);
     }
@@ -1398,6 +1891,15 @@ fn eval_joining(
         "scenario", "joining", "dd (m)", "a_max", "a_max_join", "ratio"
     );
     for e in &out {
+        if let Some(err) = e.get("optimised_error") {
+            println!(
+                "{:<40} {:<9} no plan ({}): {}",
+                e["scenario"].as_str().unwrap_or(""),
+                "optimised",
+                err["kind"].as_str().unwrap_or(""),
+                err["message"].as_str().unwrap_or("")
+            );
+        }
         for key in ["simple", "proposed", "optimised"] {
             if e.get(key).is_none() {
                 continue;
@@ -1468,7 +1970,25 @@ fn check_cmd(cli: &Cli, a: &CheckArgs) -> Result<(), Failure> {
         }
     }
     let (p, h) = crate::check::read_positions(&a.plan).map_err(fail)?;
+    if let Some(s) = &sc {
+        let (start, first) = ([s.start.x, s.start.y], p[0]);
+        let off = crate::check::norm(first[0] - start[0], first[1] - start[1]);
+        if !(off <= START_TOLERANCE) {
+            let mm = |v: f64| (v * 1e3).round() / 1e3 + 0.0;
+            return Err(fail(format!(
+                "{}: this plan starts at ({}, {}), the scenario at ({}, {}) ({off:.3} m apart): it is not a plan of this scenario",
+                a.plan.display(),
+                mm(first[0]),
+                mm(first[1]),
+                mm(start[0]),
+                mm(start[1])
+            ))
+            .with("plan_start", json!(first))
+            .with("scenario_start", json!(start)));
+        }
+    }
     let c = plan::compliance(&p, h, v0, &limits);
+    let peaks = limit_peaks(&p, h, v0, &limits);
     // With a scenario that has obstacles: the collision check of the plan's poses too.
     let mut contact = None;
     if let Some(s) = sc.as_ref().filter(|s| !s.obstacles.is_empty()) {
@@ -1496,7 +2016,7 @@ fn check_cmd(cli: &Cli, a: &CheckArgs) -> Result<(), Failure> {
         println!(
             "{}",
             json!({"plan": a.plan.display().to_string(), "compliant": c.compliant,
-                   "violations": c.violations, "collision": contact,
+                   "violations": c.violations, "peaks": peaks, "collision": contact,
                    "collision_free": contact.is_none(), "samples": p.len(), "dt": h})
         );
     } else if c.compliant {
@@ -1512,6 +2032,12 @@ fn check_cmd(cli: &Cli, a: &CheckArgs) -> Result<(), Failure> {
                 (_, Some(_)) => String::new(),
             }
         );
+        for k in &peaks {
+            println!(
+                "  {}: peak {:.4} {} at t = {:.2} s, limit {}, margin {:.4} {}",
+                k.limit, k.peak, k.unit, k.t, k.bound, k.margin, k.unit
+            );
+        }
     } else {
         for v in &c.violations {
             println!(
@@ -1528,13 +2054,83 @@ fn check_cmd(cli: &Cli, a: &CheckArgs) -> Result<(), Failure> {
     if ok {
         Ok(())
     } else {
+        let (kind, message) = if c.compliant {
+            ("collision", "the plan touches an obstacle")
+        } else {
+            ("not_compliant", "the plan is not compliant")
+        };
         Err(Failure {
-            message: if c.compliant {
-                "the plan touches an obstacle".into()
-            } else {
-                "the plan is not compliant".into()
-            },
-            code: 1,
+            reported: true,
+            ..Failure::new(status::MISSED, kind, message)
         })
     }
+}
+
+/// How far a checked plan's first sample may lie from the scenario's start, m.
+const START_TOLERANCE: f64 = 1e-3;
+
+/// The peak of one limited quantity of a checked plan and its margin to the limit.
+#[derive(Debug, serde::Serialize)]
+struct LimitPeak {
+    /// `accel`, `lon`, `lat` or `jerk`.
+    limit: &'static str,
+    /// The limit.
+    bound: f64,
+    /// The largest value over the plan (the checker's definition, as in
+    /// [`plan::compliance`]).
+    peak: f64,
+    /// Its time, s.
+    t: f64,
+    /// `bound - peak` (negative: exceeded).
+    margin: f64,
+    /// The unit of all three.
+    unit: &'static str,
+}
+
+/// The peaks of `|a|`, `|a_lon|`, `|a_lat|` and the jerk of positions `p` (every `h`, start
+/// velocity `v0`) for each limit given, with their margins.
+fn limit_peaks(
+    p: &[[f64; 2]],
+    h: f64,
+    v0: [f64; 2],
+    limits: &crate::scenario::Limits,
+) -> Vec<LimitPeak> {
+    let acc = crate::check::accelerations(p, h, v0);
+    let mut worst = [(0.0f64, 0.0f64); 4];
+    for c in 0..acc.t.len() {
+        let jerk = match acc.a.get(c + 1) {
+            Some(next) => crate::check::norm(next[0] - acc.a[c][0], next[1] - acc.a[c][1]) / h,
+            None => 0.0,
+        };
+        let vals = [
+            crate::check::norm(acc.a[c][0], acc.a[c][1]),
+            acc.lon[c].abs(),
+            acc.lat[c].abs(),
+            jerk,
+        ];
+        for (w, v) in worst.iter_mut().zip(vals) {
+            if v > w.0 || v.is_nan() {
+                *w = (v, acc.t[c]);
+            }
+        }
+    }
+    [
+        ("accel", Some(limits.accel), "m/s^2"),
+        ("lon", limits.lon, "m/s^2"),
+        ("lat", limits.lat, "m/s^2"),
+        ("jerk", limits.jerk, "m/s^3"),
+    ]
+    .into_iter()
+    .zip(worst)
+    .filter_map(|((limit, bound, unit), (peak, t))| {
+        bound.map(|bound| LimitPeak {
+            limit,
+            bound,
+            peak,
+            t,
+            margin: bound - peak,
+            unit,
+        })
+    })
+    .collect()
 }
