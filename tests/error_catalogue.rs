@@ -1,6 +1,7 @@
 //! docs/errors.md is the catalogue of every error a user can get: this test makes the input
 //! each entry describes, runs the command, and requires every line of the entry's message block
-//! in the output (and a non-zero exit), so the page and the code cannot drift apart. Every
+//! on stderr, the entry's exit status, no file written and, with `--json`, one JSON error
+//! document of the entry's kind on stdout, so the page and the code cannot drift apart. Every
 //! entry must have a trigger here and every trigger an entry.
 
 use std::collections::BTreeMap;
@@ -39,27 +40,47 @@ center = [90.0, 3.5]
 size = [4.6, 1.9]
 "#;
 
-/// The catalogue: entry id -> the lines of its message block.
-fn catalogue() -> BTreeMap<String, Vec<String>> {
+/// One catalogue entry: its message block, exit status and JSON error kind.
+struct Entry {
+    block: Vec<String>,
+    status: i32,
+    kind: String,
+}
+
+/// The catalogue: entry id -> its message block, and the status and kind its line
+/// "Exit status N, kind `K`." states (without one: 2, `input`, as the page's introduction says).
+fn catalogue() -> BTreeMap<String, Entry> {
     let text = std::fs::read_to_string(Path::new(ROOT).join("docs/errors.md")).unwrap();
     let mut out = BTreeMap::new();
-    let mut lines = text.lines();
-    while let Some(l) = lines.next() {
-        let Some(id) = l.strip_prefix("### `").and_then(|r| r.strip_suffix('`')) else {
-            continue;
-        };
-        let block: Vec<String> = lines
-            .by_ref()
+    for part in text.split("\n### `").skip(1) {
+        let (id, rest) = part.split_once("`\n").expect("an entry heading ### `id`");
+        let body = rest.split("\n## ").next().unwrap();
+        let block: Vec<String> = body
+            .lines()
             .skip_while(|l| *l != "```text")
             .skip(1)
             .take_while(|l| *l != "```")
             .map(String::from)
             .collect();
         assert!(!block.is_empty(), "entry {id} has no message block");
-        assert!(
-            out.insert(id.to_string(), block).is_none(),
-            "entry {id} twice"
-        );
+        let (status, kind) = match body.lines().find_map(|l| l.strip_prefix("Exit status ")) {
+            None => (2, "input".to_string()),
+            Some(r) => {
+                let (n, k) = r
+                    .split_once(", kind `")
+                    .unwrap_or_else(|| panic!("{id}: `Exit status N, kind `K`.`, got {r:?}"));
+                (
+                    n.parse().unwrap(),
+                    k.split('`').next().unwrap().to_string(),
+                )
+            }
+        };
+        let e = Entry {
+            block,
+            status,
+            kind,
+        };
+        assert!(out.insert(id.to_string(), e).is_none(), "entry {id} twice");
     }
     out
 }
@@ -169,6 +190,23 @@ fn setup(id: &str, dir: &Path) -> Vec<String> {
         }
         "obstacle-at-start" => return edit_plan(dir, "[90.0, 3.5]", "[1.0, 0.0]"),
         "infeasible-limit" => return edit_plan(dir, "accel = 3.0", "accel = 0.1"),
+        "blocked" => {
+            let shipped =
+                std::fs::read_to_string(Path::new(ROOT).join("scenarios/blocked_lane.toml"))
+                    .unwrap();
+            assert!(shipped.contains("library = \"../library\""));
+            w(
+                "blocked.toml",
+                &shipped.replacen("library = \"../library\"", "library = \"lib\"", 1),
+            );
+            vec!["plan", "blocked.toml"]
+        }
+        "output-is-directory" => vec!["plan", "scenario.toml", "--svg", "lib"],
+        "check-wrong-start" => {
+            w("plan.csv", "t,x,y\n0,10,2\n0.1,11.2,2\n0.2,12.4,2\n");
+            vec!["check", "plan.csv", "--scenario", "scenario.toml"]
+        }
+        "bad-flag" => vec!["plan", "scenario.toml", "--bogus"],
         "unreadable-file" => vec!["plan", "nothere.toml"],
         "library-format" => {
             lib_edit(dir, "lane_keep.toml", "format = 1", "format = 2");
@@ -350,34 +388,81 @@ const NOT_FAILURES: [&str; 1] = ["demo-spike"];
 fn every_documented_error_is_triggered_with_the_documented_message() {
     let cat = catalogue();
     assert!(cat.len() >= 30, "{} entries", cat.len());
-    for (id, want) in &cat {
+    for (id, entry) in &cat {
         let dir = workdir(id);
         let args = setup(id, &dir);
         let before = std::fs::read(dir.join("lib/lane_change_right.toml")).unwrap();
-        let out = Command::new(env!("CARGO_BIN_EXE_primo"))
-            .args(&args)
-            .current_dir(&dir)
-            .output()
-            .unwrap();
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert!(!stderr.contains("panicked"), "{id}: {stderr}");
-        if NOT_FAILURES.contains(&id.as_str()) {
-            assert!(out.status.success(), "{id}: {stderr}");
-        } else {
-            assert_eq!(out.status.code(), Some(2), "{id}: {args:?}: {stderr}");
-        }
-        for line in want {
-            assert!(
-                stderr.contains(line.as_str()),
-                "{id}: docs/errors.md says\n  {line}\nbut `primo {}` printed\n  {stderr}",
-                args.join(" ")
-            );
+        let files_before = listing(&dir);
+        // As text, then with --json: the same status and message, and one JSON error document
+        // on stdout naming the documented kind.
+        for json in [false, true] {
+            if json && NOT_FAILURES.contains(&id.as_str()) {
+                continue;
+            }
+            let out = Command::new(env!("CARGO_BIN_EXE_primo"))
+                .args(&args)
+                .args(json.then_some("--json"))
+                .current_dir(&dir)
+                .output()
+                .unwrap();
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            let stdout = String::from_utf8_lossy(&out.stdout);
+            assert!(!stderr.contains("panicked"), "{id}: {stderr}");
+            if NOT_FAILURES.contains(&id.as_str()) {
+                assert!(out.status.success(), "{id}: {stderr}");
+            } else {
+                assert_eq!(
+                    out.status.code(),
+                    Some(entry.status),
+                    "{id}: {args:?} (json {json}): {stderr}"
+                );
+                // A failed command writes none of its outputs.
+                assert_eq!(listing(&dir), files_before, "{id}: files were written");
+            }
+            for line in &entry.block {
+                assert!(
+                    stderr.contains(line.as_str()),
+                    "{id}: docs/errors.md says\n  {line}\nbut `primo {}` printed\n  {stderr}",
+                    args.join(" ")
+                );
+            }
+            if json {
+                let doc: serde_json::Value = serde_json::from_str(stdout.trim())
+                    .unwrap_or_else(|e| panic!("{id}: stdout is not one JSON document ({e}): {stdout}"));
+                assert_eq!(doc["error"]["kind"], entry.kind.as_str(), "{id}: {doc}");
+                assert_eq!(doc["error"]["status"], entry.status, "{id}: {doc}");
+                let message = doc["error"]["message"].as_str().unwrap_or("");
+                assert!(
+                    !message.is_empty() && stderr.contains(message),
+                    "{id}: the JSON message {message:?} is not the one on stderr: {stderr}"
+                );
+            } else {
+                assert!(stdout.is_empty(), "{id}: a failure printed a result: {stdout}");
+            }
         }
         // A failed command leaves the library as it was.
         let after = std::fs::read(dir.join("lib/lane_change_right.toml")).unwrap();
         assert_eq!(before, after, "{id}: a library file changed");
         let _ = std::fs::remove_dir_all(&dir);
     }
+}
+
+/// Every file below `dir` with its size (what a failed command must not change).
+fn listing(dir: &Path) -> BTreeMap<PathBuf, u64> {
+    let mut out = BTreeMap::new();
+    let mut todo = vec![dir.to_path_buf()];
+    while let Some(d) = todo.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                todo.push(p);
+            } else {
+                let len = std::fs::metadata(&p).unwrap().len();
+                out.insert(p, len);
+            }
+        }
+    }
+    out
 }
 
 #[test]

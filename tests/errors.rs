@@ -293,13 +293,15 @@ fn primo(args: &[&str]) -> (i32, String, String) {
 }
 
 #[test]
-fn command_line_errors_exit_non_zero_with_a_message() {
+fn command_line_errors_exit_with_the_contract_status_and_a_message() {
     let d = tmp("cli");
     let out = d.join("x.csv").display().to_string();
-    let cases: Vec<(Vec<&str>, &str)> = vec![
+    // (arguments, what stderr names, the exit status: 2 wrong input, 4 an unwritable output)
+    let cases: Vec<(Vec<&str>, &str, i32)> = vec![
         (
             vec!["regen", "--type", "nope", "--out", &out],
             "unknown primitive type \"nope\"",
+            2,
         ),
         (
             vec![
@@ -312,10 +314,12 @@ fn command_line_errors_exit_non_zero_with_a_message() {
                 &out,
             ],
             "duration",
+            2,
         ),
         (
             vec!["regen", "--type", "lane_keep", "--goal", "1", "--out", &out],
             "X,Y",
+            2,
         ),
         (
             vec![
@@ -328,6 +332,7 @@ fn command_line_errors_exit_non_zero_with_a_message() {
                 &out,
             ],
             "s_x",
+            2,
         ),
         (
             vec![
@@ -338,6 +343,7 @@ fn command_line_errors_exit_non_zero_with_a_message() {
                 "/nonexistent/dir/x.csv",
             ],
             "cannot write",
+            4,
         ),
         (
             vec![
@@ -350,6 +356,7 @@ fn command_line_errors_exit_non_zero_with_a_message() {
                 &out,
             ],
             "/nonexistent",
+            2,
         ),
         (
             vec![
@@ -362,6 +369,7 @@ fn command_line_errors_exit_non_zero_with_a_message() {
                 &out,
             ],
             "/nonexistent.csv",
+            2,
         ),
         (
             vec![
@@ -376,6 +384,7 @@ fn command_line_errors_exit_non_zero_with_a_message() {
                 "zero",
             ],
             "--j",
+            2,
         ),
         (
             vec![
@@ -390,6 +399,7 @@ fn command_line_errors_exit_non_zero_with_a_message() {
                 "-2",
             ],
             "--smoothing",
+            2,
         ),
         (
             vec![
@@ -399,11 +409,12 @@ fn command_line_errors_exit_non_zero_with_a_message() {
                 "library/demos/missing_type.csv",
             ],
             "unknown primitive type",
+            2,
         ),
     ];
-    for (args, want) in cases {
+    for (args, want, status) in cases {
         let (code, _, err) = primo(&args);
-        assert_ne!(code, 0, "{args:?} must fail");
+        assert_eq!(code, status, "{args:?}: {err}");
         assert!(
             err.contains(want),
             "{args:?}: stderr {err:?} lacks {want:?}"
