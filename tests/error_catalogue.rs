@@ -69,10 +69,7 @@ fn catalogue() -> BTreeMap<String, Entry> {
                 let (n, k) = r
                     .split_once(", kind `")
                     .unwrap_or_else(|| panic!("{id}: `Exit status N, kind `K`.`, got {r:?}"));
-                (
-                    n.parse().unwrap(),
-                    k.split('`').next().unwrap().to_string(),
-                )
+                (n.parse().unwrap(), k.split('`').next().unwrap().to_string())
             }
         };
         let e = Entry {
@@ -427,8 +424,10 @@ fn every_documented_error_is_triggered_with_the_documented_message() {
                 );
             }
             if json {
-                let doc: serde_json::Value = serde_json::from_str(stdout.trim())
-                    .unwrap_or_else(|e| panic!("{id}: stdout is not one JSON document ({e}): {stdout}"));
+                let doc: serde_json::Value =
+                    serde_json::from_str(stdout.trim()).unwrap_or_else(|e| {
+                        panic!("{id}: stdout is not one JSON document ({e}): {stdout}")
+                    });
                 assert_eq!(doc["error"]["kind"], entry.kind.as_str(), "{id}: {doc}");
                 assert_eq!(doc["error"]["status"], entry.status, "{id}: {doc}");
                 let message = doc["error"]["message"].as_str().unwrap_or("");
@@ -437,7 +436,10 @@ fn every_documented_error_is_triggered_with_the_documented_message() {
                     "{id}: the JSON message {message:?} is not the one on stderr: {stderr}"
                 );
             } else {
-                assert!(stdout.is_empty(), "{id}: a failure printed a result: {stdout}");
+                assert!(
+                    stdout.is_empty(),
+                    "{id}: a failure printed a result: {stdout}"
+                );
             }
         }
         // A failed command leaves the library as it was.
