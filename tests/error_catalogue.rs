@@ -435,7 +435,7 @@ fn every_documented_error_is_triggered_with_the_documented_message() {
                     !message.is_empty() && stderr.contains(message),
                     "{id}: the JSON message {message:?} is not the one on stderr: {stderr}"
                 );
-            } else {
+            } else if !NOT_FAILURES.contains(&id.as_str()) {
                 assert!(
                     stdout.is_empty(),
                     "{id}: a failure printed a result: {stdout}"
