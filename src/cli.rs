@@ -1891,15 +1891,6 @@ fn eval_joining(
         "scenario", "joining", "dd (m)", "a_max", "a_max_join", "ratio"
     );
     for e in &out {
-        if let Some(err) = e.get("optimised_error") {
-            println!(
-                "{:<40} {:<9} no plan ({}): {}",
-                e["scenario"].as_str().unwrap_or(""),
-                "optimised",
-                err["kind"].as_str().unwrap_or(""),
-                err["message"].as_str().unwrap_or("")
-            );
-        }
         for key in ["simple", "proposed", "optimised"] {
             if e.get(key).is_none() {
                 continue;
@@ -1927,6 +1918,15 @@ fn eval_joining(
                 } else {
                     format!("{:.3}", e[ratio_key].as_f64().unwrap_or(f64::NAN))
                 }
+            );
+        }
+        if let Some(err) = e.get("optimised_error") {
+            println!(
+                "{:<40} {:<9} no plan ({}): {}",
+                e["scenario"].as_str().unwrap_or(""),
+                "optimised",
+                err["kind"].as_str().unwrap_or(""),
+                err["message"].as_str().unwrap_or("")
             );
         }
     }
@@ -1973,7 +1973,7 @@ fn check_cmd(cli: &Cli, a: &CheckArgs) -> Result<(), Failure> {
     if let Some(s) = &sc {
         let (start, first) = ([s.start.x, s.start.y], p[0]);
         let off = crate::check::norm(first[0] - start[0], first[1] - start[1]);
-        if !(off <= START_TOLERANCE) {
+        if off > START_TOLERANCE {
             let mm = |v: f64| (v * 1e3).round() / 1e3 + 0.0;
             return Err(fail(format!(
                 "{}: this plan starts at ({}, {}), the scenario at ({}, {}) ({off:.3} m apart): it is not a plan of this scenario",
