@@ -344,7 +344,8 @@ fn plan_command_writes_samples_summary_and_picture() {
         "--join",
         "simple",
     ]);
-    assert!(out.status.success());
+    // The simple chain breaks the scenario's limit: exit 1, its samples written all the same.
+    assert_eq!(out.status.code(), Some(1));
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&json_out).unwrap()).unwrap();
     assert_eq!(v["samples"]["x"].as_array().unwrap().len(), p.samples.len());

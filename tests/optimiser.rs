@@ -115,10 +115,12 @@ fn check_command_exit_statuses() {
     assert!(run(&["plan", sc, "--out", good.to_str().unwrap()])
         .status
         .success());
-    assert!(
+    // The paper's joining breaks the limit: exit 1, and the plan is written as the evidence.
+    assert_eq!(
         run(&["plan", sc, "--no-optimise", "--out", bad.to_str().unwrap()])
             .status
-            .success()
+            .code(),
+        Some(1)
     );
     let out = run(&["check", good.to_str().unwrap(), "--scenario", sc]);
     assert_eq!(
