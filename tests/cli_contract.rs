@@ -483,3 +483,21 @@ fn check_reads_json_plans_reports_peaks_and_refuses_another_scenarios_plan() {
     assert_eq!(v["error"]["scenario_start"], serde_json::json!([10.0, 0.0]));
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn a_stdout_that_fails_otherwise_than_by_a_closed_pipe_exits_4() {
+    let full = Path::new("/dev/full");
+    if !full.exists() {
+        return;
+    }
+    let out = Command::new(env!("CARGO_BIN_EXE_primo"))
+        .args(["plan", "scenarios/double_lane_change.toml"])
+        .current_dir(ROOT)
+        .stdout(std::fs::OpenOptions::new().write(true).open(full).unwrap())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_eq!(out.status.code(), Some(4), "{stderr}");
+    assert!(stderr.contains("stdout: cannot write"), "{stderr}");
+}
