@@ -177,6 +177,11 @@ fn every_use_command_runs_with_its_stated_status_and_writes_only_ignored_new_fil
     }
     let dir = copy_of_repository();
     let bin = env!("CARGO_BIN_EXE_primo");
+    // `$P` is expanded unquoted, as README writes it, so the path must be one word.
+    assert!(
+        !bin.contains(char::is_whitespace),
+        "the binary's path {bin:?} has a blank: `$P ...` cannot run it"
+    );
     let mut failures = vec![];
     for s in &steps {
         let out = Command::new("sh")
@@ -221,7 +226,12 @@ fn every_use_command_runs_with_its_stated_status_and_writes_only_ignored_new_fil
     }
     let ignored = git(
         &dir,
-        &["status", "--porcelain", "--ignored", "--untracked-files=all"],
+        &[
+            "status",
+            "--porcelain",
+            "--ignored",
+            "--untracked-files=all",
+        ],
     );
     eprintln!("files the commands wrote (ignored):\n{ignored}");
     assert!(
