@@ -6,6 +6,7 @@
 #![allow(dead_code)]
 
 use primo::library::Library;
+use primo::optimise::TimeLimit;
 use primo::plan::{self, JoinMode, Plan};
 use primo::scenario::{
     Limits, Obstacle, Scenario, SequenceEntry, ShapeParams, Side, StartState, Vehicle,
@@ -165,13 +166,14 @@ pub fn request(b: &mut Bytes) -> Scenario {
     }
     if b.pick(6) == 0 {
         let o = &mut sc.optimiser;
-        match b.pick(6) {
+        match b.pick(7) {
             0 => o.target = b.num(1e-9, 1e3),
             1 => o.prior = b.num(1e-12, 1.0),
             2 => o.goal = b.num(1e-12, 1.0),
-            3 => o.time_limit = b.num(1e-6, 1.0),
+            3 => o.time_limit = time_limit(b),
             4 => o.margin = b.num(0.5, 1.0),
-            _ => o.max_outer = b.pick(30),
+            5 => o.max_outer = b.pick(30),
+            _ => o.max_solves = b.pick(30),
         }
     }
     for i in 0..b.pick(4) {
@@ -228,6 +230,19 @@ pub fn request(b: &mut Bytes) -> Scenario {
         sc.obstacles.push(obstacle);
     }
     sc
+}
+
+/// A wall-clock deadline whose effect does not depend on the machine's speed or load: off,
+/// one that always trips (1 ns, less than any optimisation's set-up before its first solve)
+/// or one validation rejects (NaN, infinite, zero, negative, over 3600 s). The tiny valid
+/// values of `SPECIAL` (1e-300, the smallest normal, epsilon) always trip too.
+fn time_limit(b: &mut Bytes) -> TimeLimit {
+    match b.pick(4) {
+        0 => TimeLimit::Off,
+        1 => TimeLimit::Seconds(1e-9),
+        2 => TimeLimit::Seconds(SPECIAL[b.pick(SPECIAL.len())]),
+        _ => TimeLimit::Seconds(b.plain(3600.5, 1e6)),
+    }
 }
 
 /// What planning one request gave, for the checks and for comparing two runs.

@@ -53,18 +53,100 @@ pub struct OptimiseSettings {
     pub margin: f64,
     /// `s` stays within the demonstrations' range widened by this fraction of it on each side.
     pub trust: f64,
-    /// Most outer iterations (re-linearisations).
+    /// Most outer iterations (re-linearisations) of one optimisation: a work budget; when it
+    /// runs out before a plan passes the checker the optimiser stops with
+    /// [`OptimiseError::Budget`].
     pub max_outer: usize,
+    /// Most convex solves (direct or clarabel) of one optimisation, over all its outer
+    /// iterations: a work budget; when it runs out the optimiser stops with
+    /// [`OptimiseError::Budget`].
+    pub max_solves: usize,
     /// The outer loop stops when no angle moves by more than this, rad.
     pub angle_tol: f64,
-    /// Time limit of the convex solver over one optimisation (all its solves together), s;
-    /// when it is hit the optimiser stops with [`OptimiseError::TimeLimit`].
-    pub time_limit: f64,
+    /// A wall-clock deadline for one optimisation, for real-time callers; off by default.
+    /// When it is on, whether a request plans depends on the machine's speed and load (the
+    /// work budgets `max_outer` and `max_solves` do not); when it is hit the optimiser stops
+    /// with [`OptimiseError::TimeLimit`].
+    pub time_limit: TimeLimit,
     /// How each program is solved: `auto` (an exact minimiser certified by the KKT conditions
     /// where one is found, clarabel otherwise) or `clarabel` (every program by clarabel, as
     /// SPEC.md §4 states it). Both solve the same program.
     pub solver: Solver,
 }
+
+/// A wall-clock deadline (`[optimiser] time_limit`): `"off"` (the default) or a time in
+/// seconds. TOML: `time_limit = "off"` or `time_limit = 0.5`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum TimeLimit {
+    /// No deadline: a plan is a function of its request alone.
+    #[default]
+    Off,
+    /// The optimisation's wall-clock time, s, checked before every solve (and clarabel is
+    /// given the time left).
+    Seconds(f64),
+}
+
+impl TimeLimit {
+    /// The deadline in seconds, infinite when off.
+    pub fn seconds(self) -> f64 {
+        match self {
+            TimeLimit::Off => f64::INFINITY,
+            TimeLimit::Seconds(s) => s,
+        }
+    }
+}
+
+impl fmt::Display for TimeLimit {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            TimeLimit::Off => f.write_str("\"off\""),
+            TimeLimit::Seconds(s) => write!(f, "{s}"),
+        }
+    }
+}
+
+impl Serialize for TimeLimit {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            TimeLimit::Off => s.serialize_str("off"),
+            TimeLimit::Seconds(v) => s.serialize_f64(*v),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for TimeLimit {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = TimeLimit;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("\"off\" or a time in seconds (a number)")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<TimeLimit, E> {
+                if v == "off" {
+                    Ok(TimeLimit::Off)
+                } else {
+                    Err(E::invalid_value(serde::de::Unexpected::Str(v), &self))
+                }
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<TimeLimit, E> {
+                Ok(TimeLimit::Seconds(v))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<TimeLimit, E> {
+                Ok(TimeLimit::Seconds(v as f64))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<TimeLimit, E> {
+                Ok(TimeLimit::Seconds(v as f64))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// clarabel's iteration cap for one program (an interior-point method converges in tens of
+/// iterations; a program that needs more is ill-conditioned, and the optimiser reports
+/// clarabel's status as [`OptimiseError::Solver`]).
+pub const CLARABEL_MAX_ITER: u32 = 200;
 
 /// How the optimiser solves each convex program (`[optimiser] solver`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -89,8 +171,9 @@ impl Default for OptimiseSettings {
             margin: 0.98,
             trust: 0.5,
             max_outer: 20,
+            max_solves: 400,
             angle_tol: 1e-6,
-            time_limit: 1.0,
+            time_limit: TimeLimit::Off,
             solver: Solver::Auto,
         }
     }
@@ -130,21 +213,29 @@ impl OptimiseSettings {
                 pos(self.angle_tol),
                 "a positive angle in rad",
             ),
-            (
-                "time_limit",
-                self.time_limit,
-                pos(self.time_limit) && self.time_limit <= 3600.0,
-                "a time in (0, 3600] s",
-            ),
         ] {
             if !ok {
                 return Err((key, format!("{v}: expected {want}")));
+            }
+        }
+        if let TimeLimit::Seconds(v) = self.time_limit {
+            if !(pos(v) && v <= 3600.0) {
+                return Err((
+                    "time_limit",
+                    format!("{v}: expected \"off\" or a time in (0, 3600] s"),
+                ));
             }
         }
         if !(1..=1000).contains(&self.max_outer) {
             return Err((
                 "max_outer",
                 format!("{}: expected 1 to 1000 outer iterations", self.max_outer),
+            ));
+        }
+        if !(1..=100_000).contains(&self.max_solves) {
+            return Err((
+                "max_solves",
+                format!("{}: expected 1 to 100000 solves", self.max_solves),
             ));
         }
         Ok(())
@@ -165,24 +256,32 @@ pub enum OptimiseError {
         /// Where the smallest limit binds, s.
         at: Option<f64>,
     },
-    /// The solver's time limit (`optimiser.time_limit`) ran out before a plan was found.
+    /// The wall-clock deadline (`optimiser.time_limit`, off by default) ran out before a plan
+    /// was found.
     TimeLimit {
         /// The limit, s.
         limit: f64,
         /// Solves run.
         solves: usize,
     },
+    /// A work budget (`optimiser.max_outer` or `optimiser.max_solves`) ran out before a plan
+    /// passed the checker; the same request runs out the same way on every machine.
+    Budget {
+        /// The setting to raise: `max_outer` or `max_solves`.
+        setting: &'static str,
+        /// Its value.
+        limit: usize,
+        /// Outer iterations run.
+        outer_iterations: usize,
+        /// Solves run.
+        solves: usize,
+        /// What was still wrong.
+        problem: String,
+    },
     /// The solver stopped without a solution.
     Solver {
         /// clarabel's status.
         status: String,
-    },
-    /// The outer loop did not settle, or its plan did not pass the checker.
-    NoConvergence {
-        /// Outer iterations run.
-        iterations: usize,
-        /// What was still wrong.
-        problem: String,
     },
     /// Joining failed while regenerating.
     Join(sequence::JoinError),
@@ -220,19 +319,28 @@ impl fmt::Display for OptimiseError {
             }
             OptimiseError::TimeLimit { limit, solves } => write!(
                 f,
-                "the optimiser hit its time limit optimiser.time_limit = {limit} s after {solves} solves: raise the limit or shorten the sequence"
+                "the optimiser hit its wall-clock deadline optimiser.time_limit = {limit} s after {solves} solves: raise the limit, set it to \"off\" (the default) or shorten the sequence"
             ),
             OptimiseError::Solver { status } => write!(
                 f,
                 "the convex solver stopped without a solution (clarabel status {status})"
             ),
-            OptimiseError::NoConvergence {
-                iterations,
+            OptimiseError::Budget {
+                setting,
+                limit,
+                outer_iterations,
+                solves,
                 problem,
-            } => write!(
-                f,
-                "the optimiser did not settle in {iterations} outer iterations: {problem}"
-            ),
+            } => {
+                write!(
+                    f,
+                    "the optimiser used its whole work budget optimiser.{setting} = {limit} ({solves} solves in {outer_iterations} outer iterations) without a plan"
+                )?;
+                if !problem.is_empty() {
+                    write!(f, " ({problem})")?;
+                }
+                write!(f, ": raise optimiser.{setting} or shorten the sequence")
+            }
             OptimiseError::Join(e) => e.fmt(f),
             OptimiseError::Collision {
                 obstacle,
@@ -472,7 +580,7 @@ fn solve(
     bound: Option<f64>,
     extra: &Extra,
     boxed: &[usize],
-    time_limit: f64,
+    time_limit: TimeLimit,
 ) -> Result<(Vec<f64>, SolverStatus, f64), OptimiseError> {
     let n = map.n;
     let nv = if bound.is_some() { n } else { n + 1 };
@@ -581,8 +689,8 @@ fn solve(
     let a = CscMatrix::new_from_triplets(row, nv, ai, aj, av);
     let settings = DefaultSettingsBuilder::default()
         .verbose(false)
-        .time_limit(time_limit)
-        .max_iter(200)
+        .time_limit(time_limit.seconds())
+        .max_iter(CLARABEL_MAX_ITER)
         // The planner keeps a 2 % margin inside every limit and the checker has the final
         // word, so 1e-7 is ample and saves iterations.
         .tol_gap_abs(1e-7)
@@ -1067,6 +1175,8 @@ pub fn optimise_with(
     };
     let mut active: Vec<usize> = warm.cones;
     let mut last_problem = String::new();
+    // Only for the wall-clock deadline (off by default) and the report's timings.
+    let started = std::time::Instant::now();
     for outer in 0..st.max_outer {
         report.outer_iterations = outer + 1;
         let t_setup = std::time::Instant::now();
@@ -1160,13 +1270,29 @@ pub fn optimise_with(
         loop {
             let extra = extra_for(&active_ll, &active_jerk);
             let time_out = |report: &Report| OptimiseError::TimeLimit {
-                limit: st.time_limit,
+                limit: st.time_limit.seconds(),
                 solves: report.solves,
             };
-            let remaining = st.time_limit - report.solve_time;
-            if remaining <= 0.0 {
-                return Err(time_out(&report));
+            // The work budget first: it is the same on every machine.
+            if report.solves >= st.max_solves {
+                return Err(OptimiseError::Budget {
+                    setting: "max_solves",
+                    limit: st.max_solves,
+                    outer_iterations: report.outer_iterations,
+                    solves: report.solves,
+                    problem: last_problem,
+                });
             }
+            let remaining = match st.time_limit {
+                TimeLimit::Off => TimeLimit::Off,
+                TimeLimit::Seconds(limit) => {
+                    let left = limit - started.elapsed().as_secs_f64();
+                    if left <= 0.0 {
+                        return Err(time_out(&report));
+                    }
+                    TimeLimit::Seconds(left)
+                }
+            };
             // The program is strictly convex with smooth constraints: a point that meets the
             // KKT conditions is its minimiser. Tried first (unless `solver = "clarabel"`): the
             // objective's unconstrained minimiser, then an active-set solve; clarabel when
@@ -1411,8 +1537,11 @@ pub fn optimise_with(
             problem: format!("not cleared in {} outer iterations", st.max_outer),
         });
     }
-    Err(OptimiseError::NoConvergence {
-        iterations: st.max_outer,
+    Err(OptimiseError::Budget {
+        setting: "max_outer",
+        limit: st.max_outer,
+        outer_iterations: report.outer_iterations,
+        solves: report.solves,
         problem: last_problem,
     })
 }
@@ -1482,7 +1611,7 @@ mod tests {
             Some(1.0),
             &extra,
             &boxed,
-            1.0,
+            TimeLimit::Off,
         )
         .unwrap();
         assert!(status_ok(status), "{status:?}");
@@ -1571,7 +1700,7 @@ mod tests {
             Some(bound),
             &extra,
             &[],
-            1.0,
+            TimeLimit::Off,
         )
         .unwrap();
         assert!(status_ok(status), "{status:?}");

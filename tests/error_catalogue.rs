@@ -160,6 +160,13 @@ fn setup(id: &str, dir: &Path) -> Vec<String> {
             );
             return plan();
         }
+        "work-budget" => {
+            w(
+                "scenario.toml",
+                &format!("{BASE}\n[optimiser]\nmax_solves = 1\n"),
+            );
+            return plan();
+        }
         "time-limit" => {
             w(
                 "scenario.toml",

@@ -135,25 +135,70 @@ fn scenario_parser_over_the_corpus_and_its_mutations() {
     );
 }
 
+/// The planner over random byte strings. A slow request is bounded by work, not by the clock:
+/// every optimisation stays within its budgets (`max_outer`, `max_solves`), and one that runs
+/// out of them says so with the budget's figures.
 #[test]
 fn planner_over_random_bytes() {
     let mut rng = Rng(2);
     let n = 5000;
-    let mut plans = 0;
+    let (mut plans, mut optimised, mut out_of_budget, mut most_solves) = (0, 0, 0, 0);
     for _i in 0..n {
         let len = rng.below(120);
         let data: Vec<u8> = (0..len).map(|_| rng.next() as u8).collect();
-        let started = std::time::Instant::now();
+        let sc = bodies::request(&mut bodies::Bytes::new(&data));
         if std::env::var_os("PRIMO_FUZZ_TRACE").is_some() {
-            let sc = bodies::request(&mut bodies::Bytes::new(&data));
             eprintln!("request {_i}:\n{}", sc.to_toml());
         }
-        plans += bodies::count_ok(&bodies::planner(&data));
-        let took = started.elapsed().as_secs_f64();
-        if took > 2.0 {
-            let sc = bodies::request(&mut bodies::Bytes::new(&data));
-            panic!("a request took {took:.1} s:\n{}", sc.to_toml());
+        let o = bodies::plan_all(&sc);
+        plans += bodies::count_ok(&o);
+        let (max_outer, max_solves) = (sc.optimiser.max_outer, sc.optimiser.max_solves);
+        match &o.optimised {
+            Some(Ok(p)) => {
+                let r = p
+                    .optimiser
+                    .as_ref()
+                    .expect("an optimised plan has a report");
+                assert!(
+                    r.outer_iterations >= 1
+                        && r.outer_iterations <= max_outer
+                        && r.solves >= 1
+                        && r.solves <= max_solves
+                        && r.direct_solves <= r.solves,
+                    "work beyond the budget ({max_outer} outer, {max_solves} solves): {r:?}\n{}",
+                    sc.to_toml()
+                );
+                optimised += 1;
+                most_solves = most_solves.max(r.solves);
+            }
+            Some(Err(e)) if e.contains("work budget") => {
+                // "... optimiser.max_solves = N (S solves in K outer iterations) ..."
+                let figures: Vec<usize> = e
+                    .split(|c: char| !c.is_ascii_digit())
+                    .filter_map(|w| w.parse().ok())
+                    .collect();
+                let [limit, solves, outer] = figures[..3] else {
+                    panic!("{e}")
+                };
+                if e.contains("optimiser.max_solves") {
+                    assert!(
+                        limit == max_solves && solves == limit && outer <= max_outer,
+                        "{e}"
+                    );
+                } else {
+                    assert!(e.contains("optimiser.max_outer"), "{e}");
+                    assert!(
+                        limit == max_outer && outer == limit && solves <= max_solves,
+                        "{e}"
+                    );
+                }
+                out_of_budget += 1;
+            }
+            _ => {}
         }
     }
+    eprintln!(
+        "{n} requests: {plans} plans, {optimised} optimised (at most {most_solves} solves), {out_of_budget} out of budget"
+    );
     assert!(plans > n / 4, "only {plans} plans from {n} requests");
 }

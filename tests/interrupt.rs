@@ -2,10 +2,20 @@
 //! `primo learn` a library file over an existing file are killed (SIGKILL) at many points from
 //! start-up to the end of their write; after every kill the file holds either its old content,
 //! byte for byte, or the complete new output, never a part.
+//!
+//! The kill points are chosen by what the program has done, not by a clock, so that the
+//! outcome does not depend on the machine's load: the program starts stopped, its temporary
+//! file (`.NAME.PID.tmp`, see `primo::library::write_atomic`) is made a FIFO before it runs, and
+//! the test reads a chosen number of bytes of the output from that FIFO before the kill: the
+//! program is then in the middle of its write, for certain. Further kills come as soon as an
+//! ordinary temporary file appears (somewhere between the write and the rename).
 
+#![cfg(target_os = "linux")]
+
+use std::io::Read;
+use std::os::unix::fs::OpenOptionsExt;
 use std::path::Path;
-use std::process::Command;
-use std::time::Instant;
+use std::process::{Child, Command};
 
 const SCENARIO: &str = r#"dt = 0.002
 
@@ -33,11 +43,73 @@ fn is_complete(bytes: &[u8]) -> bool {
     bytes.ends_with(b"\n") && bytes.iter().filter(|&&b| b == b'\n').count() == LINES
 }
 
-/// Runs `args` (in `dir`, writing `out`) once to learn its duration and complete output, then
-/// kills it at `steps` points spread over its run; after every kill `out` must hold the old
-/// bytes or the complete output, and a run left alone must write the complete output.
-fn kill_loop(dir: &Path, args: &[String], out: &str, steps: usize) {
-    let out = dir.join(out);
+/// `O_NONBLOCK` (Linux): opening the FIFO for reading does not wait for the writer.
+const O_NONBLOCK: i32 = 0o4000;
+
+/// Starts `primo args` in `dir` stopped (a shell stops itself, then becomes primo with the same
+/// process id), so that the test can prepare its temporary file before it runs.
+fn spawn_stopped(dir: &Path, args: &[String]) -> Child {
+    let mut child = Command::new("sh")
+        .arg("-c")
+        .arg("kill -STOP $$; exec \"$0\" \"$@\"")
+        .arg(env!("CARGO_BIN_EXE_primo"))
+        .args(args)
+        .current_dir(dir)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let stat = format!("/proc/{}/stat", child.id());
+    loop {
+        let s = std::fs::read_to_string(&stat).unwrap_or_default();
+        // Field 3, after the parenthesised command name, is the state; T: stopped.
+        if s.rsplit(") ").next().is_some_and(|r| r.starts_with('T')) {
+            return child;
+        }
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the shell exited early"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+}
+
+fn signal(child: &Child, sig: &str) {
+    let ok = Command::new("kill")
+        .args([sig, &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "kill {sig}");
+}
+
+/// The file after a kill: the old bytes or the complete output (it must be a regular file).
+fn assert_old_or_complete(out: &Path, old: &[u8], complete: &[u8], what: &str) -> bool {
+    let meta = std::fs::symlink_metadata(out).unwrap();
+    assert!(
+        meta.file_type().is_file(),
+        "{what}: {} is not a file",
+        out.display()
+    );
+    let now = std::fs::read(out).unwrap();
+    assert!(
+        now == old || now == complete,
+        "{what}: {} has {} bytes, neither the old file nor the whole new one ({} bytes)",
+        out.display(),
+        now.len(),
+        complete.len()
+    );
+    now == old
+}
+
+/// Runs `args` (in `dir`, writing `out`) once to learn its complete output, then kills it:
+/// `steps` times at a chosen point of its write (the first at start-up, the others after
+/// `k / steps` of the output has been written), then `steps / 2` times as soon as its
+/// temporary file appears. After every kill `out` must hold the old bytes or the complete
+/// output (after the kills in the write, the old bytes); a run left alone must write the
+/// complete output.
+fn kill_loop(dir: &Path, args: &[String], out_name: &str, steps: usize) {
+    let out = dir.join(out_name);
     let run = || {
         let mut c = Command::new(env!("CARGO_BIN_EXE_primo"));
         c.args(args)
@@ -46,45 +118,69 @@ fn kill_loop(dir: &Path, args: &[String], out: &str, steps: usize) {
             .stderr(std::process::Stdio::null());
         c
     };
-    // How long a whole run takes here, and what it writes.
-    let t = Instant::now();
     assert!(run().status().unwrap().success(), "{args:?}");
-    let full = t.elapsed();
     let complete = std::fs::read(&out).unwrap();
     let old = b"the old file, which must survive any kill\n".to_vec();
-    let (mut killed, mut old_kept) = (0, 0);
     for k in 0..steps {
         std::fs::write(&out, &old).unwrap();
-        let mut child = run().spawn().unwrap();
-        // Kill points spread over the whole run, and a little beyond it.
-        std::thread::sleep(full.mul_f64(1.2 * k as f64 / steps as f64));
-        let finished = child.try_wait().unwrap().is_some();
+        let mut child = spawn_stopped(dir, args);
+        let tmp = dir.join(format!(".{out_name}.{}.tmp", child.id()));
+        let made = Command::new("mkfifo").arg(&tmp).status().unwrap().success();
+        assert!(made, "mkfifo {}", tmp.display());
+        signal(&child, "-CONT");
+        // Bytes of the output to read before the kill (none: a kill at start-up).
+        let want = k * complete.len() / steps;
+        if want > 0 {
+            let mut fifo = std::fs::OpenOptions::new()
+                .read(true)
+                .custom_flags(O_NONBLOCK)
+                .open(&tmp)
+                .unwrap();
+            let mut got = 0;
+            let mut buf = vec![0u8; 1 << 16];
+            while got < want {
+                match fifo.read(&mut buf[..(want - got).min(1 << 16)]) {
+                    Ok(n) if n > 0 => {
+                        assert_eq!(buf[..n], complete[got..got + n], "{args:?}: the output");
+                        got += n;
+                    }
+                    // No writer yet (0) or nothing written yet (would block).
+                    _ => {
+                        assert!(
+                            child.try_wait().unwrap().is_none(),
+                            "{args:?}: exited before writing {want} bytes"
+                        );
+                        std::thread::sleep(std::time::Duration::from_millis(1));
+                    }
+                }
+            }
+        }
+        // The program cannot have finished: its write goes to the FIFO, which nobody reads
+        // to the end (and a FIFO cannot be synced).
         let _ = child.kill();
         let status = child.wait().unwrap();
-        if !finished && !status.success() {
-            killed += 1;
-        }
-        let now = std::fs::read(&out).unwrap();
-        if now == old {
-            old_kept += 1;
-        } else {
-            assert!(
-                now == complete,
-                "{args:?}: kill {k} after {:?}: {} has {} bytes, neither the old file nor the whole new one ({} bytes)",
-                full.mul_f64(1.2 * k as f64 / steps as f64),
-                out.display(),
-                now.len(),
-                complete.len()
-            );
-        }
+        assert!(!status.success(), "{args:?}: kill {k} did not interrupt");
+        let kept = assert_old_or_complete(&out, &old, &complete, &format!("{args:?}: kill {k}"));
+        assert!(
+            kept,
+            "{args:?}: kill {k} (after {want} bytes) replaced the old file"
+        );
+        let _ = std::fs::remove_file(&tmp);
     }
-    // The kills really interrupted runs (how many kills came after the rename depends on
-    // the machine's load).
-    assert!(
-        killed >= steps / 4,
-        "{args:?}: only {killed} runs were interrupted"
-    );
-    assert!(old_kept > 0, "{args:?}: the old file never survived a kill");
+    // Kills as soon as the ordinary temporary file appears: the write, the sync or the rename
+    // is under way (or over); the file is the old one or the whole new one.
+    for k in 0..steps / 2 {
+        std::fs::write(&out, &old).unwrap();
+        let mut child = run().spawn().unwrap();
+        let tmp = dir.join(format!(".{out_name}.{}.tmp", child.id()));
+        while !tmp.exists() && child.try_wait().unwrap().is_none() {
+            std::thread::yield_now();
+        }
+        let _ = child.kill();
+        child.wait().unwrap();
+        assert_old_or_complete(&out, &old, &complete, &format!("{args:?}: late kill {k}"));
+        let _ = std::fs::remove_file(&tmp);
+    }
     // And a run left alone replaces the old file with the whole new one.
     std::fs::write(&out, &old).unwrap();
     assert!(run().status().unwrap().success());

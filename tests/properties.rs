@@ -7,6 +7,7 @@
 #[path = "../fuzz/bodies.rs"]
 mod bodies;
 
+use primo::optimise::TimeLimit;
 use primo::scenario::{Limits, Obstacle, Scenario, SequenceEntry, StartState};
 use proptest::prelude::*;
 
@@ -89,7 +90,13 @@ fn malformed() -> impl Strategy<Value = Scenario> {
             5 => sc.dt = v,
             6 => sc.vehicle.width = v,
             7 => sc.vehicle.margin = v,
-            8 => sc.optimiser.time_limit = v,
+            // A deadline that validation rejects or that always trips (1 ns or less, below
+            // any optimisation's set-up before its first solve): never one whose effect
+            // depends on the machine's load.
+            8 => {
+                let v = if v > 1e-9 && v <= 3600.0 { 1e-9 } else { v };
+                sc.optimiser.time_limit = TimeLimit::Seconds(v)
+            }
             9 => sc.optimiser.prior = v,
             10 => sc.planner.gate_delay = Some(v),
             _ => {
