@@ -517,12 +517,8 @@ fn no_plan(f: Failure, e: &OptimiseError) -> Failure {
             "blocked",
             f.with("obstacle", json!(obstacle)).with("t", json!(t)),
         ),
-        // The optimiser's budget ran out. The work budget's `OptimiseError::Budget { .. }`
-        // (branch i12-det) joins this arm: `TimeLimit { .. } | Budget { .. } => ("budget", f)`.
-        OptimiseError::TimeLimit { .. } => ("budget", f),
-        OptimiseError::NoConvergence { iterations, .. } => {
-            ("no_convergence", f.with("iterations", json!(iterations)))
-        }
+        // The optimiser's budget ran out: its work budget or the caller's wall-clock deadline.
+        OptimiseError::TimeLimit { .. } | OptimiseError::Budget { .. } => ("budget", f),
         OptimiseError::Join(JoinError::NoConvergence { iterations, .. }) => {
             ("no_convergence", f.with("iterations", json!(iterations)))
         }
