@@ -1,8 +1,9 @@
 //! The independent checker (SPEC.md §3 metrics): judges a trajectory from its output positions
 //! and the start state alone, never from what the planner meant to do. Second-difference
 //! accelerations (the first sample with the start velocity), their longitudinal and lateral
-//! parts, the maxima overall and within 1 s of the joins, and each target's distance to the
-//! polyline through the samples (the paper's Table 2 figures).
+//! parts, the maxima overall and within 1 s of the joins, each target's distance to the
+//! polyline through the samples (the paper's Table 2 figures) and each target's end distance:
+//! from the sample at the end of its primitive (the final target: from the last sample).
 
 use serde::Serialize;
 
@@ -121,12 +122,41 @@ pub struct Metrics {
     pub a_lon_max_join: f64,
     /// Largest `|a_lat|` near the joins, m/s^2.
     pub a_lat_max_join: f64,
-    /// Distance of each target to the polyline through the samples, m.
+    /// Distance of each target to the polyline through the samples, m (SPEC's Δd).
     pub delta_d: Vec<f64>,
+    /// End distance of each target, m: from the sample at the end of its primitive (target
+    /// `k < last`: the sample at the join time `joins[k]`, rounded to the nearest sample; the
+    /// final target: the last sample, the plan's end point).
+    pub end_distance: Vec<f64>,
+}
+
+/// Each target's end distance (see [`Metrics::end_distance`]): target `k` from the sample
+/// nearest the time `joins[k]` (clamped to the samples), the last target (`k = joins.len()`
+/// or beyond) from the last sample.
+pub fn end_distances(p: &[[f64; 2]], h: f64, joins: &[f64], targets: &[[f64; 2]]) -> Vec<f64> {
+    let Some(last) = p.last() else {
+        return vec![f64::NAN; targets.len()];
+    };
+    targets
+        .iter()
+        .enumerate()
+        .map(|(k, q)| {
+            let at = if k + 1 < targets.len() {
+                joins
+                    .get(k)
+                    .map(|&t| &p[((t / h).round().max(0.0) as usize).min(p.len() - 1)])
+                    .unwrap_or(last)
+            } else {
+                last
+            };
+            norm(q[0] - at[0], q[1] - at[1])
+        })
+        .collect()
 }
 
 /// Computes the metrics of positions `p` sampled every `h` from 0 with start velocity `v0`;
-/// `joins` are the start times of every primitive after the first, `targets` the targets.
+/// `joins` are the start times of every primitive after the first (the end times of every
+/// primitive but the last), `targets` the targets.
 pub fn metrics(
     p: &[[f64; 2]],
     h: f64,
@@ -149,6 +179,7 @@ pub fn metrics(
             .iter()
             .map(|&q| distance_to_polyline(q, p))
             .collect(),
+        end_distance: end_distances(p, h, joins, targets),
     };
     for c in 0..acc.t.len() {
         let (t, a) = (acc.t[c], norm(acc.a[c][0], acc.a[c][1]));

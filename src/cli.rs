@@ -970,6 +970,9 @@ fn plan_json(p: &Plan) -> serde_json::Value {
         "a_lon_max": p.metrics.a_lon_max,
         "a_lat_max": p.metrics.a_lat_max,
         "dd": p.metrics.delta_d,
+        "end_distance": p.metrics.end_distance,
+        "target_tolerance": p.target_tolerance,
+        "missed_targets": p.missed_targets(),
         "compliant": p.compliance.as_ref().map(|c| c.compliant),
         "violations": p.compliance.as_ref().map(|c| c.violations.clone()).unwrap_or_default(),
         "iterations": p.iterations,
@@ -1012,16 +1015,20 @@ fn print_plan_summary(p: &Plan, sc: &Scenario, label: &str) {
         p.iterations,
     );
     println!(
-        "  {:>6} {:<20} {:>14}",
-        "target", "primitive", "deviation (m)"
+        "  {:>6} {:<20} {:>14} {:>17}",
+        "target", "primitive", "deviation (m)", "end distance (m)"
     );
     for (k, e) in sc.sequence.iter().enumerate() {
         println!(
-            "  {:>6} {:<20} {:>14.4}",
+            "  {:>6} {:<20} {:>14.4} {:>17.4}",
             k + 1,
             e.primitive,
-            p.metrics.delta_d[k]
+            p.metrics.delta_d[k],
+            p.metrics.end_distance[k]
         );
+    }
+    for m in p.missed_targets() {
+        println!("  target: {m}");
     }
     println!(
         "  a_max {:.3} m/s^2 at {:.1} s; within 1 s of the joins {:.3} m/s^2 (per join: {})",
@@ -1077,6 +1084,7 @@ fn print_plan_summary(p: &Plan, sc: &Scenario, label: &str) {
 
 fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
     let (sc, lib) = load_scenario(cli, &a.scenario)?;
+    sc.warnings().iter().for_each(|w| eprintln!("warning: {w}"));
     if sc.select.is_some() {
         return select_cmd(cli, a, sc, lib);
     }

@@ -160,10 +160,14 @@ pub enum OptimiseError {
         limit: &'static str,
         /// Its value.
         bound: f64,
-        /// The smallest acceleration limit that is feasible, when it was found.
+        /// The smallest value of that limit that is feasible (the other limits as given),
+        /// when it was found, in the limit's unit.
         smallest: Option<f64>,
         /// Where the smallest limit binds, s.
         at: Option<f64>,
+        /// What in the request most likely makes it infeasible ([`crate::scenario::Warning`];
+        /// the planner fills it in from [`crate::scenario::Scenario::warnings`]).
+        likely_causes: Vec<crate::scenario::Warning>,
     },
     /// The solver's time limit (`optimiser.time_limit`) ran out before a plan was found.
     TimeLimit {
@@ -205,15 +209,33 @@ impl fmt::Display for OptimiseError {
                 bound,
                 smallest,
                 at,
+                likely_causes,
             } => {
                 write!(
                     f,
                     "infeasible: no plan of this sequence keeps the {limit} limit {bound}"
                 )?;
+                for w in likely_causes {
+                    write!(f, "; likely cause: {w}")?;
+                }
                 if let (Some(s), Some(t)) = (smallest, at) {
+                    let (name, unit) = match *limit {
+                        "lon" => ("longitudinal acceleration", "m/s^2"),
+                        "lat" => ("lateral acceleration", "m/s^2"),
+                        "jerk" => ("jerk", "m/s^3"),
+                        _ => ("acceleration", "m/s^2"),
+                    };
+                    // Rounded up, so that the value shown is feasible.
+                    let shown = (s * 1e3).ceil() / 1e3;
                     write!(
                         f,
-                        "; the smallest feasible acceleration limit is {s:.3} m/s^2 (binding at t = {t:.1} s): raise the limit or lengthen the durations"
+                        "; {}the smallest feasible {name} limit is {shown:.3} {unit} (binding at t = {t:.1} s): {}",
+                        if likely_causes.is_empty() { "" } else { "as requested, " },
+                        if likely_causes.is_empty() {
+                            "raise the limit or lengthen the durations"
+                        } else {
+                            "fix the request first"
+                        }
                     )?;
                 }
                 Ok(())
@@ -461,7 +483,8 @@ fn objective(
 
 /// One convex program: the objective, the box, and acceleration cones at `samples`
 /// (`||a_c|| <= bound`), or with `bound = None` the smallest common bound `tau` (an extra
-/// variable, minimised) for the infeasibility report.
+/// variable, minimised) for the infeasibility report; `tau` bounds instead the jerk cones or
+/// the rows of `extra` that say so ([`Extra::has_tau`]).
 #[allow(clippy::too_many_arguments)]
 fn solve(
     map: &Affine,
@@ -475,10 +498,11 @@ fn solve(
     time_limit: f64,
 ) -> Result<(Vec<f64>, SolverStatus, f64), OptimiseError> {
     let n = map.n;
-    let nv = if bound.is_some() { n } else { n + 1 };
-    // P (upper triangle), q. Minimising tau (bound = None) keeps a tiny pull towards the
-    // objective so that theta is determined.
-    let w = if bound.is_some() { 2.0 } else { 2e-6 };
+    let tau = bound.is_none() || extra.has_tau();
+    let nv = if tau { n + 1 } else { n };
+    // P (upper triangle), q. Minimising tau keeps a tiny pull towards the objective so that
+    // theta is determined.
+    let w = if tau { 2e-6 } else { 2.0 };
     let (mut pi, mut pj, mut pv) = (vec![], vec![], vec![]);
     let mut q = vec![0.0; nv];
     for (a, qa) in q.iter_mut().enumerate().take(n) {
@@ -492,7 +516,7 @@ fn solve(
         }
         *qa = w * obj.g[a];
     }
-    if bound.is_none() {
+    if tau {
         q[n] = 1.0;
     }
     let p = CscMatrix::new_from_triplets(nv, nv, pi, pj, pv);
@@ -530,13 +554,34 @@ fn solve(
         b.push(*rhs);
         row += 1;
     }
+    for (r, rhs) in &extra.tau_rows {
+        for (col, &v) in r.iter().enumerate() {
+            if v != 0.0 {
+                ai.push(row);
+                aj.push(col);
+                av.push(v);
+            }
+        }
+        ai.push(row);
+        aj.push(n);
+        av.push(-1.0);
+        b.push(*rhs);
+        row += 1;
+    }
     let n_box = row;
     let mut cones: Vec<SupportedConeT<f64>> = vec![SupportedConeT::NonnegativeConeT(n_box)];
     // Jerk cones: ||(a_{c+1} - a_c) / h|| <= bound.
     for &c in &extra.jerk {
         let (a0, gx, gy) = accel_rows(map, v0, dt, c);
         let (a1, hx, hy) = accel_rows(map, v0, dt, c + 1);
-        b.push(extra.jerk_bound);
+        if extra.jerk_tau {
+            ai.push(row);
+            aj.push(n);
+            av.push(-1.0);
+            b.push(0.0);
+        } else {
+            b.push(extra.jerk_bound);
+        }
         row += 1;
         for (g0, g1, z0, z1) in [(&gx, &hx, a0[0], a1[0]), (&gy, &hy, a0[1], a1[1])] {
             for col in 0..n {
@@ -611,6 +656,18 @@ struct Extra {
     jerk: Vec<usize>,
     /// The jerk bound, m/s^3.
     jerk_bound: f64,
+    /// Rows `r . theta - tau <= rhs` of the smallest-limit program ([`solve`] minimises the
+    /// extra variable `tau`).
+    tau_rows: Vec<(Vec<f64>, f64)>,
+    /// The jerk cones' bound is `tau` (the smallest jerk limit), not `jerk_bound`.
+    jerk_tau: bool,
+}
+
+impl Extra {
+    /// Whether the program has the extra variable `tau` (minimised) in these constraints.
+    fn has_tau(&self) -> bool {
+        self.jerk_tau || !self.tau_rows.is_empty()
+    }
 }
 
 /// The longitudinal and lateral rows at sample `c` for the heading `u` (unit vector):
@@ -970,6 +1027,96 @@ fn infeasible_status(s: SolverStatus) -> bool {
     )
 }
 
+/// Margin-scaled limits of one program.
+#[derive(Clone, Copy)]
+struct Bounds {
+    accel: f64,
+    lon: Option<f64>,
+    lat: Option<f64>,
+    jerk: Option<f64>,
+}
+
+/// The smallest value of the limit `free` (`accel`, `lon`, `lat` or `jerk`) for which the
+/// program at these angles and headings `heads` is feasible, over every judged sample, with the
+/// other limits of `b` (margin-scaled) and the collision rows `planes`, and the time where it
+/// binds: one program that minimises the limit as a variable `tau`. The value is the limit a
+/// scenario states (`tau / margin`, so the planner aims at `tau`). None: infeasible whatever
+/// its value, or the solver failed.
+#[allow(clippy::too_many_arguments)]
+fn smallest_limit(
+    map: &Affine,
+    obj: &Objective,
+    start: &Start,
+    dt: f64,
+    heads: &[[f64; 2]],
+    planes: &[(Vec<f64>, f64)],
+    b: Bounds,
+    free: &'static str,
+    st: &OptimiseSettings,
+) -> Result<Option<(f64, f64)>, OptimiseError> {
+    let v0 = start.vel;
+    let judged = map.t.len() - 1;
+    let all: Vec<usize> = (0..judged).collect();
+    let (lon, lat) = match free {
+        "lon" => (None, b.lat),
+        "lat" => (b.lon, None),
+        _ => (b.lon, b.lat),
+    };
+    let linear: Vec<(Vec<f64>, f64)> = all
+        .iter()
+        .flat_map(|&c| lon_lat_rows(map, v0, dt, c, heads[c], lon, lat))
+        .chain(planes.iter().cloned())
+        .collect();
+    // `|d . a_c| <= tau` as rows `r . theta - tau <= rhs`: the rows of a zero bound.
+    let tau_rows: Vec<(Vec<f64>, f64)> = match free {
+        "lon" => all
+            .iter()
+            .flat_map(|&c| lon_lat_rows(map, v0, dt, c, heads[c], Some(0.0), None))
+            .collect(),
+        "lat" => all
+            .iter()
+            .flat_map(|&c| lon_lat_rows(map, v0, dt, c, heads[c], None, Some(0.0)))
+            .collect(),
+        _ => vec![],
+    };
+    let jerk_on = free == "jerk" || b.jerk.is_some();
+    let extra = Extra {
+        linear,
+        jerk: if jerk_on {
+            (0..judged.saturating_sub(1)).collect()
+        } else {
+            vec![]
+        },
+        jerk_bound: b.jerk.unwrap_or(f64::INFINITY),
+        tau_rows,
+        jerk_tau: free == "jerk",
+    };
+    let cols: Vec<usize> = (0..map.n).collect();
+    let accel = (free != "accel").then_some(b.accel);
+    let (y, status, _) = solve(map, obj, v0, dt, &all, accel, &extra, &cols, st.time_limit)?;
+    if !status_ok(status) {
+        return Ok(None);
+    }
+    // The free limit's largest value at the solution, and where.
+    let acc = crate::check::accelerations(&map.positions(&y[..map.n]), dt, v0).a;
+    let value = |c: usize| -> f64 {
+        let a = acc[c];
+        let u = heads[c];
+        match free {
+            "lon" => (u[0] * a[0] + u[1] * a[1]).abs(),
+            "lat" => (-u[1] * a[0] + u[0] * a[1]).abs(),
+            "jerk" if c + 1 < acc.len() => norm(acc[c + 1][0] - a[0], acc[c + 1][1] - a[1]) / dt,
+            "jerk" => 0.0,
+            _ => norm(a[0], a[1]),
+        }
+    };
+    let (c, v) = (0..acc.len().min(judged))
+        .map(|c| (c, value(c)))
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap_or((0, 0.0));
+    Ok(Some((v.max(y[map.n]) / st.margin, c as f64 * dt)))
+}
+
 /// Optimises a sequence under the acceleration limit of `limits` (SPEC.md §4). `joined` is the
 /// unoptimised proposed joining (its angles start the outer loop); `targets` are the targets.
 #[allow(clippy::too_many_arguments)]
@@ -1119,6 +1266,7 @@ pub fn optimise_with(
                 .collect(),
             jerk: jk.to_vec(),
             jerk_bound: jerk.unwrap_or(f64::INFINITY),
+            ..Extra::default()
         };
         // Samples near or over the longitudinal, lateral and jerk limits.
         let lon_lat_jerk = |theta: &[f64]| -> (Vec<usize>, Vec<usize>) {
@@ -1220,6 +1368,27 @@ pub fn optimise_with(
                     });
                 }
             }
+            // The smallest feasible value of one limit at these angles and headings, over
+            // every judged sample, with the others as given (`others`) or off.
+            let smallest = |free: &'static str, others: bool| {
+                let given = |v: Option<f64>| v.filter(|_| others);
+                smallest_limit(
+                    &map,
+                    &obj,
+                    start,
+                    dt,
+                    &heads,
+                    &extra_for(&[], &[]).linear,
+                    Bounds {
+                        accel: bound,
+                        lon: given(lon),
+                        lat: given(lat),
+                        jerk: given(jerk),
+                    },
+                    free,
+                    st,
+                )
+            };
             if infeasible_status(status) && !(active_ll.is_empty() && active_jerk.is_empty()) {
                 // Which limit makes it infeasible: the acceleration cones alone, or with one
                 // of the other limits.
@@ -1243,53 +1412,49 @@ pub fn optimise_with(
                         jerk_bound: jerk.unwrap_or(f64::INFINITY),
                         ..Extra::default()
                     };
-                    let (limit, value) = if !active_jerk.is_empty() && alone(&jerk_only)? {
-                        ("jerk", limits.jerk)
-                    } else if lat.is_some() && limits.lon.is_none() {
-                        ("lat", limits.lat)
+                    // The smallest feasible value of the limit that is the cause, every other
+                    // limit as given.
+                    let (limit, value, found) = if !active_jerk.is_empty() && alone(&jerk_only)? {
+                        ("jerk", limits.jerk, smallest("jerk", true)?)
+                    } else if limits.lat.is_some() && limits.lon.is_none() {
+                        ("lat", limits.lat, smallest("lat", true)?)
                     } else if limits.lat.is_none() {
-                        ("lon", limits.lon)
+                        ("lon", limits.lon, smallest("lon", true)?)
                     } else {
-                        ("lon/lat", limits.lat)
+                        // Both: the one that needs the smaller raise, relative to its value.
+                        let by_lon = smallest("lon", true)?;
+                        let by_lat = smallest("lat", true)?;
+                        let rel = |f: Option<(f64, f64)>, v: Option<f64>| {
+                            f.zip(v).map_or(f64::INFINITY, |(f, v)| f.0 / v)
+                        };
+                        if rel(by_lon, limits.lon) <= rel(by_lat, limits.lat) {
+                            ("lon", limits.lon, by_lon)
+                        } else {
+                            ("lat", limits.lat, by_lat)
+                        }
                     };
                     return Err(OptimiseError::Infeasible {
                         limit,
                         bound: value.unwrap_or(f64::NAN),
-                        smallest: None,
-                        at: None,
+                        smallest: found.map(|f| f.0),
+                        at: found.map(|f| f.1),
+                        likely_causes: vec![],
                     });
                 }
             }
             if infeasible_status(status) {
-                // The smallest feasible limit, at these angles, over every sample.
-                let all: Vec<usize> = (0..map.t.len() - 1).collect();
-                let (y, s2, _) = solve(
-                    &map,
-                    &obj,
-                    start.vel,
-                    dt,
-                    &all,
-                    None,
-                    &Extra::default(),
-                    &all_cols,
-                    st.time_limit,
-                )?;
-                let (smallest, at) = if status_ok(s2) {
-                    let norms = accel_norms(&map, &y[..map.n], start.vel, dt);
-                    let (c, &a) = norms
-                        .iter()
-                        .enumerate()
-                        .max_by(|a, b| a.1.total_cmp(b.1))
-                        .unwrap_or((0, &0.0));
-                    (Some(a.max(y[map.n]) / st.margin), Some(c as f64 * dt))
-                } else {
-                    (None, None)
+                // The smallest feasible acceleration limit with the other limits as given;
+                // when they are infeasible whatever it is, without them.
+                let found = match smallest("accel", true)? {
+                    Some(f) => Some(f),
+                    None => smallest("accel", false)?,
                 };
                 return Err(OptimiseError::Infeasible {
                     limit: "accel",
                     bound: limits.accel,
-                    smallest,
-                    at,
+                    smallest: found.map(|f| f.0),
+                    at: found.map(|f| f.1),
+                    likely_causes: vec![],
                 });
             }
             if !status_ok(status) {

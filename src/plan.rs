@@ -242,6 +242,9 @@ pub struct Plan {
     pub optimiser: Option<crate::optimise::Report>,
     /// The first contact with an obstacle (None: collision-free, or no obstacles).
     pub collision: Option<crate::collision::Hit>,
+    /// How far the plan's end point may be from the final target, m (the request's
+    /// `[planner] target_tolerance`; [`Plan::missed_targets`]).
+    pub target_tolerance: f64,
     /// What a re-plan of this plan's request reuses ([`crate::planner::Planner::replan`]);
     /// plans of the planner carry it.
     #[serde(skip)]
@@ -266,6 +269,71 @@ impl Plan {
     /// Positions as points.
     pub fn points(&self) -> Vec<[f64; 2]> {
         self.samples.iter().map(|s| [s.x, s.y]).collect()
+    }
+
+    /// The targets the plan misses: the final target when the plan's end point is farther
+    /// from it than [`Plan::target_tolerance`] (the checker's [`Metrics::end_distance`]). A
+    /// plan with a miss is not a success. Intermediate targets do not count (docs/scenario.md,
+    /// "Target verdicts": the joining blends through them, so their end distances are
+    /// reported, not judged).
+    pub fn missed_targets(&self) -> Vec<TargetMiss> {
+        let Some(k) = self.targets.len().checked_sub(1) else {
+            return vec![];
+        };
+        let d = self
+            .metrics
+            .end_distance
+            .get(k)
+            .copied()
+            .unwrap_or(f64::NAN);
+        // NaN (no samples) is a miss, never a silent pass.
+        if d <= self.target_tolerance {
+            return vec![];
+        }
+        let end = self
+            .samples
+            .last()
+            .map(|s| [s.x, s.y])
+            .unwrap_or([f64::NAN; 2]);
+        vec![TargetMiss {
+            index: k,
+            target: self.targets[k],
+            end,
+            distance: d,
+            tolerance: self.target_tolerance,
+        }]
+    }
+}
+
+/// A target a plan misses by more than its tolerance ([`Plan::missed_targets`]).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TargetMiss {
+    /// The sequence entry whose target it is (0-based).
+    pub index: usize,
+    /// The target, scenario frame, m.
+    pub target: [f64; 2],
+    /// Where the plan is at the end of that entry's primitive (the final target: the plan's
+    /// end point), m.
+    pub end: [f64; 2],
+    /// Their distance, m.
+    pub distance: f64,
+    /// The tolerance, m (`[planner] target_tolerance`).
+    pub tolerance: f64,
+}
+
+impl fmt::Display for TargetMiss {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "the plan misses its final target sequence[{}].target = [{}, {}] by {:.3} m (it ends at ({:.3}, {:.3})), more than planner.target_tolerance = {} m",
+            self.index,
+            self.target[0],
+            self.target[1],
+            self.distance,
+            self.end[0],
+            self.end[1],
+            self.tolerance
+        )
     }
 }
 
@@ -424,7 +492,18 @@ fn finish(sc: &Scenario, r: &Resolved, joined: &Joined, mode: JoinMode) -> Plan 
 fn finish_kinematics(sc: &Scenario, r: &Resolved, joined: &Joined, mode: JoinMode) -> Plan {
     let pts = joined.points();
     let targets: Vec<[f64; 2]> = sc.sequence.iter().map(|e| e.target).collect();
-    let metrics = check::metrics(&pts, sc.dt, r.start.vel, &joined.t0[1..], &targets);
+    // The join times from the durations used (the rounded ones), not from the joining: the
+    // checker reads only the output positions, the start state and the request.
+    let joins: Vec<f64> = r
+        .entries
+        .iter()
+        .scan(0.0, |t, e| {
+            *t += e.duration;
+            Some(*t)
+        })
+        .take(r.entries.len().saturating_sub(1))
+        .collect();
+    let metrics = check::metrics(&pts, sc.dt, r.start.vel, &joins, &targets);
     let compliance = sc
         .limits
         .as_ref()
@@ -442,6 +521,7 @@ fn finish_kinematics(sc: &Scenario, r: &Resolved, joined: &Joined, mode: JoinMod
         rounded: r.rounded.clone(),
         optimiser: None,
         collision: None,
+        target_tolerance: sc.planner.target_tolerance,
         memory: None,
     }
 }
@@ -604,7 +684,7 @@ pub(crate) fn plan_with(
         &sc.optimiser,
         (!r.world.is_empty()).then_some(&r.world),
     )
-    .map_err(PlanError::Optimise)?;
+    .map_err(|e| PlanError::Optimise(with_likely_causes(e, sc)))?;
     // The optimiser returns only an output whose exact poses touch no obstacle (it checked
     // these very samples), so the collision verdict is not computed twice.
     let mut plan = finish_kinematics(sc, &r, &opt.joined, JoinMode::Optimised);
@@ -618,6 +698,134 @@ pub(crate) fn plan_with(
     Ok((plan, unopt))
 }
 
+/// An infeasibility error with the request's warnings as its likely causes (an implausible
+/// speed, not the limit, is what a person should fix first).
+fn with_likely_causes(
+    e: crate::optimise::OptimiseError,
+    sc: &Scenario,
+) -> crate::optimise::OptimiseError {
+    match e {
+        crate::optimise::OptimiseError::Infeasible {
+            limit,
+            bound,
+            smallest,
+            at,
+            ..
+        } => crate::optimise::OptimiseError::Infeasible {
+            limit,
+            bound,
+            smallest,
+            at,
+            likely_causes: sc
+                .warnings()
+                .into_iter()
+                .filter(|w| w.is_mistake())
+                .collect(),
+        },
+        e => e,
+    }
+}
+
+/// The most re-plans [`verified`] makes while it looks for a feasible value.
+const VERIFY_ROUNDS: usize = 8;
+
+/// The most re-plans [`verified`] makes to narrow the value down from above.
+const NARROW_ROUNDS: usize = 6;
+
+/// The value shown for a smallest feasible limit: rounded up to 3 decimals.
+fn shown(v: f64) -> f64 {
+    (v * 1e3).ceil() / 1e3
+}
+
+/// An infeasibility error whose smallest feasible value is verified by the planner itself. The
+/// value of the one program at the angles where the optimiser stopped ([`crate::optimise`]) can
+/// be a little low: at another linearisation the plan binds elsewhere, and near the boundary of
+/// a longitudinal or lateral limit the outer loop may not settle. So the request is planned
+/// with the limit at the value shown; while that fails, at the failing error's own smallest
+/// value or 1 % higher (at most [`VERIFY_ROUNDS`] times); once a plan passes the checker, the
+/// gap to the last failing value is halved [`NARROW_ROUNDS`] times (to 0.1 %). The value
+/// returned is the smallest with which the planner returned a compliant plan (when none did,
+/// the last one tried).
+fn verified(e: PlanError, sc: &Scenario, lib: &Library) -> PlanError {
+    use crate::optimise::OptimiseError::Infeasible;
+    let PlanError::Optimise(Infeasible {
+        limit,
+        bound,
+        smallest: Some(first),
+        at: Some(mut t),
+        likely_causes,
+    }) = e
+    else {
+        return e;
+    };
+    let fresh = |e: &[Entry], h: f64, js: &JoinSettings| {
+        sequence::Basis::new(e, h, js, &Integrator::default()).map(std::sync::Arc::new)
+    };
+    // Ok(()) when the request with the limit at `v` plans and passes the checker, else the
+    // next value to try.
+    let trial = |v: f64| -> Result<(), Option<(f64, f64)>> {
+        let mut trial = sc.clone();
+        let l = trial.limits.as_mut().ok_or(None)?;
+        match limit {
+            "accel" => l.accel = v,
+            "lon" => l.lon = Some(v),
+            "lat" => l.lat = Some(v),
+            "jerk" => l.jerk = Some(v),
+            _ => return Err(None),
+        }
+        match plan_with(&trial, lib, &fresh, None, false, false, None) {
+            Ok((p, _)) if p.compliance.as_ref().is_some_and(|c| c.compliant) => Ok(()),
+            Err(PlanError::Optimise(Infeasible {
+                limit: l2,
+                smallest: Some(s2),
+                at: Some(t2),
+                ..
+            })) if l2 == limit => Err(Some((s2.max(v * 1.01), t2))),
+            _ => Err(Some((v * 1.01, f64::NAN))),
+        }
+    };
+    // The program's value is nearly a lower bound: the search starts just below it.
+    let mut lo = bound.max(0.98 * first);
+    let mut s = shown(first);
+    let mut hi = None;
+    for _ in 0..VERIFY_ROUNDS {
+        match trial(s) {
+            Ok(()) => {
+                hi = Some(s);
+                break;
+            }
+            Err(Some((next, t2))) => {
+                lo = s;
+                if t2.is_finite() {
+                    t = t2;
+                }
+                s = shown(next);
+            }
+            Err(None) => break,
+        }
+    }
+    if let Some(mut h) = hi {
+        for _ in 0..NARROW_ROUNDS {
+            let mid = shown((lo + h) / 2.0);
+            if mid >= h || h - lo <= 1e-3 * h {
+                break;
+            }
+            match trial(mid) {
+                Ok(()) => h = mid,
+                Err(_) => lo = mid,
+            }
+        }
+        s = h;
+    }
+    PlanError::Optimise(Infeasible {
+        limit,
+        bound,
+        smallest: Some(s),
+        at: Some(t),
+        likely_causes,
+    })
+}
+
 /// Plans a scenario with the optimiser: returns the optimised plan, which the independent
 /// checker has passed, and the unoptimised proposed joining it started from.
 pub fn plan_optimised(sc: &Scenario, lib: &Library) -> Result<(Plan, Plan), PlanError> {
@@ -629,7 +837,8 @@ pub fn plan_optimised(sc: &Scenario, lib: &Library) -> Result<(Plan, Plan), Plan
     let fresh = |e: &[Entry], h: f64, js: &JoinSettings| {
         sequence::Basis::new(e, h, js, &Integrator::default()).map(std::sync::Arc::new)
     };
-    let (mut plan, unopt) = plan_with(sc, lib, &fresh, None, true, false, None)?;
+    let (mut plan, unopt) =
+        plan_with(sc, lib, &fresh, None, true, false, None).map_err(|e| verified(e, sc, lib))?;
     plan.memory = None;
     let unopt = unopt.ok_or(PlanError::NoLimits)?;
     Ok((plan, unopt))

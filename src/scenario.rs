@@ -310,8 +310,19 @@ pub struct Limits {
     pub jerk: Option<f64>,
 }
 
+/// The default of [`PlannerSettings::target_tolerance`], m.
+pub const DEFAULT_TARGET_TOLERANCE: f64 = 1.0;
+
+fn default_target_tolerance() -> f64 {
+    DEFAULT_TARGET_TOLERANCE
+}
+
+fn is_default_target_tolerance(v: &f64) -> bool {
+    *v == DEFAULT_TARGET_TOLERANCE
+}
+
 /// Planner settings.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlannerSettings {
     /// Kernel-width variant of the joined sequence: `squared` (SPEC) or `paper` (eq. 15).
@@ -320,6 +331,24 @@ pub struct PlannerSettings {
     /// Gate delay of the joined gate, samples (default: the last primitive's `m`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gate_delay: Option<f64>,
+    /// How far the plan's end point may be from the final target, m (default 1): a plan that
+    /// misses it by more is not a success ([`crate::plan::Plan::missed_targets`]).
+    #[serde(
+        default = "default_target_tolerance",
+        skip_serializing_if = "is_default_target_tolerance"
+    )]
+    pub target_tolerance: f64,
+}
+
+impl Default for PlannerSettings {
+    /// The squared kernel width, the last primitive's gate delay, a 1 m target tolerance.
+    fn default() -> Self {
+        PlannerSettings {
+            kernel_width: KernelWidth::default(),
+            gate_delay: None,
+            target_tolerance: DEFAULT_TARGET_TOLERANCE,
+        }
+    }
 }
 
 /// Which side of a road boundary is free, seen along the polyline.
@@ -763,6 +792,11 @@ impl Scenario {
                 });
             }
         }
+        positive(
+            vec![N("planner"), N("target_tolerance")],
+            self.planner.target_tolerance,
+            "a distance in metres",
+        )?;
         self.optimiser
             .validate()
             .map_err(|(key, problem)| Invalid {
@@ -1081,4 +1115,266 @@ fn validate_obstacle(i: usize, o: &Obstacle) -> Result<(), Invalid> {
         &format!("obstacle {id:?}"),
     )?;
     Ok(())
+}
+
+/// The acceleration a request without `[limits]` is judged with by [`Scenario::warnings`]
+/// (1 g, m/s^2: about what tyres on a dry road give; no road vehicle's plan exceeds it).
+pub const REACH_ACCEL: f64 = 9.81;
+
+/// How much faster than the first primitive's mean speed (chord over duration) the start speed
+/// may be before [`Scenario::warnings`] calls it implausible: a factor ...
+pub const SPEED_FACTOR: f64 = 2.0;
+
+/// ... plus this margin, m/s (so that slow manoeuvres with short first segments do not warn).
+pub const SPEED_SLACK: f64 = 5.0;
+
+/// The largest turn between consecutive target segments, degrees, before
+/// [`Scenario::warnings`] calls a later target behind where its primitive starts (two
+/// consecutive 90 degree turns turn their chords by 90 degrees).
+pub const BEHIND_TURN_DEG: f64 = 135.0;
+
+/// A request a person most likely got wrong ([`Scenario::warnings`]): planning goes on, but
+/// the plan is unlikely to be what was meant.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Warning {
+    /// The start heading is outside [-2π, 2π] rad: likely degrees.
+    Heading {
+        /// The heading as given.
+        heading: f64,
+    },
+    /// The start speed is implausible for the first primitive's distance and duration: more
+    /// than [`SPEED_FACTOR`] times its mean speed plus [`SPEED_SLACK`] (likely km/h).
+    Speed {
+        /// The start speed, m/s.
+        speed: f64,
+        /// The first target's distance from the start, m.
+        distance: f64,
+        /// The first primitive's duration (as used), s.
+        duration: f64,
+    },
+    /// A target is behind where its primitive starts: the first target behind the start
+    /// (negative along the start heading), a later one turned more than [`BEHIND_TURN_DEG`]
+    /// from the previous target segment.
+    Behind {
+        /// The sequence entry (0-based).
+        entry: usize,
+        /// The target, m.
+        target: [f64; 2],
+        /// The angle between the direction of travel there and the segment to the target,
+        /// degrees.
+        angle_deg: f64,
+    },
+    /// A target is beyond what the start speed and the acceleration limit can reach by the
+    /// end of its primitive: every trajectory with `|a| <= accel` is at time `t` within
+    /// `accel t^2 / 2` of where coasting takes it, `start + speed t (cos, sin)(heading)`.
+    OutOfReach {
+        /// The sequence entry (0-based).
+        entry: usize,
+        /// The target, m.
+        target: [f64; 2],
+        /// The end time of its primitive (durations as used), s.
+        t: f64,
+        /// The acceleration judged with, m/s^2 (`[limits] accel`, else [`REACH_ACCEL`]).
+        accel: f64,
+        /// Whether `accel` is the scenario's limit (else 1 g).
+        limited: bool,
+        /// Where coasting takes the vehicle by `t`, m.
+        coast: [f64; 2],
+        /// The target's distance from there, m.
+        distance: f64,
+        /// The most the acceleration can move the vehicle from there by `t`, m.
+        reach: f64,
+    },
+    /// A duration shorter than the output interval: it is planned as one interval.
+    ShortDuration {
+        /// The sequence entry (0-based).
+        entry: usize,
+        /// As given, s.
+        given: f64,
+        /// As used, s.
+        used: f64,
+        /// The output interval, s.
+        dt: f64,
+    },
+}
+
+impl fmt::Display for Warning {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Warning::Heading { heading } => write!(
+                f,
+                "start.heading = {heading} is outside [-2π, 2π] rad: if it is in degrees, {heading}° is {:.4} rad",
+                heading.to_radians()
+            ),
+            Warning::Speed {
+                speed,
+                distance,
+                duration,
+            } => write!(
+                f,
+                "start.speed = {speed} m/s is implausible for the first primitive ({distance:.1} m in {duration} s, a mean {:.2} m/s): if it is in km/h, it is {:.2} m/s",
+                distance / duration,
+                speed / 3.6
+            ),
+            Warning::Behind {
+                entry,
+                target,
+                angle_deg,
+            } => write!(
+                f,
+                "sequence[{entry}].target = [{}, {}] is behind where its primitive starts ({angle_deg:.0}° from {}): check its coordinates and the start heading",
+                target[0],
+                target[1],
+                if *entry == 0 {
+                    "the start heading"
+                } else {
+                    "the previous target segment"
+                }
+            ),
+            Warning::OutOfReach {
+                entry,
+                target,
+                t,
+                accel,
+                limited,
+                coast,
+                distance,
+                reach,
+            } => write!(
+                f,
+                "sequence[{entry}].target = [{}, {}] is out of reach by t = {} s: from the start speed, with |a| <= {accel} m/s^2 ({}), the vehicle is then within {reach:.1} m of ({:.1}, {:.1}), the target {distance:.1} m from there: lengthen the durations or move the target",
+                target[0],
+                target[1],
+                tidy(*t),
+                if *limited { "the limit" } else { "1 g; no [limits]" },
+                coast[0],
+                coast[1]
+            ),
+            Warning::ShortDuration {
+                entry,
+                given,
+                used,
+                dt,
+            } => write!(
+                f,
+                "sequence[{entry}].duration = {given} s is shorter than the output interval dt = {dt} s: it is planned as {} s",
+                tidy(*used)
+            ),
+        }
+    }
+}
+
+/// A sum of rounded durations without its last-digit noise (11.399999999999999 as 11.4).
+fn tidy(v: f64) -> f64 {
+    (v * 1e9).round() / 1e9
+}
+
+impl Warning {
+    /// Whether it is a mistake in the request rather than a consequence of its limits (an
+    /// unreachable target is what a low limit means too): the likely causes an infeasibility
+    /// error names.
+    pub fn is_mistake(&self) -> bool {
+        !matches!(self, Warning::OutOfReach { .. })
+    }
+}
+
+impl Scenario {
+    /// Requests a person most likely got wrong, in order: a start heading outside [-2π, 2π]
+    /// (degrees), a start speed implausible for the first primitive (km/h), a target behind
+    /// where its primitive starts, a target out of reach by the end of its primitive, a
+    /// duration shorter than the output interval. A warning that follows from an earlier one
+    /// is left out: with a wrong heading no target is judged by direction; with an
+    /// implausible speed none by reach; a target behind is not also out of reach.
+    /// Thresholds and why: docs/scenario.md, "Warnings". Judges a valid scenario (planning
+    /// validates first).
+    pub fn warnings(&self) -> Vec<Warning> {
+        let mut out = vec![];
+        let s = &self.start;
+        let heading_ok = s.heading.abs() <= 2.0 * std::f64::consts::PI;
+        if !heading_ok {
+            out.push(Warning::Heading { heading: s.heading });
+        }
+        let used: Vec<f64> = self
+            .sequence
+            .iter()
+            .map(|e| crate::sequence::round_duration(e.duration, self.dt))
+            .collect();
+        let mut speed_ok = true;
+        if let (Some(e), Some(&d0)) = (self.sequence.first(), used.first()) {
+            let distance = (e.target[0] - s.x).hypot(e.target[1] - s.y);
+            if d0 > 0.0 && s.speed > SPEED_FACTOR * distance / d0 + SPEED_SLACK {
+                speed_ok = false;
+                out.push(Warning::Speed {
+                    speed: s.speed,
+                    distance,
+                    duration: d0,
+                });
+            }
+        }
+        if heading_ok {
+            let u = [s.heading.cos(), s.heading.sin()];
+            let (accel, limited) = match &self.limits {
+                Some(l) => (l.accel, true),
+                None => (REACH_ACCEL, false),
+            };
+            let mut t = 0.0;
+            let mut from = [s.x, s.y];
+            let mut dir = u;
+            for (k, e) in self.sequence.iter().enumerate() {
+                t += used[k];
+                let seg = [e.target[0] - from[0], e.target[1] - from[1]];
+                let len = seg[0].hypot(seg[1]);
+                let cos = if len > 0.0 {
+                    ((seg[0] * dir[0] + seg[1] * dir[1]) / len).clamp(-1.0, 1.0)
+                } else {
+                    1.0
+                };
+                let angle_deg = cos.acos().to_degrees();
+                let behind = if k == 0 {
+                    cos < 0.0
+                } else {
+                    angle_deg > BEHIND_TURN_DEG
+                };
+                if behind {
+                    out.push(Warning::Behind {
+                        entry: k,
+                        target: e.target,
+                        angle_deg,
+                    });
+                } else if speed_ok {
+                    let coast = [s.x + s.speed * t * u[0], s.y + s.speed * t * u[1]];
+                    let distance = (e.target[0] - coast[0]).hypot(e.target[1] - coast[1]);
+                    let reach = accel * t * t / 2.0;
+                    if distance > reach + self.planner.target_tolerance {
+                        out.push(Warning::OutOfReach {
+                            entry: k,
+                            target: e.target,
+                            t,
+                            accel,
+                            limited,
+                            coast,
+                            distance,
+                            reach,
+                        });
+                    }
+                }
+                if len > 0.0 {
+                    dir = [seg[0] / len, seg[1] / len];
+                }
+                from = e.target;
+            }
+        }
+        for (k, e) in self.sequence.iter().enumerate() {
+            if e.duration < self.dt {
+                out.push(Warning::ShortDuration {
+                    entry: k,
+                    given: e.duration,
+                    used: used[k],
+                    dt: self.dt,
+                });
+            }
+        }
+        out
+    }
 }
