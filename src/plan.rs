@@ -741,11 +741,12 @@ fn shown(v: f64) -> f64 {
 /// value of the one program at the angles where the optimiser stopped ([`crate::optimise`]) can
 /// be a little low: at another linearisation the plan binds elsewhere, and near the boundary of
 /// a longitudinal or lateral limit the outer loop may not settle. So the request is planned
-/// with the limit at the value shown; while that fails, at the failing error's own smallest
-/// value or 1 % higher (at most [`VERIFY_ROUNDS`] times); once a plan passes the checker, the
-/// gap to the last failing value is halved [`NARROW_ROUNDS`] times (to 0.1 %). The value
-/// returned is the smallest with which the planner returned a compliant plan (when none did,
-/// the last one tried).
+/// with the limit at the value shown (usually it plans: one extra plan); while that fails, at
+/// the failing error's own smallest value or 1 % higher (2 % when the optimiser did not settle;
+/// at most [`VERIFY_ROUNDS`] times), and
+/// then the gap between the last failing and the passing value is halved, at most
+/// [`NARROW_ROUNDS`] times, to 0.25 %. The value returned is the smallest with which the
+/// planner returned a compliant plan (when none did, the last one tried).
 fn verified(e: PlanError, sc: &Scenario, lib: &Library) -> PlanError {
     use crate::optimise::OptimiseError::Infeasible;
     let PlanError::Optimise(Infeasible {
@@ -758,8 +759,15 @@ fn verified(e: PlanError, sc: &Scenario, lib: &Library) -> PlanError {
     else {
         return e;
     };
+    // Every trial has the request's types and durations: one basis serves them all.
+    let cache: std::cell::RefCell<Option<std::sync::Arc<sequence::Basis>>> = Default::default();
     let fresh = |e: &[Entry], h: f64, js: &JoinSettings| {
-        sequence::Basis::new(e, h, js, &Integrator::default()).map(std::sync::Arc::new)
+        if let Some(b) = cache.borrow().as_ref() {
+            return Ok(b.clone());
+        }
+        let b = std::sync::Arc::new(sequence::Basis::new(e, h, js, &Integrator::default())?);
+        *cache.borrow_mut() = Some(b.clone());
+        Ok(b)
     };
     // Ok(()) when the request with the limit at `v` plans and passes the checker, else the
     // next value to try.
@@ -773,6 +781,8 @@ fn verified(e: PlanError, sc: &Scenario, lib: &Library) -> PlanError {
             "jerk" => l.jerk = Some(v),
             _ => return Err(None),
         }
+        // As the request itself is planned (not `quick`: the first compliant output of the
+        // outer loop is not always where it ends).
         match plan_with(&trial, lib, &fresh, None, false, false, None) {
             Ok((p, _)) if p.compliance.as_ref().is_some_and(|c| c.compliant) => Ok(()),
             Err(PlanError::Optimise(Infeasible {
@@ -781,13 +791,13 @@ fn verified(e: PlanError, sc: &Scenario, lib: &Library) -> PlanError {
                 at: Some(t2),
                 ..
             })) if l2 == limit => Err(Some((s2.max(v * 1.01), t2))),
-            _ => Err(Some((v * 1.01, f64::NAN))),
+            _ => Err(Some((v * 1.02, f64::NAN))),
         }
     };
-    // The program's value is nearly a lower bound: the search starts just below it.
-    let mut lo = bound.max(0.98 * first);
+    let mut lo = bound;
     let mut s = shown(first);
     let mut hi = None;
+    let mut raised = false;
     for _ in 0..VERIFY_ROUNDS {
         match trial(s) {
             Ok(()) => {
@@ -796,6 +806,7 @@ fn verified(e: PlanError, sc: &Scenario, lib: &Library) -> PlanError {
             }
             Err(Some((next, t2))) => {
                 lo = s;
+                raised = true;
                 if t2.is_finite() {
                     t = t2;
                 }
@@ -804,10 +815,10 @@ fn verified(e: PlanError, sc: &Scenario, lib: &Library) -> PlanError {
             Err(None) => break,
         }
     }
-    if let Some(mut h) = hi {
+    if let Some(mut h) = hi.filter(|_| raised) {
         for _ in 0..NARROW_ROUNDS {
             let mid = shown((lo + h) / 2.0);
-            if mid >= h || h - lo <= 1e-3 * h {
+            if mid >= h || h - lo <= 2.5e-3 * h {
                 break;
             }
             match trial(mid) {
