@@ -729,6 +729,9 @@ fn with_likely_causes(
 /// The most re-plans [`verified`] makes while it looks for a feasible value.
 const VERIFY_ROUNDS: usize = 8;
 
+/// The most re-plans [`verified`] makes that do not settle before it gives up.
+const MAX_UNSETTLED: usize = 3;
+
 /// The most re-plans [`verified`] makes to narrow the value down from above.
 const NARROW_ROUNDS: usize = 6;
 
@@ -743,7 +746,7 @@ fn shown(v: f64) -> f64 {
 /// a longitudinal or lateral limit the outer loop may not settle. So the request is planned
 /// with the limit at the value shown (usually it plans: one extra plan); while that fails, at
 /// the failing error's own smallest value or 1 % higher (2 % when the optimiser did not settle;
-/// at most [`VERIFY_ROUNDS`] times), and
+/// at most [`VERIFY_ROUNDS`] times, at most [`MAX_UNSETTLED`] of them unsettled), and
 /// then the gap between the last failing and the passing value is halved, at most
 /// [`NARROW_ROUNDS`] times, to 0.25 %. The value returned is the smallest with which the
 /// planner returned a compliant plan (when none did, the last one tried).
@@ -791,13 +794,14 @@ fn verified(e: PlanError, sc: &Scenario, lib: &Library) -> PlanError {
                 at: Some(t2),
                 ..
             })) if l2 == limit => Err(Some((s2.max(v * 1.01), t2))),
-            _ => Err(Some((v * 1.02, f64::NAN))),
+            _ => Err(Some((v * 1.02, f64::INFINITY))),
         }
     };
     let mut lo = bound;
     let mut s = shown(first);
     let mut hi = None;
     let mut raised = false;
+    let mut unsettled = 0;
     for _ in 0..VERIFY_ROUNDS {
         match trial(s) {
             Ok(()) => {
@@ -809,6 +813,14 @@ fn verified(e: PlanError, sc: &Scenario, lib: &Library) -> PlanError {
                 raised = true;
                 if t2.is_finite() {
                     t = t2;
+                } else {
+                    // The optimiser did not settle (or another error): it may not at any value
+                    // nearby either, so only a few such plans are tried.
+                    unsettled += 1;
+                    if unsettled > MAX_UNSETTLED {
+                        s = shown(next);
+                        break;
+                    }
                 }
                 s = shown(next);
             }
