@@ -506,12 +506,20 @@ fn no_plan(f: Failure, e: &OptimiseError) -> Failure {
             bound,
             smallest,
             at,
+            likely_causes,
         } => (
             "infeasible",
             f.with("limit", json!(limit))
                 .with("bound", json!(bound))
                 .with("smallest_feasible", json!(smallest))
-                .with("binding_t", json!(at)),
+                .with("binding_t", json!(at))
+                .with(
+                    "likely_causes",
+                    json!(likely_causes
+                        .iter()
+                        .map(|w| w.to_string())
+                        .collect::<Vec<_>>()),
+                ),
         ),
         OptimiseError::Collision { obstacle, t, .. } => (
             "blocked",
@@ -1309,6 +1317,9 @@ fn plan_json(p: &Plan) -> serde_json::Value {
         "a_lon_max": p.metrics.a_lon_max,
         "a_lat_max": p.metrics.a_lat_max,
         "dd": p.metrics.delta_d,
+        "end_distance": p.metrics.end_distance,
+        "target_tolerance": p.target_tolerance,
+        "missed_targets": p.missed_targets(),
         "compliant": p.compliance.as_ref().map(|c| c.compliant),
         "violations": p.compliance.as_ref().map(|c| c.violations.clone()).unwrap_or_default(),
         "iterations": p.iterations,
@@ -1351,16 +1362,20 @@ fn print_plan_summary(p: &Plan, sc: &Scenario, label: &str) {
         p.iterations,
     );
     println!(
-        "  {:>6} {:<20} {:>14}",
-        "target", "primitive", "deviation (m)"
+        "  {:>6} {:<20} {:>14} {:>17}",
+        "target", "primitive", "deviation (m)", "end distance (m)"
     );
     for (k, e) in sc.sequence.iter().enumerate() {
         println!(
-            "  {:>6} {:<20} {:>14.4}",
+            "  {:>6} {:<20} {:>14.4} {:>17.4}",
             k + 1,
             e.primitive,
-            p.metrics.delta_d[k]
+            p.metrics.delta_d[k],
+            p.metrics.end_distance[k]
         );
+    }
+    for m in p.missed_targets() {
+        println!("  target: {m}");
     }
     println!(
         "  a_max {:.3} m/s^2 at {:.1} s; within 1 s of the joins {:.3} m/s^2 (per join: {})",
@@ -1449,8 +1464,8 @@ impl Outcome {
 }
 
 /// The verdict on a returned plan, in one place: every limit it breaks (the checker's
-/// violations) and the obstacle it touches. The target verdict (`Plan::missed_targets()`,
-/// branch i12-verdict) is one more line here.
+/// violations), the obstacle it touches and the final target it misses
+/// (`Plan::missed_targets()`).
 fn plan_status(p: &Plan) -> Outcome {
     let mut problems = vec![];
     for v in p.compliance.iter().flat_map(|c| &c.violations) {
@@ -1463,6 +1478,12 @@ fn plan_status(p: &Plan) -> Outcome {
         problems.push(format!(
             "touches obstacle {:?} at t = {:.2} s (by {:.3} m)",
             h.obstacle, h.t, h.depth
+        ));
+    }
+    for m in p.missed_targets() {
+        problems.push(format!(
+            "misses its final target sequence[{}].target by {:.3} m, more than planner.target_tolerance = {} m",
+            m.index, m.distance, m.tolerance
         ));
     }
     Outcome { problems }
@@ -1518,6 +1539,7 @@ fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
     // Every output is checked before planning.
     check_samples_path(&a.out)?;
     check_outputs([&a.out, &a.svg, &a.commonroad_solution])?;
+    sc.warnings().iter().for_each(|w| eprintln!("warning: {w}"));
     if sc.select.is_some() {
         return select_cmd(cli, a, sc, lib);
     }
