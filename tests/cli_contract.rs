@@ -368,7 +368,10 @@ fn library_flag_beats_the_scenario_key() {
     // The scenario names the shipped library; `changed/` is a copy with one type's dynamics
     // changed (alpha_z 3 -> 6), `same/` an unchanged copy. (A limit no unoptimised plan here
     // reaches, so that every plan exits 0.)
-    std::fs::write(d.join("sc.toml"), scenario(0.0, 50.0)).unwrap();
+    // An unoptimised plan ends about 1.2 m from this final target: the tolerance is widened so
+    // that the target verdict does not decide the status either.
+    let sc = format!("{}\n[planner]\ntarget_tolerance = 5.0\n", scenario(0.0, 50.0));
+    std::fs::write(d.join("sc.toml"), sc).unwrap();
     for name in ["changed", "same"] {
         std::fs::create_dir_all(d.join(name)).unwrap();
         for e in std::fs::read_dir(Path::new(ROOT).join("library")).unwrap() {

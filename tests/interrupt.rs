@@ -118,7 +118,9 @@ fn kill_loop(dir: &Path, args: &[String], out_name: &str, steps: usize) {
             .stderr(std::process::Stdio::null());
         c
     };
-    assert!(run().status().unwrap().success(), "{args:?}");
+    // Exit 0, or 1 for a plan that misses a limit or its target: both write their outputs.
+    let code = run().status().unwrap().code();
+    assert!(matches!(code, Some(0 | 1)), "{args:?}: exit {code:?}");
     let complete = std::fs::read(&out).unwrap();
     let old = b"the old file, which must survive any kill\n".to_vec();
     for k in 0..steps {
@@ -183,7 +185,7 @@ fn kill_loop(dir: &Path, args: &[String], out_name: &str, steps: usize) {
     }
     // And a run left alone replaces the old file with the whole new one.
     std::fs::write(&out, &old).unwrap();
-    assert!(run().status().unwrap().success());
+    assert_eq!(run().status().unwrap().code(), code, "{args:?}");
     assert_eq!(std::fs::read(&out).unwrap(), complete);
 }
 

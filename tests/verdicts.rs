@@ -406,7 +406,10 @@ fn the_smallest_feasible_value_of_every_limit_kind_is_feasible_and_just_below_is
             Err(PlanError::Optimise(OptimiseError::Infeasible { limit, .. })) => {
                 assert_eq!(limit, kind)
             }
-            Err(PlanError::Optimise(OptimiseError::NoConvergence { .. })) => {}
+            Err(PlanError::Optimise(OptimiseError::Budget {
+                setting: "max_outer",
+                ..
+            })) => {}
             Err(e) => panic!("{kind}: {e}"),
             Ok(p) => assert!(!p.compliance.unwrap().compliant, "{kind} = {}", 0.99 * s),
         }
