@@ -5,7 +5,7 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use primo::import::{commonroad, ngsim::Data};
-use primo::library::Library;
+use primo::model::library::Library;
 use primo::plan;
 use primo::scenario::Scenario;
 use std::hint::black_box;

@@ -5,7 +5,7 @@
 //! and with 20 obstacles.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use primo::library::Library;
+use primo::model::library::Library;
 use primo::planner::Planner;
 use primo::scenario::{Candidate, Limits, Obstacle, Scenario, Select, StartState};
 use std::hint::black_box;

@@ -2,7 +2,7 @@
 //! proposed joining and no optimisation, from a parsed scenario and a loaded library.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use primo::library::Library;
+use primo::model::library::Library;
 use primo::plan::{self, JoinMode};
 use primo::scenario::Scenario;
 use std::hint::black_box;

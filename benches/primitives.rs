@@ -2,11 +2,11 @@
 //! 100-sample primitive.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use primo::demo;
-use primo::dynamics::Integrator;
 use primo::learn;
-use primo::library::Library;
-use primo::regen::{self, Request};
+use primo::learn::demo;
+use primo::model::dynamics::Integrator;
+use primo::model::library::Library;
+use primo::model::regen::{self, Request};
 use std::hint::black_box;
 use std::path::Path;
 

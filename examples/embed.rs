@@ -2,7 +2,7 @@
 //! made in code, and read the samples, figures and compliance verdict.
 //! Run with `cargo run --release --example embed`.
 
-use primo::library::Library;
+use primo::model::library::Library;
 use primo::planner::Planner;
 use primo::scenario::{Limits, Scenario, SequenceEntry, StartState};
 use std::path::Path;

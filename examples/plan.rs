@@ -2,7 +2,7 @@
 //! plan it with the optimiser (limits given), and read the samples and figures.
 //! Run with `cargo run --release --example plan`.
 
-use primo::library::Library;
+use primo::model::library::Library;
 use primo::plan::{self, COLUMNS};
 use primo::scenario::{Limits, Obstacle, Scenario, SequenceEntry, StartState, Vehicle};
 use std::path::Path;

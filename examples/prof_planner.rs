@@ -7,7 +7,7 @@
 //! `cargo build --release --example prof_planner` and
 //! `valgrind --tool=callgrind --toggle-collect='prof_planner::measured' target/release/examples/prof_planner MODE N`:
 //! the collected count divided by N is one call's.
-use primo::library::Library;
+use primo::model::library::Library;
 use primo::planner::{Planner, Settings};
 use primo::scenario::{Candidate, Limits, Obstacle, Scenario, Select, StartState};
 use std::path::Path;

@@ -1,9 +1,9 @@
 //! Load the shipped library once, regenerate a lane change for a new goal and duration, and
 //! read its samples. Run with `cargo run --example regenerate`.
 
-use primo::dynamics::Integrator;
-use primo::library::Library;
-use primo::regen::{self, Request};
+use primo::model::dynamics::Integrator;
+use primo::model::library::Library;
+use primo::model::regen::{self, Request};
 use std::path::Path;
 
 fn main() -> Result<(), primo::Error> {

@@ -8,7 +8,7 @@
 //! of the manoeuvre, not through all of it.
 //! Run with `cargo run --release --example replan_loop`.
 
-use primo::library::Library;
+use primo::model::library::Library;
 use primo::planner::Planner;
 use primo::scenario::{Obstacle, Scenario, StartState};
 use std::path::Path;

@@ -3,7 +3,7 @@
 //! in parallel, and print the ranking with the reasons of the rejected ones.
 //! Run with `cargo run --release --example select`.
 
-use primo::library::Library;
+use primo::model::library::Library;
 use primo::planner::Planner;
 use primo::scenario::Scenario;
 use std::path::Path;

@@ -5,7 +5,7 @@
 //! round-trip.
 #![allow(dead_code)]
 
-use primo::library::Library;
+use primo::model::library::Library;
 use primo::plan::{self, JoinMode, Plan};
 use primo::scenario::{
     Limits, Obstacle, Scenario, SequenceEntry, ShapeParams, Side, StartState, Vehicle,

@@ -2,15 +2,15 @@
 //! method. Results go to stdout (as JSON with `--json`), progress to stderr; a failure is a
 //! message on stderr and a non-zero exit status.
 
-use crate::demo::{self, Preparation, Smoothing};
-use crate::dynamics::Integrator;
 use crate::eval;
+use crate::learn::demo::{self, Preparation, Smoothing};
+use crate::learn::ngsim;
 use crate::learn::{self, JChoice, LearnSettings};
-use crate::library::{self, Library, PrimitiveType};
-use crate::ngsim;
+use crate::model::dynamics::Integrator;
+use crate::model::library::{self, Library, PrimitiveType};
+use crate::model::primitive::Model;
+use crate::model::regen::{self, Request};
 use crate::plan::{self, JoinMode, Plan};
-use crate::primitive::Model;
-use crate::regen::{self, Request};
 use crate::scenario::{Protocol, Scenario};
 use crate::sequence::KernelWidth;
 use crate::Error;

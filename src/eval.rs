@@ -2,11 +2,11 @@
 //! regenerations reproduce the demonstrations, for several J, on the demonstrations it was
 //! learned from and, with fitted `s`, on demonstrations it was not.
 
-use crate::demo::{self, Demonstration, Prepared};
-use crate::dynamics::Integrator;
+use crate::learn::demo::{self, Demonstration, Prepared};
 use crate::learn::{self, LearnError};
-use crate::library::PrimitiveType;
-use crate::regen::{self, Request};
+use crate::model::dynamics::Integrator;
+use crate::model::library::PrimitiveType;
+use crate::model::regen::{self, Request};
 use serde::Serialize;
 
 /// Representation accuracy over a set of demonstrations.

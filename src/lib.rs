@@ -27,10 +27,11 @@
 //!
 //! ## Modules, in the order data flows
 //!
-//! [`demo`] reads and prepares demonstrations, [`learn`] learns a [`library::PrimitiveType`]
-//! from them, [`library`] stores types as TOML, [`primitive`] holds the equations,
-//! [`dynamics`] the one integrator, [`regen`] regenerates a primitive, [`eval`] measures the
-//! representation. [`ngsim`] turns the NGSIM segments into demonstration files. A
+//! [`model`] is SPEC §1: [`model::primitive`] holds the equations, [`model::dynamics`] the one
+//! integrator, [`model::library`] stores a [`PrimitiveType`] as TOML and [`model::regen`]
+//! regenerates a primitive. [`learn`] is SPEC §2: [`learn::demo`] reads and prepares
+//! demonstrations, [`learn`] learns a [`PrimitiveType`] from them and [`learn::ngsim`] turns the
+//! NGSIM segments into demonstration files. [`eval`] measures the representation. A
 //! [`scenario::Scenario`] is planned by [`plan`] ([`sequence`] joins, [`optimise`] keeps the
 //! limits, [`collision`] the obstacles, [`check`] judges); a motion planner embeds
 //! [`planner::Planner`]: plan, re-plan and select among candidate sequences. [`import`] makes
@@ -38,7 +39,8 @@
 //! against the recorded human.
 //!
 //! ```
-//! use primo::{library::Library, regen::{self, Request}, dynamics::Integrator};
+//! use primo::model::{dynamics::Integrator, regen::{self, Request}};
+//! use primo::Library;
 //! let lib = Library::load(std::path::Path::new("library")).unwrap();
 //! let ty = lib.get("lane_change_left").unwrap();
 //! let req = Request::nominal(ty);
@@ -51,22 +53,24 @@ pub mod check;
 pub mod cli;
 pub mod collision;
 pub mod csv;
-pub mod demo;
-pub mod dynamics;
 pub mod eval;
 pub mod import;
 pub mod learn;
-pub mod library;
-pub mod ngsim;
+pub mod model;
 pub mod optimise;
 pub mod plan;
 pub mod planner;
-pub mod primitive;
-pub mod regen;
 pub mod replay;
 pub mod scenario;
 pub mod sequence;
 pub mod svg;
+
+pub use model::library::{Library, PrimitiveType};
+pub use plan::Plan;
+pub use planner::Planner;
+pub use scenario::Scenario;
+// `Error` (below) is the crate's error; stage B of issue 13 moves `Scenario`, `Planner` and
+// `Plan` into `scenario/` and `plan/` and re-exports them here from there.
 
 use std::fmt;
 
@@ -76,13 +80,13 @@ pub enum Error {
     /// Reading a CSV file.
     Csv(csv::CsvError),
     /// Reading demonstrations.
-    Demo(demo::DemoError),
+    Demo(learn::demo::DemoError),
     /// Learning.
     Learn(learn::LearnError),
     /// Library files.
-    Library(library::LibraryError),
+    Library(model::library::LibraryError),
     /// A regeneration request.
-    Regen(regen::RegenError),
+    Regen(model::regen::RegenError),
     /// A scenario file.
     Scenario(scenario::ScenarioError),
     /// Planning.
@@ -123,7 +127,7 @@ macro_rules! from_error {
         }
     )*};
 }
-from_error!(csv::CsvError => Csv, demo::DemoError => Demo, learn::LearnError => Learn,
-    library::LibraryError => Library, regen::RegenError => Regen,
+from_error!(csv::CsvError => Csv, learn::demo::DemoError => Demo, learn::LearnError => Learn,
+    model::library::LibraryError => Library, model::regen::RegenError => Regen,
     scenario::ScenarioError => Scenario, plan::PlanError => Plan,
     import::ImportError => Import);

@@ -22,8 +22,8 @@
 //! either: a plan is returned only when the independent checker passes its output.
 
 use crate::check::norm;
-use crate::dynamics::Integrator;
-use crate::library::PrimitiveType;
+use crate::model::dynamics::Integrator;
+use crate::model::library::PrimitiveType;
 use crate::scenario::Limits;
 use crate::sequence::{self, Affine, Basis, Entry, JoinSettings, Joined, Start};
 use clarabel::algebra::{CscMatrix, TriangularMatrixChecks};

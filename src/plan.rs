@@ -3,8 +3,8 @@
 //! every sample's kinematics and the Table 2 figures.
 
 use crate::check::{self, norm, Metrics};
-use crate::dynamics::Integrator;
-use crate::library::{Library, LibraryError, PrimitiveType};
+use crate::model::dynamics::Integrator;
+use crate::model::library::{Library, LibraryError, PrimitiveType};
 use crate::scenario::{Limits, Protocol, Scenario};
 use crate::sequence::{self, Aim, Entry, JoinError, JoinSettings, Joined, Start};
 use serde::Serialize;

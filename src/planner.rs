@@ -26,7 +26,7 @@
 //! outer iterations with collision half-planes). README.md has the measured figures.
 //!
 //! ```
-//! use primo::library::Library;
+//! use primo::model::library::Library;
 //! use primo::planner::Planner;
 //! use primo::scenario::{Limits, Scenario, SequenceEntry, StartState};
 //! # let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("library");
@@ -47,8 +47,8 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use crate::dynamics::Integrator;
-use crate::library::Library;
+use crate::model::dynamics::Integrator;
+use crate::model::library::Library;
 use crate::plan::{self, Plan, PlanError};
 use crate::scenario::{Key, Scenario, SequenceEntry, StartState};
 use crate::sequence::{self, Basis, Entry, JoinError, JoinSettings, KernelWidth};

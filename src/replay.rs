@@ -8,7 +8,7 @@
 
 use crate::check;
 use crate::collision::{self, Hit, World};
-use crate::library::Library;
+use crate::model::library::Library;
 use crate::plan;
 use crate::scenario::Scenario;
 use serde::Serialize;

@@ -8,10 +8,10 @@
 //! `delta` iteration is then a linear combination of these responses (the rotation commutes
 //! with the dynamics), so the iteration costs no further integration.
 
-use crate::dynamics::{GateFall, Input, Integrator, Response};
-use crate::library::PrimitiveType;
-use crate::primitive::{self, Kernels};
-use crate::regen::{self, Request};
+use crate::model::dynamics::{GateFall, Input, Integrator, Response};
+use crate::model::library::PrimitiveType;
+use crate::model::primitive::{self, Kernels};
+use crate::model::regen::{self, Request};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use std::fmt;
@@ -531,7 +531,7 @@ struct System {
     input: SeqInput,
     times: Vec<f64>,
     t0: Vec<f64>,
-    steps: crate::dynamics::Steps,
+    steps: crate::model::dynamics::Steps,
     alpha: f64,
     beta: f64,
     init: Vec<[f64; 2]>,

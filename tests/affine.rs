@@ -1,8 +1,8 @@
 //! The affine map of SPEC.md §4: for random decision vectors, `p0 + M theta` equals the joined
 //! sequence regenerated with that theta (same angles) to 1e-9 m.
 
-use primo::dynamics::Integrator;
-use primo::library::Library;
+use primo::model::dynamics::Integrator;
+use primo::model::library::Library;
 use primo::sequence::{self, Entry, JoinSettings, KernelWidth, Start};
 use std::path::Path;
 

@@ -2,7 +2,7 @@
 //! here independently of parry2d: the footprint every 10 ms (poses interpolated linearly between
 //! the output samples) against every obstacle by separating axes.
 
-use primo::library::Library;
+use primo::model::library::Library;
 use primo::plan::{self, JoinMode, PlanError};
 use primo::scenario::{Obstacle, Scenario, Side};
 use std::path::PathBuf;

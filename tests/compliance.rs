@@ -4,7 +4,7 @@
 //! acceleration computed here from the positions alone; requests infeasible by construction
 //! must end in the infeasible error.
 
-use primo::library::Library;
+use primo::model::library::Library;
 use primo::optimise::OptimiseError;
 use primo::plan::{self, JoinMode, PlanError};
 use primo::scenario::{Limits, Scenario, SequenceEntry, StartState};

@@ -2,9 +2,9 @@
 //! damped system, a forcing with a known solution (catches a forcing evaluated at the wrong
 //! time within a step), and step halving on a real lane change.
 
-use primo::dynamics::{free_response, Input, Integrator, Response};
-use primo::library::Library;
-use primo::regen::{self, Request};
+use primo::model::dynamics::{free_response, Input, Integrator, Response};
+use primo::model::library::Library;
+use primo::model::regen::{self, Request};
 use std::path::Path;
 
 /// One channel with input `alpha beta g + c t` (constant goal `g`, ramp forcing `c t`).

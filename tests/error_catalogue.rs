@@ -410,7 +410,12 @@ fn learning_over_a_better_file_needs_force_and_a_broken_file_is_replaced_with_a_
     let (code, err) = run(&["--j", "1", "--force"]);
     assert_eq!(code, Some(0), "{err}");
     assert!(err.contains("overwriting it (--force)"), "{err}");
-    assert_eq!(primo::library::PrimitiveType::load(&file).unwrap().j(), 1);
+    assert_eq!(
+        primo::model::library::PrimitiveType::load(&file)
+            .unwrap()
+            .j(),
+        1
+    );
     // A broken file is replaced, and the note says what was wrong with it.
     std::fs::write(&file, "format = 1\nid = \"lane_change_right\"\n[model\n").unwrap();
     let (code, err) = run(&[]);
@@ -419,6 +424,11 @@ fn learning_over_a_better_file_needs_force_and_a_broken_file_is_replaced_with_a_
         err.contains("replacing") && err.contains("does not load"),
         "{err}"
     );
-    assert_eq!(primo::library::PrimitiveType::load(&file).unwrap().j(), 5);
+    assert_eq!(
+        primo::model::library::PrimitiveType::load(&file)
+            .unwrap()
+            .j(),
+        5
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -2,11 +2,11 @@
 //! never a panic: demonstration files, learning settings, library files, regeneration requests,
 //! and the command line's exit status and message.
 
-use primo::demo::{self, DemoError};
-use primo::dynamics::Integrator;
+use primo::learn::demo::{self, DemoError};
 use primo::learn::{self, JChoice, LearnError, LearnSettings};
-use primo::library::{Library, LibraryError, PrimitiveType};
-use primo::regen::{self, Request};
+use primo::model::dynamics::Integrator;
+use primo::model::library::{Library, LibraryError, PrimitiveType};
+use primo::model::regen::{self, Request};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -109,7 +109,7 @@ fn learning_errors() {
         ),
         (
             LearnSettings {
-                model: primo::primitive::Model {
+                model: primo::model::primitive::Model {
                     gate_delay: f64::NAN,
                     ..Default::default()
                 },
@@ -119,7 +119,7 @@ fn learning_errors() {
         ),
         (
             LearnSettings {
-                model: primo::primitive::Model {
+                model: primo::model::primitive::Model {
                     alpha: -6.0,
                     ..Default::default()
                 },

@@ -5,8 +5,8 @@
 mod common;
 use common::*;
 use primo::check;
-use primo::dynamics::Integrator;
-use primo::library::PrimitiveType;
+use primo::model::dynamics::Integrator;
+use primo::model::library::PrimitiveType;
 use primo::sequence::{self, Aim, Entry, JoinSettings, KernelWidth, Start};
 use serde_json::Value;
 use std::collections::BTreeMap;

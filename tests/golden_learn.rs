@@ -3,12 +3,12 @@
 
 mod common;
 use common::*;
-use primo::demo::{self, Demonstration};
-use primo::dynamics::Integrator;
 use primo::eval;
+use primo::learn::demo::{self, Demonstration};
 use primo::learn::{self, JChoice, LearnSettings};
-use primo::primitive::Model;
-use primo::regen::{self, Request};
+use primo::model::dynamics::Integrator;
+use primo::model::primitive::Model;
+use primo::model::regen::{self, Request};
 use serde_json::Value;
 
 fn demos(v: &Value) -> Vec<Demonstration> {
@@ -188,13 +188,13 @@ fn regenerate_cases() {
             };
             let fo: Vec<f64> = t
                 .iter()
-                .map(|&tt| primo::primitive::forcing(&ty.model, tt, req.duration, w, s))
+                .map(|&tt| primo::model::primitive::forcing(&ty.model, tt, req.duration, w, s))
                 .collect();
             close_rel("forcing", &fo, &vecf(&case["forcing"][key]), 1e-12);
             let go: Vec<f64> = t
                 .iter()
                 .map(|&tt| {
-                    primo::primitive::goal(tt, req.start[axis], req.goal[axis], req.duration)
+                    primo::model::primitive::goal(tt, req.start[axis], req.goal[axis], req.duration)
                 })
                 .collect();
             close_rel("goal", &go, &vecf(&case["goal"][key]), 1e-12);

@@ -3,8 +3,8 @@
 
 mod common;
 use common::*;
-use primo::demo;
-use primo::primitive;
+use primo::learn::demo;
+use primo::model::primitive;
 
 #[test]
 fn gate_goal_kernels_forcing() {
@@ -46,7 +46,8 @@ fn gate_goal_kernels_forcing() {
     }
     let fo = &g["forcing"];
     for m in [0.0, 2.0] {
-        let mut model = primo::primitive::Model::new(6.0, az, f(&fo["alpha_w"]), m, c as usize, 20);
+        let mut model =
+            primo::model::primitive::Model::new(6.0, az, f(&fo["alpha_w"]), m, c as usize, 20);
         model.centres = mu.clone();
         model.widths = p.clone();
         for (key, w, s) in [("x", "w_x", "s_x"), ("y", "w_y", "s_y")] {

@@ -7,7 +7,7 @@ use primo::collision::World;
 use primo::import::commonroad;
 use primo::import::ngsim::{Data, LIMIT_FACTOR};
 use primo::import::ImportError;
-use primo::library::Library;
+use primo::model::library::Library;
 use primo::plan;
 use primo::scenario::{Obstacle, Scenario, SourceKind};
 use std::io::Read;

@@ -2,10 +2,10 @@
 //! sequence is the standalone regeneration, velocity is continuous at the joins, the angles are
 //! the courses at the joins; Table 2 scenarios are what the protocol makes; scenario errors.
 
-use primo::dynamics::Integrator;
-use primo::library::Library;
+use primo::model::dynamics::Integrator;
+use primo::model::library::Library;
+use primo::model::regen::{self, Request};
 use primo::plan::{self, JoinMode};
-use primo::regen::{self, Request};
 use primo::scenario::{Scenario, ScenarioError};
 use primo::sequence::{self, Entry, JoinSettings, KernelWidth, Start};
 use std::path::{Path, PathBuf};

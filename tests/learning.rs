@@ -1,13 +1,13 @@
 //! Learning recovers what generated its demonstrations; the library round-trips through TOML
 //! bit for bit; the shipped library meets the Table 1 targets of issue 2.
 
-use primo::demo::Prepared;
-use primo::dynamics::Integrator;
 use primo::eval;
+use primo::learn::demo::Prepared;
 use primo::learn::{self, JChoice, LearnSettings};
-use primo::library::{Library, PrimitiveType};
-use primo::primitive::Model;
-use primo::regen::{self, Request};
+use primo::model::dynamics::Integrator;
+use primo::model::library::{Library, PrimitiveType};
+use primo::model::primitive::Model;
+use primo::model::regen::{self, Request};
 use std::path::Path;
 
 fn shipped() -> Library {
@@ -140,7 +140,7 @@ fn shipped_types_meet_the_table1_targets() {
         let ty = lib.get(id).unwrap();
         assert_eq!(ty.j(), 5, "{id}: shipped with J = 5");
         assert_eq!(ty.model.gate_delay, 2.0, "{id}: shipped with m = 2");
-        let demos = primo::demo::read_file(&ty.demos_path(&lib.dir)).unwrap();
+        let demos = primo::learn::demo::read_file(&ty.demos_path(&lib.dir)).unwrap();
         let rows = eval::table1(ty, &demos, &[1, 3, 5], &integ).unwrap();
         assert!(
             rows[2].mean_d <= 0.10,

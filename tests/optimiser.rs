@@ -1,7 +1,7 @@
 //! The optimiser on the shipped scenarios: Table 2 with the optimiser, the infeasible error and
 //! its smallest feasible limit, and `primo check`'s exit statuses.
 
-use primo::library::Library;
+use primo::model::library::Library;
 use primo::optimise::OptimiseError;
 use primo::plan::{self, JoinMode, PlanError};
 use primo::scenario::Scenario;

@@ -3,8 +3,8 @@
 //! errors for bad requests, and `sequence = "auto"` in scenario files.
 
 use primo::collision::World;
-use primo::dynamics::Integrator;
-use primo::library::Library;
+use primo::model::dynamics::Integrator;
+use primo::model::library::Library;
 use primo::plan::{self, Plan, PlanError};
 use primo::planner::{self, Planner, Settings};
 use primo::scenario::{Candidate, Limits, Obstacle, Scenario, Select, SequenceEntry, StartState};

@@ -4,8 +4,8 @@
 //! most the bound (8 m/s^2), and every other one is rejected with a spike reason naming its
 //! peak above the bound.
 
-use primo::demo::{self, Preparation, Rejection, Smoothing};
-use primo::library::Library;
+use primo::learn::demo::{self, Preparation, Rejection, Smoothing};
+use primo::model::library::Library;
 use std::path::Path;
 
 #[test]

@@ -25,7 +25,7 @@
 
 use super::road::{self, Lanelet};
 use super::{read_text, ImportError};
-use crate::library::Library;
+use crate::model::library::Library;
 use crate::plan::Plan;
 use crate::scenario::{
     Limits, Obstacle, Scenario, SequenceEntry, Source, SourceKind, StartState, Vehicle,
@@ -755,10 +755,15 @@ pub fn import(
 }
 
 /// The course change of a type's nominal primitive (its mean goal, `s` and start velocity), rad.
-fn end_course_change(ty: &crate::library::PrimitiveType) -> f64 {
-    let req = crate::regen::Request::nominal(ty);
-    let times = crate::regen::sample_times(req.duration, 0.1);
-    match crate::regen::regenerate(ty, &req, &times, &crate::dynamics::Integrator::default()) {
+fn end_course_change(ty: &crate::model::library::PrimitiveType) -> f64 {
+    let req = crate::model::regen::Request::nominal(ty);
+    let times = crate::model::regen::sample_times(req.duration, 0.1);
+    match crate::model::regen::regenerate(
+        ty,
+        &req,
+        &times,
+        &crate::model::dynamics::Integrator::default(),
+    ) {
         Ok(tr) => {
             let n = tr.t.len() - 1;
             let end = tr.v[1][n].atan2(tr.v[0][n]);

@@ -1,8 +1,8 @@
 //! Shared helpers of the integration tests: golden-vector loading and comparisons.
 #![allow(dead_code)]
 
-use primo::library::{Learning, Nominal, PrimitiveType, Shape, FORMAT};
-use primo::primitive::Model;
+use primo::model::library::{Learning, Nominal, PrimitiveType, Shape, FORMAT};
+use primo::model::primitive::Model;
 use serde_json::Value;
 
 /// Loads a golden file from tests/golden.

@@ -1,9 +1,9 @@
 //! Regeneration of one primitive (SPEC.md §1) for a new start `b`, goal `g`, duration `T`,
 //! fine-tuning parameters `s` and initial velocity, in the primitive's local frame.
 
-use crate::dynamics::{Input, Integrator, Response};
-use crate::library::PrimitiveType;
-use crate::primitive::{self, Model};
+use crate::model::dynamics::{Input, Integrator, Response};
+use crate::model::library::PrimitiveType;
+use crate::model::primitive::{self, Model};
 use std::fmt;
 
 /// The longest duration a regeneration accepts, s.

@@ -1,11 +1,18 @@
-//! Learning one primitive type from Q demonstrations (SPEC.md §2 steps 3-6): demonstrated
+//! Learning primitive types from human driving (SPEC.md §2): [`demo`] reads and prepares
+//! demonstrations (steps 1-3), this module learns one type from them (steps 3-6), and [`ngsim`]
+//! turns the NGSIM segments into demonstration files.
+//!
+//! This module, learning one type from Q demonstrations (SPEC.md §2 steps 3-6): demonstrated
 //! forcing, SVD with the sign convention, basis weights by ridge regression, every
 //! demonstration's fine-tuning parameters `s` and their statistics; and fitting `s` of a
 //! demonstration a type was not learned from.
 
-use crate::demo::{self, Demonstration, Preparation, Prepared};
-use crate::library::{self, Learning, Nominal, PrimitiveType, RejectedDemo, Shape};
-use crate::primitive::{self, Model};
+pub mod demo;
+pub mod ngsim;
+
+use crate::model::library::{self, Learning, Nominal, PrimitiveType, RejectedDemo, Shape};
+use crate::model::primitive::{self, Model};
+use demo::{Demonstration, Preparation, Prepared};
 use nalgebra::{DMatrix, DVector};
 use std::fmt;
 

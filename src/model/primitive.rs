@@ -1,7 +1,7 @@
 //! The primitive's equations (SPEC.md §1): gate, goal function, kernels and forcing term of one
 //! motion primitive, per degree of freedom, as small pure functions.
 //!
-//! Learning ([`crate::learn`]), regeneration ([`crate::regen`]) and later joining all call these;
+//! Learning ([`crate::learn`]), regeneration ([`super::regen`]) and joining call these;
 //! nothing else re-derives them. Times are in seconds; the kernels live on the normalised time
 //! `u = t / T`, so they stretch with the duration `T`.
 
@@ -350,9 +350,9 @@ impl Model {
     }
 
     /// Where the gate of a primitive of duration `T` falls (for the integrator's step plan).
-    pub fn gate_fall(&self, duration: f64) -> crate::dynamics::GateFall {
+    pub fn gate_fall(&self, duration: f64) -> crate::model::dynamics::GateFall {
         let dt = duration / self.samples as f64;
-        crate::dynamics::GateFall {
+        crate::model::dynamics::GateFall {
             at: duration + self.gate_delay * dt,
             scale: dt / self.alpha_z,
         }

@@ -5,8 +5,8 @@
 //! (weights of the wrong shape, a non-finite value) is an error naming the file and the field.
 //! Writing goes through a temporary file and a rename, so a reader never sees half a file.
 
-use crate::demo::Preparation;
-use crate::primitive::Model;
+use crate::learn::demo::Preparation;
+use crate::model::primitive::Model;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt;
