@@ -4,8 +4,8 @@
 //! `selectwarm20` or `selectcold20` (the number: obstacles). With `SHOW` set it prints the
 //! first plan's figures and the selection's ranking to stderr.
 //!
-//! `cargo build --release --example prof_planner` and
-//! `valgrind --tool=callgrind --toggle-collect='prof_planner::measured' target/release/examples/prof_planner MODE N`:
+//! `cargo build --profile profiling --example prof_planner` (release code with line tables) and
+//! `valgrind --tool=callgrind --toggle-collect='prof_planner::measured' target/profiling/examples/prof_planner MODE N`:
 //! the collected count divided by N is one call's.
 use primo::model::library::Library;
 use primo::planner::{Planner, Settings};

@@ -50,10 +50,12 @@
 //! ```
 
 pub mod check;
+#[cfg(feature = "cli")]
 pub mod cli;
 pub mod collision;
 pub mod csv;
 pub mod eval;
+#[cfg(feature = "import")]
 pub mod import;
 pub mod learn;
 pub mod model;
@@ -92,6 +94,7 @@ pub enum Error {
     /// Planning.
     Plan(plan::PlanError),
     /// Importing recorded traffic.
+    #[cfg(feature = "import")]
     Import(import::ImportError),
     /// Writing an output file.
     Write {
@@ -112,13 +115,30 @@ impl fmt::Display for Error {
             Error::Regen(e) => write!(f, "regeneration request: {e}"),
             Error::Scenario(e) => e.fmt(f),
             Error::Plan(e) => e.fmt(f),
+            #[cfg(feature = "import")]
             Error::Import(e) => e.fmt(f),
             Error::Write { path, source } => write!(f, "{path}: cannot write: {source}"),
         }
     }
 }
 
-impl std::error::Error for Error {}
+impl std::error::Error for Error {
+    /// The wrapped module error (for `Write`, the I/O error).
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(match self {
+            Error::Csv(e) => e,
+            Error::Demo(e) => e,
+            Error::Learn(e) => e,
+            Error::Library(e) => e,
+            Error::Regen(e) => e,
+            Error::Scenario(e) => e,
+            Error::Plan(e) => e,
+            #[cfg(feature = "import")]
+            Error::Import(e) => e,
+            Error::Write { source, .. } => source,
+        })
+    }
+}
 
 macro_rules! from_error {
     ($($t:ty => $v:ident),*) => {$(
@@ -129,5 +149,6 @@ macro_rules! from_error {
 }
 from_error!(csv::CsvError => Csv, learn::demo::DemoError => Demo, learn::LearnError => Learn,
     model::library::LibraryError => Library, model::regen::RegenError => Regen,
-    scenario::ScenarioError => Scenario, plan::PlanError => Plan,
-    import::ImportError => Import);
+    scenario::ScenarioError => Scenario, plan::PlanError => Plan);
+#[cfg(feature = "import")]
+from_error!(import::ImportError => Import);

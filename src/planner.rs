@@ -52,6 +52,7 @@ use crate::model::library::Library;
 use crate::plan::{self, Plan, PlanError};
 use crate::scenario::{Key, Scenario, SequenceEntry, StartState};
 use crate::sequence::{self, Basis, Entry, JoinError, JoinSettings, KernelWidth};
+#[cfg(feature = "parallel")]
 use rayon::prelude::*;
 use serde::Serialize;
 use std::collections::HashMap;
@@ -63,7 +64,8 @@ pub struct Settings {
     /// How many sequence bases (one per distinct types + durations + output interval) are
     /// kept; when full, the store is emptied (plans do not depend on it, only their speed).
     pub max_bases: usize,
-    /// Plan the candidates of a selection in parallel (rayon's global pool).
+    /// Plan the candidates of a selection in parallel (rayon's global pool; needs the
+    /// `parallel` feature, without which they are planned one after the other).
     pub parallel: bool,
 }
 
@@ -250,11 +252,16 @@ impl Planner {
                 plan,
             }
         };
+        // In parallel with the `parallel` feature (rayon keeps the order); one after the other
+        // without it: the same results in the same order.
+        #[cfg(feature = "parallel")]
         let mut ranking: Vec<Ranked> = if self.settings.parallel {
             reqs.into_par_iter().enumerate().map(run).collect()
         } else {
             reqs.into_iter().enumerate().map(run).collect()
         };
+        #[cfg(not(feature = "parallel"))]
+        let mut ranking: Vec<Ranked> = reqs.into_iter().enumerate().map(run).collect();
         // Compliant ones by cost (ties by index), then the rejected ones in candidate order.
         ranking.sort_by(|a, b| match (a.cost, b.cost) {
             (Some(x), Some(y)) => x.total_cmp(&y).then(a.index.cmp(&b.index)),

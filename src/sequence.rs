@@ -8,9 +8,9 @@
 //! `delta` iteration is then a linear combination of these responses (the rotation commutes
 //! with the dynamics), so the iteration costs no further integration.
 
-use crate::model::dynamics::{GateFall, Input, Integrator, Response};
+use crate::model::dynamics::{Input, Integrator, Response};
 use crate::model::library::PrimitiveType;
-use crate::model::primitive::{self, Kernels};
+use crate::model::primitive::{self, Forcing, ForcingGroup, Gate, Kernels};
 use crate::model::regen::{self, Request};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -357,21 +357,6 @@ fn chain(
     Ok(out)
 }
 
-/// One primitive's kernel group in the joined sequence.
-struct Group {
-    kernels: Kernels,
-    t0: f64,
-    duration: f64,
-    /// `1 / duration`.
-    inv_duration: f64,
-    /// Outside `[t0 - reach, t0 + duration + reach]` every kernel of the group is below e^-42
-    /// of the nearest kernel of the group that holds `t`, so the group is skipped there.
-    reach: f64,
-    alpha_w: f64,
-    /// Kernel weight rows; each gives one forcing channel (local frame, unrotated).
-    rows: Vec<Vec<f64>>,
-}
-
 /// What the goal channels of a sequence input carry.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum GoalChannels {
@@ -386,26 +371,20 @@ enum GoalChannels {
 
 /// The joined sequence's input: goal channels, then every group's weight rows.
 struct SeqInput {
-    groups: Vec<Group>,
     /// Goal function knots: times and points.
     knots_t: Vec<f64>,
     knots_p: Vec<[f64; 2]>,
     goal: GoalChannels,
     ab: f64,
-    /// The joined gate `z = sigma(gate_k (gate_at - t))`.
-    gate_at: f64,
-    gate_k: f64,
-    buf: Vec<Vec<f64>>,
-    /// Per group: `sum psi` and `sum psi w` for each row, at the current time.
-    sums: Vec<Vec<f64>>,
-    scale: Vec<f64>,
+    /// Every primitive's forcing rows under the joined gate, with one normalisation.
+    forcing: Forcing,
 }
 
 impl SeqInput {
     fn goal_channels(&self) -> usize {
         match self.goal {
             GoalChannels::Combined => 2,
-            GoalChannels::Unit => 2 + self.groups.len(),
+            GoalChannels::Unit => 2 + self.forcing.groups(),
         }
     }
 
@@ -448,63 +427,11 @@ impl SeqInput {
         let (a, b) = (self.knots_p[k - 1], self.knots_p[k]);
         [a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1])]
     }
-
-    /// Every group's forcing rows at `t`, group after group, written to `out`.
-    fn forcing(&mut self, t: f64, out: &mut [f64]) {
-        let z = primitive::sigmoid(self.gate_k * (self.gate_at - t));
-        let mut emax = f64::NEG_INFINITY;
-        for (k, g) in self.groups.iter().enumerate() {
-            if t < g.t0 - g.reach || t > g.t0 + g.duration + g.reach {
-                self.scale[k] = f64::NEG_INFINITY;
-                continue;
-            }
-            let (win, e) = g
-                .kernels
-                .eval_raw((t - g.t0) * g.inv_duration, &mut self.buf[k]);
-            let v = &self.buf[k][win.clone()];
-            let sums = &mut self.sums[k];
-            sums[0] = v.iter().sum();
-            for (r, row) in g.rows.iter().enumerate() {
-                sums[r + 1] = v.iter().zip(&row[win.clone()]).map(|(a, b)| a * b).sum();
-            }
-            self.scale[k] = e;
-            emax = emax.max(e);
-        }
-        // One normalisation over all groups; a lone group's scale cancels (no exp).
-        let mut sum = 0.0;
-        for k in 0..self.groups.len() {
-            let e = self.scale[k] - emax;
-            let sc = if e == 0.0 {
-                1.0
-            } else if e.is_nan() || e < -40.0 {
-                0.0
-            } else {
-                e.exp()
-            };
-            self.scale[k] = sc;
-            if sc != 0.0 {
-                sum += sc * self.sums[k][0];
-            }
-        }
-        let inv = z / sum;
-        let mut o = 0;
-        for (k, g) in self.groups.iter().enumerate() {
-            let c = g.alpha_w * self.scale[k] * inv;
-            for r in 0..g.rows.len() {
-                out[o] = if c == 0.0 {
-                    0.0
-                } else {
-                    c * self.sums[k][r + 1]
-                };
-                o += 1;
-            }
-        }
-    }
 }
 
 impl Input for SeqInput {
     fn channels(&self) -> usize {
-        self.goal_channels() + self.groups.iter().map(|g| g.rows.len()).sum::<usize>()
+        self.goal_channels() + self.forcing.channels()
     }
     fn eval(&mut self, t: f64, out: &mut [f64]) {
         let gc = self.goal_channels();
@@ -522,7 +449,7 @@ impl Input for SeqInput {
                 }
             }
         }
-        self.forcing(t, &mut out[gc..]);
+        self.forcing.eval(t, &mut out[gc..]);
     }
 }
 
@@ -563,7 +490,7 @@ fn system(
     let mut knots_p = vec![start.pos];
     knots_p.extend(entries.iter().map(|e| e.goal));
     let mut min_sigma = f64::INFINITY;
-    let groups: Vec<Group> = entries
+    let groups: Vec<ForcingGroup> = entries
         .iter()
         .zip(&t0)
         .map(|(e, &t0k)| {
@@ -577,40 +504,28 @@ fn system(
             // -1 for the default widths); beyond `reach` every kernel of this group is below
             // e^-42 of that: p_min (d / T_k)^2 > 43.
             let pmin = widths.iter().copied().fold(f64::INFINITY, f64::min);
-            Group {
-                reach: e.duration * (43.0 / pmin).sqrt(),
-                kernels: Kernels::new(&e.ty.model.centres, &widths),
-                t0: t0k,
-                duration: e.duration,
-                inv_duration: 1.0 / e.duration,
-                alpha_w: e.ty.model.alpha_w,
-                rows: rows(e),
-            }
+            ForcingGroup::new(
+                Kernels::new(&e.ty.model.centres, &widths),
+                t0k,
+                e.duration,
+                e.ty.model.alpha_w,
+                rows(e),
+            )
+            .with_reach(e.duration * (43.0 / pmin).sqrt())
         })
         .collect();
-    let gate = GateFall {
-        at: total + m * dt_k,
-        scale: dt_k / last.model.alpha_z,
-    };
+    let gate = Gate::new(last.model.alpha_z, m, total, dt_k);
     let input = SeqInput {
-        buf: entries
-            .iter()
-            .map(|e| vec![0.0; e.ty.model.kernels()])
-            .collect(),
-        scale: vec![0.0; kk],
-        sums: groups.iter().map(|g| vec![0.0; g.rows.len() + 1]).collect(),
-        groups,
+        forcing: Forcing::new(groups, gate),
         knots_t,
         knots_p,
         goal,
         ab: last.model.alpha * last.model.beta,
-        gate_at: gate.at,
-        gate_k: last.model.alpha_z / dt_k,
     };
     let mut init = vec![[start.pos[0], start.vel[0]], [start.pos[1], start.vel[1]]];
     init.extend(std::iter::repeat_n([0.0, 0.0], input.channels() - 2));
     System {
-        steps: integrator.steps(min_sigma, &[gate]),
+        steps: integrator.steps(min_sigma, &[gate.fall()]),
         input,
         times,
         t0,

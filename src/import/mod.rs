@@ -56,7 +56,15 @@ impl fmt::Display for ImportError {
     }
 }
 
-impl std::error::Error for ImportError {}
+impl std::error::Error for ImportError {
+    /// The I/O error of `Io`.
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            ImportError::Io { source, .. } => Some(source),
+            _ => None,
+        }
+    }
+}
 
 /// Reads a file as text, un-gzipping it when its name ends in `.gz`.
 pub fn read_text(path: &Path) -> Result<String, ImportError> {

@@ -71,7 +71,15 @@ impl fmt::Display for DemoError {
     }
 }
 
-impl std::error::Error for DemoError {}
+impl std::error::Error for DemoError {
+    /// The CSV error of `Csv`.
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            DemoError::Csv(e) => Some(e),
+            _ => None,
+        }
+    }
+}
 
 impl From<CsvError> for DemoError {
     fn from(e: CsvError) -> Self {

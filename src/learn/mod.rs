@@ -116,9 +116,10 @@ pub fn design_matrix(model: &Model) -> DMatrix<f64> {
     let n = model.kernels();
     let mut a = DMatrix::zeros(c, n);
     let mut k = vec![0.0; n];
+    // z(t_c) with dt = T / C and t_c = c dt is sigma(alpha_z (C + m - c)), for any T.
+    let gate = primitive::Gate::in_samples(model);
     for row in 0..c {
-        // z(t_c) with dt = T / C and t_c = c dt: sigma(alpha_z (C + m - c)), for any T.
-        let z = primitive::sigmoid(model.alpha_z * (c as f64 + model.gate_delay - row as f64));
+        let z = gate.z(row as f64);
         primitive::normalised_kernels(row as f64 / c as f64, &model.centres, &model.widths, &mut k);
         for i in 0..n {
             a[(row, i)] = z * k[i];

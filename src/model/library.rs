@@ -196,7 +196,15 @@ impl fmt::Display for LibraryError {
     }
 }
 
-impl std::error::Error for LibraryError {}
+impl std::error::Error for LibraryError {
+    /// The I/O error of `Io`.
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            LibraryError::Io { source, .. } => Some(source),
+            _ => None,
+        }
+    }
+}
 
 fn invalid(file: &str, field: impl Into<String>, problem: impl Into<String>) -> LibraryError {
     LibraryError::Invalid {

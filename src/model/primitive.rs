@@ -17,13 +17,67 @@ pub fn sigmoid(u: f64) -> f64 {
     1.0 / (1.0 + (-u).exp())
 }
 
-/// The gate (canonical system) `z(t) = sigma(alpha_z (T + m dt - t) / dt)` with `dt = T / C`.
+/// The gate (canonical system) `z(t) = sigma(alpha_z (T + m dt - t) / dt)`: the one gate
+/// evaluator of the crate. Learning, regeneration and joining all evaluate the gate through a
+/// `Gate`; the forcing term ([`Forcing`]) holds one.
 ///
 /// `m` is the gate delay in samples: `m = 0` is the paper's gate (`z(T) = 1/2`), `m = 2` keeps
-/// `z(T) = 0.9975` so that a moving vehicle does not brake at the end of its primitive.
+/// `z(T) = 0.9975` so that a moving vehicle does not brake at the end of its primitive. It is
+/// evaluated as `sigma(k (at - t))` with `at = T + m dt` and `k = alpha_z / dt`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Gate {
+    /// Where the gate is 1/2: `T + m dt`.
+    at: f64,
+    /// Its steepness `alpha_z / dt`.
+    k: f64,
+    /// Its time constant `dt / alpha_z`.
+    scale: f64,
+}
+
+impl Gate {
+    /// The gate of steepness `alpha_z` and delay `m` (samples) at the end `T` of a primitive
+    /// (or of a joined sequence) sampled every `dt`.
+    pub fn new(alpha_z: f64, m: f64, duration: f64, dt: f64) -> Self {
+        Gate {
+            at: duration + m * dt,
+            k: alpha_z / dt,
+            scale: dt / alpha_z,
+        }
+    }
+
+    /// The gate of one primitive of duration `T` with its model's `alpha_z`, `m` and
+    /// `dt = T / C`.
+    pub fn of(model: &Model, duration: f64) -> Self {
+        let dt = duration / model.samples as f64;
+        Gate::new(model.alpha_z, model.gate_delay, duration, dt)
+    }
+
+    /// The model's gate with time counted in samples (`dt = 1`, `T = C`): `z` at sample `c` is
+    /// `sigma(alpha_z (C + m - c))`, the same for every duration (learning's design matrix).
+    pub fn in_samples(model: &Model) -> Self {
+        Gate::new(model.alpha_z, model.gate_delay, model.samples as f64, 1.0)
+    }
+
+    /// `z(t)`.
+    #[inline]
+    pub fn z(&self, t: f64) -> f64 {
+        sigmoid(self.k * (self.at - t))
+    }
+
+    /// Where the gate falls, for the integrator's step plan.
+    pub fn fall(&self) -> crate::model::dynamics::GateFall {
+        crate::model::dynamics::GateFall {
+            at: self.at,
+            scale: self.scale,
+        }
+    }
+}
+
+/// The gate `z(t)` of duration `T`, sample interval `dt`, steepness `alpha_z` and delay `m`
+/// (samples), evaluated by [`Gate`]. For one-off values; repeated evaluation builds a `Gate`.
 #[inline]
 pub fn gate(t: f64, duration: f64, dt: f64, alpha_z: f64, m: f64) -> f64 {
-    sigmoid(alpha_z * (duration + m * dt - t) / dt)
+    Gate::new(alpha_z, m, duration, dt).z(t)
 }
 
 /// The goal function `r(t) = b + (g - b) clamp(t / T, 0, 1)` (the paper's eq. 8 integrated).
@@ -345,17 +399,12 @@ impl Model {
     /// The gate of a primitive of duration `T` at time `t` (its own `alpha_z`, `C` and `m`).
     #[inline]
     pub fn gate(&self, t: f64, duration: f64) -> f64 {
-        let dt = duration / self.samples as f64;
-        gate(t, duration, dt, self.alpha_z, self.gate_delay)
+        Gate::of(self, duration).z(t)
     }
 
     /// Where the gate of a primitive of duration `T` falls (for the integrator's step plan).
     pub fn gate_fall(&self, duration: f64) -> crate::model::dynamics::GateFall {
-        let dt = duration / self.samples as f64;
-        crate::model::dynamics::GateFall {
-            at: duration + self.gate_delay * dt,
-            scale: dt / self.alpha_z,
-        }
+        Gate::of(self, duration).fall()
     }
 
     /// Normalised kernels at time `t` of a primitive of duration `T` (the direct formula).
@@ -379,12 +428,210 @@ pub fn basis(k: &[f64], w: &[Vec<f64>], out: &mut [f64]) {
     }
 }
 
-/// The forcing term `f(t) = alpha_w z(t) sum_j s_j phi_j(t)` of one axis.
+/// Combined kernel weights `sum_j s_j w_ji` (`n` values, one per kernel) of the weight rows `w`
+/// (J rows of N) and the fine-tuning parameters `s`:
+/// `sum_j s_j phi_j = sum_i (sum_j s_j w_ji) psi_i / sum psi`.
+pub fn combine(w: &[Vec<f64>], s: &[f64], n: usize) -> Vec<f64> {
+    let mut out = vec![0.0; n];
+    for (wj, sj) in w.iter().zip(s) {
+        for (o, v) in out.iter_mut().zip(wj) {
+            *o += sj * v;
+        }
+    }
+    out
+}
+
+/// One primitive's part of a [`Forcing`]: its kernel set on its own time window
+/// `[t0, t0 + T]`, its `alpha_w`, and kernel weight rows, one output channel each (combined
+/// weights `sum_j s_j w_j` give the forcing of one axis; a basis row `w_j` gives `phi_j`'s part).
+#[derive(Clone, Debug)]
+pub struct ForcingGroup {
+    kernels: Kernels,
+    t0: f64,
+    duration: f64,
+    /// `1 / duration`.
+    inv_duration: f64,
+    /// Outside `[t0 - reach, t0 + duration + reach]` the group is skipped (infinite: never).
+    reach: f64,
+    alpha_w: f64,
+    rows: Vec<Vec<f64>>,
+}
+
+impl ForcingGroup {
+    /// A group of kernels starting at `t0` with duration `T`; every row has one weight per
+    /// kernel.
+    pub fn new(
+        kernels: Kernels,
+        t0: f64,
+        duration: f64,
+        alpha_w: f64,
+        rows: Vec<Vec<f64>>,
+    ) -> Self {
+        ForcingGroup {
+            kernels,
+            t0,
+            duration,
+            inv_duration: 1.0 / duration,
+            reach: f64::INFINITY,
+            alpha_w,
+            rows,
+        }
+    }
+
+    /// Skips the group at times more than `reach` outside its window: the caller guarantees
+    /// that every kernel of it is negligible there against the group that holds the time.
+    pub fn with_reach(mut self, reach: f64) -> Self {
+        self.reach = reach;
+        self
+    }
+
+    /// Number of weight rows (output channels).
+    pub fn rows(&self) -> usize {
+        self.rows.len()
+    }
+
+    /// Number of kernels.
+    pub fn kernels(&self) -> usize {
+        self.kernels.len()
+    }
+}
+
+/// The forcing term `f(t) = alpha_w z(t) sum_j s_j phi_j(t)` (SPEC.md §1 eq. 9): the one
+/// forcing evaluator of the crate, called by regeneration (one primitive, [`Forcing::primitive`])
+/// and joining (SPEC.md §3: every primitive's kernels with one normalisation over the whole
+/// sequence and one gate, [`Forcing::new`]). Learning fits the weights of the same term through
+/// its design matrix `z(t_c) psi_i(t_c) / sum psi`, built from [`Gate`] and [`normalised_kernels`].
+///
+/// For output channel `r` of group `k`: `f_kr(t) = alpha_w_k z(t) sum_i psi_ki(t) w_kri /
+/// sum_l sum_i psi_li(t)`. Kernels are evaluated by [`Kernels::eval_raw`], relative to each
+/// group's largest; groups are then scaled to a common reference (a lone group needs no `exp`).
+#[derive(Clone, Debug)]
+pub struct Forcing {
+    groups: Vec<ForcingGroup>,
+    gate: Gate,
+    /// Per group: kernel values at the current time.
+    buf: Vec<Vec<f64>>,
+    /// Per group: `sum psi` and `sum psi w` for each row, at the current time.
+    sums: Vec<Vec<f64>>,
+    scale: Vec<f64>,
+}
+
+impl Forcing {
+    /// The forcing of groups under one gate.
+    pub fn new(groups: Vec<ForcingGroup>, gate: Gate) -> Self {
+        Forcing {
+            buf: groups.iter().map(|g| vec![0.0; g.kernels()]).collect(),
+            sums: groups.iter().map(|g| vec![0.0; g.rows() + 1]).collect(),
+            scale: vec![0.0; groups.len()],
+            groups,
+            gate,
+        }
+    }
+
+    /// The forcing of one primitive of duration `T` with its model's kernels, `alpha_w` and
+    /// gate; `rows` are kernel weight rows (for example [`combine`]d weights per axis).
+    pub fn primitive(model: &Model, duration: f64, rows: Vec<Vec<f64>>) -> Self {
+        let group = ForcingGroup::new(model.kernel_set(), 0.0, duration, model.alpha_w, rows);
+        Forcing::new(vec![group], Gate::of(model, duration))
+    }
+
+    /// Number of output channels: every group's rows.
+    pub fn channels(&self) -> usize {
+        self.groups.iter().map(ForcingGroup::rows).sum()
+    }
+
+    /// Number of groups.
+    pub fn groups(&self) -> usize {
+        self.groups.len()
+    }
+
+    /// The gate.
+    pub fn gate(&self) -> &Gate {
+        &self.gate
+    }
+
+    /// Every group's rows at `t`, group after group, written to `out` ([`Forcing::channels`]
+    /// values).
+    #[inline]
+    pub fn eval(&mut self, t: f64, out: &mut [f64]) {
+        let z = self.gate.z(t);
+        // Fast path, one group of two rows (a regenerated primitive's x and y, or a joined
+        // sequence of one primitive): the sums in one pass. The same arithmetic as below with
+        // the lone group's scale 1: `alpha_w * 1 * (z / sum)` is `alpha_w * (z / sum)`.
+        if let [g] = &self.groups[..] {
+            if g.rows.len() == 2 && t >= g.t0 - g.reach && t <= g.t0 + g.duration + g.reach {
+                let buf = &mut self.buf[0];
+                let (win, _) = g.kernels.eval_raw((t - g.t0) * g.inv_duration, buf);
+                let (mut s0, mut s1, mut s2) = (0.0, 0.0, 0.0);
+                for ((v, a), b) in buf[win.clone()]
+                    .iter()
+                    .zip(&g.rows[0][win.clone()])
+                    .zip(&g.rows[1][win])
+                {
+                    s0 += v;
+                    s1 += v * a;
+                    s2 += v * b;
+                }
+                let c = g.alpha_w * (z / s0);
+                out[0] = if c == 0.0 { 0.0 } else { c * s1 };
+                out[1] = if c == 0.0 { 0.0 } else { c * s2 };
+                return;
+            }
+        }
+        let mut emax = f64::NEG_INFINITY;
+        for (k, g) in self.groups.iter().enumerate() {
+            if t < g.t0 - g.reach || t > g.t0 + g.duration + g.reach {
+                self.scale[k] = f64::NEG_INFINITY;
+                continue;
+            }
+            let (win, e) = g
+                .kernels
+                .eval_raw((t - g.t0) * g.inv_duration, &mut self.buf[k]);
+            let v = &self.buf[k][win.clone()];
+            let sums = &mut self.sums[k];
+            sums[0] = v.iter().sum();
+            for (r, row) in g.rows.iter().enumerate() {
+                sums[r + 1] = v.iter().zip(&row[win.clone()]).map(|(a, b)| a * b).sum();
+            }
+            self.scale[k] = e;
+            emax = emax.max(e);
+        }
+        // One normalisation over all groups; a lone group's scale cancels (no exp).
+        let mut sum = 0.0;
+        for k in 0..self.groups.len() {
+            let e = self.scale[k] - emax;
+            let sc = if e == 0.0 {
+                1.0
+            } else if e.is_nan() || e < -40.0 {
+                0.0
+            } else {
+                e.exp()
+            };
+            self.scale[k] = sc;
+            if sc != 0.0 {
+                sum += sc * self.sums[k][0];
+            }
+        }
+        let inv = z / sum;
+        let mut o = 0;
+        for (k, g) in self.groups.iter().enumerate() {
+            let c = g.alpha_w * self.scale[k] * inv;
+            for r in 0..g.rows.len() {
+                out[o] = if c == 0.0 {
+                    0.0
+                } else {
+                    c * self.sums[k][r + 1]
+                };
+                o += 1;
+            }
+        }
+    }
+}
+
+/// The forcing term `f(t) = alpha_w z(t) sum_j s_j phi_j(t)` of one axis, evaluated by
+/// [`Forcing`]. For one-off values; repeated evaluation builds a `Forcing` once.
 pub fn forcing(model: &Model, t: f64, duration: f64, w: &[Vec<f64>], s: &[f64]) -> f64 {
-    let mut k = vec![0.0; model.kernels()];
-    model.kernels_at(t, duration, &mut k);
-    let mut phi = vec![0.0; w.len()];
-    basis(&k, w, &mut phi);
-    let shape: f64 = phi.iter().zip(s).map(|(a, b)| a * b).sum();
-    model.alpha_w * model.gate(t, duration) * shape
+    let mut out = [0.0];
+    Forcing::primitive(model, duration, vec![combine(w, s, model.kernels())]).eval(t, &mut out);
+    out[0]
 }

@@ -3,7 +3,7 @@
 
 use crate::model::dynamics::{Input, Integrator, Response};
 use crate::model::library::PrimitiveType;
-use crate::model::primitive::{self, Model};
+use crate::model::primitive::{self, Forcing, Model};
 use std::fmt;
 
 /// The longest duration a regeneration accepts, s.
@@ -90,61 +90,30 @@ pub(crate) struct PrimitiveInput<'a> {
     pub(crate) duration: f64,
     pub(crate) start: [f64; 2],
     pub(crate) goal: [f64; 2],
-    /// Combined kernel weights `sum_j s_j w_ji`, per axis.
-    pub(crate) wx: Vec<f64>,
-    pub(crate) wy: Vec<f64>,
-    pub(crate) k: Vec<f64>,
-    pub(crate) kernels: primitive::Kernels,
-    /// `1 / T`.
-    pub(crate) inv_duration: f64,
-    /// The gate `z = sigma(gate_k (gate_at - t))`: `gate_at = T + m dt`, `gate_k = alpha_z / dt`.
-    pub(crate) gate_at: f64,
-    pub(crate) gate_k: f64,
+    /// The forcing of both axes: combined kernel weights `sum_j s_j w_ji` per axis.
+    pub(crate) forcing: Forcing,
 }
 
 impl<'a> PrimitiveInput<'a> {
     pub(crate) fn new(ty: &'a PrimitiveType, req: &Request) -> Self {
-        let combine = |w: &[Vec<f64>], s: &[f64]| -> Vec<f64> {
-            let n = ty.model.kernels();
-            let mut out = vec![0.0; n];
-            for (wj, sj) in w.iter().zip(s) {
-                for (o, v) in out.iter_mut().zip(wj) {
-                    *o += sj * v;
-                }
-            }
-            out
-        };
-        let dt = req.duration / ty.model.samples as f64;
+        let rows = vec![
+            primitive::combine(&ty.shape.w_x, &req.s_x, ty.model.kernels()),
+            primitive::combine(&ty.shape.w_y, &req.s_y, ty.model.kernels()),
+        ];
         PrimitiveInput {
-            inv_duration: 1.0 / req.duration,
-            gate_at: req.duration + ty.model.gate_delay * dt,
-            gate_k: ty.model.alpha_z / dt,
+            forcing: Forcing::primitive(&ty.model, req.duration, rows),
             model: &ty.model,
             duration: req.duration,
             start: req.start,
             goal: req.goal,
-            wx: combine(&ty.shape.w_x, &req.s_x),
-            wy: combine(&ty.shape.w_y, &req.s_y),
-            k: vec![0.0; ty.model.kernels()],
-            kernels: ty.model.kernel_set(),
         }
     }
 
     /// The forcing term at `t`, both axes.
     pub(crate) fn forcing(&mut self, t: f64) -> [f64; 2] {
-        let (win, _) = self.kernels.eval_raw(t * self.inv_duration, &mut self.k);
-        let (mut s0, mut sx, mut sy) = (0.0, 0.0, 0.0);
-        for ((v, wx), wy) in self.k[win.clone()]
-            .iter()
-            .zip(&self.wx[win.clone()])
-            .zip(&self.wy[win])
-        {
-            s0 += v;
-            sx += v * wx;
-            sy += v * wy;
-        }
-        let z = self.model.alpha_w * primitive::sigmoid(self.gate_k * (self.gate_at - t)) / s0;
-        [z * sx, z * sy]
+        let mut f = [0.0; 2];
+        self.forcing.eval(t, &mut f);
+        f
     }
 
     /// The goal function at `t`, both axes.
@@ -233,7 +202,7 @@ pub fn regenerate(
     let mut resp = Response::default();
     let steps = integrator.steps(
         req.duration * primitive::kernel_sigma(&ty.model.widths),
-        &[ty.model.gate_fall(req.duration)],
+        &[input.forcing.gate().fall()],
     );
     integrator.run(
         ty.model.alpha,
