@@ -5,16 +5,16 @@
 //! plan that misses a limit or a target or collides, 2 wrong input, 3 no plan found, 4 an output
 //! that could not be written.
 
-use crate::demo::{self, Preparation, Smoothing};
-use crate::dynamics::Integrator;
 use crate::eval;
+use crate::learn::demo::{self, Preparation, Smoothing};
+use crate::learn::ngsim;
 use crate::learn::{self, JChoice, LearnSettings};
-use crate::library::{Library, PrimitiveType};
-use crate::ngsim;
+use crate::model::dynamics::Integrator;
+use crate::model::library::{self, Library, PrimitiveType};
+use crate::model::primitive::Model;
+use crate::model::regen::{self, Request};
 use crate::optimise::OptimiseError;
 use crate::plan::{self, JoinMode, Plan, PlanError};
-use crate::primitive::Model;
-use crate::regen::{self, Request};
 use crate::scenario::{Protocol, Scenario};
 use crate::sequence::{JoinError, KernelWidth};
 use crate::Error;
@@ -475,7 +475,7 @@ impl<E: Into<Error>> From<E> for Failure {
                 f.kind = "output";
                 f
             }
-            Error::Library(crate::library::LibraryError::Io {
+            Error::Library(crate::model::library::LibraryError::Io {
                 path,
                 action: "write",
                 ..

@@ -420,7 +420,7 @@ fn library_flag_beats_the_scenario_key() {
     assert_ne!(figures(&file), figures(&changed));
     assert_ne!(file["dd"], changed["dd"]);
     let sc = primo::scenario::Scenario::load(&d.join("sc.toml")).unwrap();
-    let lib = primo::library::Library::load(&d.join("changed")).unwrap();
+    let lib = primo::model::library::Library::load(&d.join("changed")).unwrap();
     let p = primo::plan::plan(&sc, &lib, primo::plan::JoinMode::Proposed).unwrap();
     assert_eq!(changed["dd"], serde_json::json!(p.metrics.delta_d));
     assert_eq!(changed["a_max"].as_f64().unwrap(), p.metrics.a_max);

@@ -5,7 +5,7 @@
 //!
 //! The kill points are chosen by what the program has done, not by a clock, so that the
 //! outcome does not depend on the machine's load: the program starts stopped, its temporary
-//! file (`.NAME.PID.tmp`, see `primo::library::write_atomic`) is made a FIFO before it runs, and
+//! file (`.NAME.PID.tmp`, see `primo::model::library::write_atomic`) is made a FIFO before it runs, and
 //! the test reads a chosen number of bytes of the output from that FIFO before the kill: the
 //! program is then in the middle of its write, for certain. Further kills come as soon as an
 //! ordinary temporary file appears (somewhere between the write and the rename).

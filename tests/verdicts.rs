@@ -2,7 +2,7 @@
 //! samples alone, the final target's tolerance, the request warnings and the smallest feasible
 //! value of every limit kind named by the infeasibility error.
 
-use primo::library::Library;
+use primo::model::library::Library;
 use primo::optimise::OptimiseError;
 use primo::plan::{self, JoinMode, Plan, PlanError};
 use primo::scenario::{Limits, Scenario, SequenceEntry, StartState, Warning};

@@ -5,8 +5,8 @@
 //! (weights of the wrong shape, a non-finite value) is an error naming the file and the field.
 //! Writing goes through a temporary file and a rename, so a reader never sees half a file.
 
-use crate::demo::Preparation;
-use crate::primitive::Model;
+use crate::learn::demo::Preparation;
+use crate::model::primitive::Model;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt;
@@ -196,7 +196,15 @@ impl fmt::Display for LibraryError {
     }
 }
 
-impl std::error::Error for LibraryError {}
+impl std::error::Error for LibraryError {
+    /// The I/O error of `Io`.
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            LibraryError::Io { source, .. } => Some(source),
+            _ => None,
+        }
+    }
+}
 
 fn invalid(file: &str, field: impl Into<String>, problem: impl Into<String>) -> LibraryError {
     LibraryError::Invalid {
