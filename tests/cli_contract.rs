@@ -370,7 +370,10 @@ fn library_flag_beats_the_scenario_key() {
     // reaches, so that every plan exits 0.)
     // An unoptimised plan ends about 1.2 m from this final target: the tolerance is widened so
     // that the target verdict does not decide the status either.
-    let sc = format!("{}\n[planner]\ntarget_tolerance = 5.0\n", scenario(0.0, 50.0));
+    let sc = format!(
+        "{}\n[planner]\ntarget_tolerance = 5.0\n",
+        scenario(0.0, 50.0)
+    );
     std::fs::write(d.join("sc.toml"), sc).unwrap();
     for name in ["changed", "same"] {
         std::fs::create_dir_all(d.join(name)).unwrap();
