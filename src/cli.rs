@@ -10,7 +10,7 @@ use crate::learn::demo::{self, Preparation, Smoothing};
 use crate::learn::ngsim;
 use crate::learn::{self, JChoice, LearnSettings};
 use crate::model::dynamics::Integrator;
-use crate::model::library::{self, Library, PrimitiveType};
+use crate::model::library::{Library, PrimitiveType};
 use crate::model::primitive::Model;
 use crate::model::regen::{self, Request};
 use crate::optimise::OptimiseError;
