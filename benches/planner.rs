@@ -6,7 +6,7 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use primo::model::library::Library;
-use primo::planner::Planner;
+use primo::plan::planner::Planner;
 use primo::scenario::{Candidate, Limits, Obstacle, Scenario, Select, StartState};
 use std::hint::black_box;
 use std::path::Path;

@@ -88,8 +88,8 @@ fn benches(c: &mut Criterion) {
             hold: true,
         });
     }
-    let world = primo::collision::World::new(&traffic).unwrap();
-    let poses = primo::collision::poses(&p);
+    let world = primo::plan::collision::World::new(&traffic).unwrap();
+    let poses = p.poses();
     assert!(world.contacts(&poses).is_empty());
     c.bench_function("collision_check_101_samples_50_moving", |b| {
         b.iter(|| world.first_contact(black_box(&poses)))

@@ -3,7 +3,7 @@
 //! Run with `cargo run --release --example embed`.
 
 use primo::model::library::Library;
-use primo::planner::Planner;
+use primo::plan::planner::Planner;
 use primo::scenario::{Limits, Scenario, SequenceEntry, StartState};
 use std::path::Path;
 

@@ -8,7 +8,7 @@
 //! `valgrind --tool=callgrind --toggle-collect='prof_planner::measured' target/profiling/examples/prof_planner MODE N`:
 //! the collected count divided by N is one call's.
 use primo::model::library::Library;
-use primo::planner::{Planner, Settings};
+use primo::plan::planner::{Planner, Settings};
 use primo::scenario::{Candidate, Limits, Obstacle, Scenario, Select, StartState};
 use std::path::Path;
 

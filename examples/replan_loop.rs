@@ -9,7 +9,7 @@
 //! Run with `cargo run --release --example replan_loop`.
 
 use primo::model::library::Library;
-use primo::planner::Planner;
+use primo::plan::planner::Planner;
 use primo::scenario::{Obstacle, Scenario, StartState};
 use std::path::Path;
 

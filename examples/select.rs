@@ -4,7 +4,7 @@
 //! Run with `cargo run --release --example select`.
 
 use primo::model::library::Library;
-use primo::planner::Planner;
+use primo::plan::planner::Planner;
 use primo::scenario::Scenario;
 use std::path::Path;
 

@@ -6,7 +6,7 @@
 #![allow(dead_code)]
 
 use primo::model::library::Library;
-use primo::optimise::TimeLimit;
+use primo::plan::optimise::TimeLimit;
 use primo::plan::{self, JoinMode, Plan};
 use primo::scenario::{
     Limits, Obstacle, Scenario, SequenceEntry, ShapeParams, Side, StartState, Vehicle,
@@ -281,8 +281,8 @@ pub fn check_plan(sc: &Scenario, p: &Plan) {
         sc.start.speed * sc.start.heading.sin(),
     ];
     let pts = p.points();
-    let world = primo::collision::World::new(sc).expect("a planned scenario builds its world");
-    let contact = world.first_contact(&primo::collision::poses(p));
+    let world = primo::plan::collision::World::new(sc).expect("a planned scenario builds its world");
+    let contact = world.first_contact(&p.poses());
     if let Some(l) = &sc.limits {
         let c = plan::compliance(&pts, sc.dt, v0, l);
         assert_eq!(

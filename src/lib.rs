@@ -49,27 +49,19 @@
 //! assert!((tr.p[1].last().unwrap() - req.goal[1]).abs() < 0.5);
 //! ```
 
-pub mod check;
-#[cfg(feature = "cli")]
-pub mod cli;
-pub mod collision;
 pub mod csv;
 pub mod eval;
 #[cfg(feature = "import")]
 pub mod import;
 pub mod learn;
 pub mod model;
-pub mod optimise;
+pub mod output;
 pub mod plan;
-pub mod planner;
-pub mod replay;
 pub mod scenario;
-pub mod sequence;
-pub mod svg;
 
 pub use model::library::{Library, PrimitiveType};
 pub use plan::Plan;
-pub use planner::Planner;
+pub use plan::planner::Planner;
 pub use scenario::Scenario;
 // `Error` (below) is the crate's error; stage B of issue 13 moves `Scenario`, `Planner` and
 // `Plan` into `scenario/` and `plan/` and re-exports them here from there.

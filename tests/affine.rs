@@ -3,7 +3,7 @@
 
 use primo::model::dynamics::Integrator;
 use primo::model::library::Library;
-use primo::sequence::{self, Entry, JoinSettings, KernelWidth, Start};
+use primo::plan::join::{self, Entry, JoinSettings, KernelWidth, Start};
 use std::path::Path;
 
 /// A small deterministic generator (xorshift), so the test needs no crate.
@@ -67,7 +67,7 @@ fn affine_map_equals_regeneration() {
             let deltas: Vec<f64> = (0..entries.len())
                 .map(|k| if k == 0 { start.heading } else { rng.sym(0.3) })
                 .collect();
-            let map = sequence::affine(&start, &entries, &deltas, 0.1, &settings, &integ).unwrap();
+            let map = join::affine(&start, &entries, &deltas, 0.1, &settings, &integ).unwrap();
             for trial in 0..4 {
                 // A random theta: s near the demonstrations' spread, goals moved by metres.
                 let moved: Vec<Entry> = entries
@@ -79,14 +79,14 @@ fn affine_map_equals_regeneration() {
                         ..e.clone()
                     })
                     .collect();
-                let theta = sequence::theta_of(&moved);
+                let theta = join::theta_of(&moved);
                 assert_eq!(theta.len(), map.n);
                 let fixed = JoinSettings {
                     fixed_angles: true,
                     max_iterations: 1,
                     ..settings
                 };
-                let joined = sequence::join(&start, &moved, &deltas, 0.1, &fixed, &integ).unwrap();
+                let joined = join::join(&start, &moved, &deltas, 0.1, &fixed, &integ).unwrap();
                 let p = map.positions(&theta);
                 let mut worst: f64 = 0.0;
                 for (i, q) in p.iter().enumerate() {

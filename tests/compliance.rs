@@ -5,7 +5,7 @@
 //! must end in the infeasible error.
 
 use primo::model::library::Library;
-use primo::optimise::OptimiseError;
+use primo::plan::optimise::OptimiseError;
 use primo::plan::{self, JoinMode, PlanError};
 use primo::scenario::{Limits, Scenario, SequenceEntry, StartState};
 use std::path::Path;

@@ -15,8 +15,8 @@ const _: () = {
     is_error::<primo::model::regen::RegenError>();
     is_error::<primo::scenario::ScenarioError>();
     is_error::<primo::plan::PlanError>();
-    is_error::<primo::optimise::OptimiseError>();
-    is_error::<primo::sequence::JoinError>();
+    is_error::<primo::plan::optimise::OptimiseError>();
+    is_error::<primo::plan::join::JoinError>();
     #[cfg(feature = "import")]
     is_error::<primo::import::ImportError>();
 };

@@ -4,10 +4,10 @@
 
 mod common;
 use common::*;
-use primo::check;
+use primo::plan::check;
 use primo::model::dynamics::Integrator;
 use primo::model::library::PrimitiveType;
-use primo::sequence::{self, Aim, Entry, JoinSettings, KernelWidth, Start};
+use primo::plan::join::{self, Aim, Entry, JoinSettings, KernelWidth, Start};
 use serde_json::Value;
 use std::collections::BTreeMap;
 
@@ -98,7 +98,7 @@ fn simple_joining_of_the_table2_protocol() {
     // The protocol's chain: each type's mean goal in its local frame.
     let aims: Vec<Aim> = es.iter().map(|e| Aim::Local(e.ty.nominal.goal)).collect();
     let first_v = Some(st.vel);
-    let out = sequence::simple(&st, &es, &aims, first_v, 0.1, &Integrator::default()).unwrap();
+    let out = join::simple(&st, &es, &aims, first_v, 0.1, &Integrator::default()).unwrap();
     let want = &case["simple"];
     close("t", &out.t, &vecf(&want["t"]), 1e-12);
     for (axis, key) in ["x", "y"].iter().enumerate() {
@@ -124,7 +124,7 @@ fn proposed_joining_both_widths_both_cases() {
         // The iteration starts from the simple joining aimed at the targets, every primitive
         // with its type's mean initial velocity.
         let aims = vec![Aim::Target; es.len()];
-        let init = sequence::simple(&st, &es, &aims, None, 0.1, &integ).unwrap();
+        let init = join::simple(&st, &es, &aims, None, 0.1, &integ).unwrap();
         for want in case["proposed"].as_array().unwrap() {
             let width = match want["width"].as_str().unwrap() {
                 "squared" => KernelWidth::Squared,
@@ -135,7 +135,7 @@ fn proposed_joining_both_widths_both_cases() {
                 width,
                 ..Default::default()
             };
-            let out = sequence::join(&st, &es, &init.deltas, 0.1, &settings, &integ).unwrap();
+            let out = join::join(&st, &es, &init.deltas, 0.1, &settings, &integ).unwrap();
             assert_eq!(
                 out.iterations as u64,
                 want["iterations"].as_u64().unwrap(),

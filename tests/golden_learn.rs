@@ -3,7 +3,7 @@
 
 mod common;
 use common::*;
-use primo::eval;
+use primo::eval::representation as eval;
 use primo::learn::demo::{self, Demonstration};
 use primo::learn::{self, JChoice, LearnSettings};
 use primo::model::dynamics::Integrator;

@@ -3,7 +3,7 @@
 //! CommonRoad import against the XML's own counts and values, the solution export checked by
 //! the point-mass model's rules, and every error path of the imports.
 
-use primo::collision::World;
+use primo::plan::collision::World;
 use primo::import::commonroad;
 use primo::import::ngsim::{Data, LIMIT_FACTOR};
 use primo::import::ImportError;
@@ -217,14 +217,14 @@ fn replay_evaluation_on_the_shipped_replays() {
     let mut lane_changes = 0;
     for p in shipped_replays() {
         let sc = Scenario::load(&p).unwrap();
-        let r = primo::replay::evaluate(&sc, &lib).unwrap();
+        let r = primo::eval::replay::evaluate(&sc, &lib).unwrap();
         match &r.plan {
             Ok(planned) => {
                 // The evaluation's own figures agree with the independent checks.
                 let (optimised, _) = plan::plan_optimised(&sc, &lib).unwrap();
                 let world = World::new(&sc).unwrap();
                 assert!(world
-                    .first_contact(&primo::collision::poses(&optimised))
+                    .first_contact(&optimised.poses())
                     .is_none());
                 assert_eq!(planned.collision, None, "{}", p.display());
                 let limits = sc.limits.unwrap();

@@ -7,7 +7,7 @@ use primo::model::library::Library;
 use primo::model::regen::{self, Request};
 use primo::plan::{self, JoinMode};
 use primo::scenario::{Scenario, ScenarioError};
-use primo::sequence::{self, Entry, JoinSettings, KernelWidth, Start};
+use primo::plan::join::{self, Entry, JoinSettings, KernelWidth, Start};
 use std::path::{Path, PathBuf};
 
 fn root() -> PathBuf {
@@ -35,7 +35,7 @@ fn one_primitive_sequence_is_the_standalone_regeneration() {
     let integ = Integrator::default();
     for id in ["lane_change_left", "turn_right", "lane_keep_low"] {
         let ty = lib.get(id).unwrap();
-        let dur = sequence::round_duration(ty.nominal.duration, 0.1);
+        let dur = join::round_duration(ty.nominal.duration, 0.1);
         for (pos, heading) in [([0.0, 0.0], 0.0), ([10.0, -5.0], 0.7)] {
             let (c, s) = (f64::cos(heading), f64::sin(heading));
             let local_goal = ty.nominal.goal;
@@ -63,14 +63,14 @@ fn one_primitive_sequence_is_the_standalone_regeneration() {
                 v0,
                 ..Request::nominal(ty)
             };
-            let times = sequence::output_times(dur, 0.1);
+            let times = join::output_times(dur, 0.1);
             let alone = regen::regenerate(ty, &req, &times, &integ).unwrap();
             for width in [KernelWidth::Squared, KernelWidth::Paper] {
                 let settings = JoinSettings {
                     width,
                     ..Default::default()
                 };
-                let joined = sequence::join(
+                let joined = join::join(
                     &start,
                     std::slice::from_ref(&entry),
                     &[heading],
@@ -374,7 +374,7 @@ fn the_documented_example_is_a_valid_scenario() {
     // moving one at its two poses) with no attribute repeated.
     let p = plan::plan(&sc, &shipped(), JoinMode::Proposed).unwrap();
     assert!(p.compliance.is_some());
-    let svg = primo::svg::picture(&sc, &p);
+    let svg = primo::output::svg::picture(&sc, &p);
     assert_eq!(svg.matches("fill=\"#f3d0d0\"").count(), 3 + 2);
     assert_no_repeated_attributes(&svg);
 }

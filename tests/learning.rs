@@ -1,7 +1,7 @@
 //! Learning recovers what generated its demonstrations; the library round-trips through TOML
 //! bit for bit; the shipped library meets the Table 1 targets of issue 2.
 
-use primo::eval;
+use primo::eval::representation as eval;
 use primo::learn::demo::Prepared;
 use primo::learn::{self, JChoice, LearnSettings};
 use primo::model::dynamics::Integrator;

@@ -2,7 +2,7 @@
 //! its smallest feasible limit, and `primo check`'s exit statuses.
 
 use primo::model::library::Library;
-use primo::optimise::OptimiseError;
+use primo::plan::optimise::OptimiseError;
 use primo::plan::{self, JoinMode, PlanError};
 use primo::scenario::Scenario;
 use std::path::PathBuf;
@@ -172,8 +172,8 @@ fn check_command_exit_statuses() {
 /// programs: both plans pass the independent checks and their targets agree to millimetres.
 #[test]
 fn both_solvers_solve_the_same_programs() {
-    use primo::collision::{self, World};
-    use primo::optimise::Solver;
+    use primo::plan::collision::World;
+    use primo::plan::optimise::Solver;
     let lib = shipped();
     for file in [
         "table2_high_speed.toml",
@@ -192,7 +192,7 @@ fn both_solvers_solve_the_same_programs() {
             );
             let world = World::new(&sc).unwrap();
             assert!(
-                world.first_contact(&collision::poses(&p)).is_none(),
+                world.first_contact(&p.poses()).is_none(),
                 "{file}"
             );
             let report = p.optimiser.as_ref().unwrap();

@@ -2,13 +2,13 @@
 //! re-plans that the independent checks pass and that repeat bit for bit, selection, typed
 //! errors for bad requests, and `sequence = "auto"` in scenario files.
 
-use primo::collision::World;
+use primo::plan::collision::World;
 use primo::model::dynamics::Integrator;
 use primo::model::library::Library;
 use primo::plan::{self, Plan, PlanError};
-use primo::planner::{self, Planner, Settings};
+use primo::plan::planner::{self, Planner, Settings};
 use primo::scenario::{Candidate, Limits, Obstacle, Scenario, Select, SequenceEntry, StartState};
-use primo::sequence::{self, Basis, Entry, JoinSettings, Start};
+use primo::plan::join::{self, Basis, Entry, JoinSettings, Start};
 use std::path::Path;
 
 fn lib() -> Library {
@@ -136,7 +136,7 @@ fn basis_combinations_equal_direct_integration() {
         },
     ] {
         let init = [st.heading, st.heading + 0.01];
-        let direct = sequence::join(&st, &entries, &init, 0.1, &js, &integ).unwrap();
+        let direct = join::join(&st, &entries, &init, 0.1, &js, &integ).unwrap();
         let combined = basis.join(&st, &entries, &init, &js).unwrap();
         assert_eq!(direct.deltas.len(), combined.deltas.len());
         for (a, b) in direct.deltas.iter().zip(&combined.deltas) {

@@ -7,7 +7,7 @@
 #[path = "../fuzz/bodies.rs"]
 mod bodies;
 
-use primo::optimise::TimeLimit;
+use primo::plan::optimise::TimeLimit;
 use primo::scenario::{Limits, Obstacle, Scenario, SequenceEntry, StartState};
 use proptest::prelude::*;
 

@@ -3,7 +3,7 @@
 //! value of every limit kind named by the infeasibility error.
 
 use primo::model::library::Library;
-use primo::optimise::OptimiseError;
+use primo::plan::optimise::OptimiseError;
 use primo::plan::{self, JoinMode, Plan, PlanError};
 use primo::scenario::{Limits, Scenario, SequenceEntry, StartState, Warning};
 use std::path::PathBuf;

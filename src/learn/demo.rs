@@ -7,7 +7,6 @@
 //! rule). Other columns are ignored; when both position and raw columns exist, positions win.
 
 use crate::csv::{self, CsvError, Table};
-use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::path::Path;
 
@@ -208,61 +207,7 @@ pub fn integrate_speed_course(t: &[f64], speed: &[f64], course: &[f64]) -> (Vec<
     (x, y)
 }
 
-/// Smoothing of tracking noise before differencing (SPEC.md §2 step 2).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum Smoothing {
-    /// No smoothing: differences of the linearly resampled positions.
-    None,
-    /// Local quadratic regression of the re-framed recorded positions with Gaussian weights of
-    /// standard deviation `sigma` seconds (cut at `±6 sigma`, where the weight is 1.5e-8, so
-    /// that no sample enters the window with a jump), evaluated at the grid times.
-    /// Unbiased for quadratic motion, also at the ends of the record.
-    LocalQuadratic {
-        /// Standard deviation of the Gaussian weights, s.
-        sigma: f64,
-    },
-}
-
-/// How demonstrations are prepared for learning.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Preparation {
-    /// Smoothing before differencing.
-    pub smoothing: Smoothing,
-    /// Demonstrations whose (smoothed) acceleration exceeds this anywhere are rejected as
-    /// tracking artefacts, m/s^2.
-    pub max_accel: f64,
-}
-
-impl Default for Preparation {
-    fn default() -> Self {
-        Preparation {
-            smoothing: Smoothing::None,
-            max_accel: f64::INFINITY,
-        }
-    }
-}
-
-impl Preparation {
-    /// Checks the settings; `Err` names the field.
-    pub fn validate(&self) -> Result<(), String> {
-        if let Smoothing::LocalQuadratic { sigma } = self.smoothing {
-            if !(sigma.is_finite() && sigma > 0.0) {
-                return Err(format!(
-                    "smoothing.sigma must be positive and finite, got {sigma}"
-                ));
-            }
-        }
-        if self.max_accel.is_nan() || self.max_accel <= 0.0 {
-            return Err(format!(
-                "max_accel must be positive, got {}",
-                self.max_accel
-            ));
-        }
-        Ok(())
-    }
-}
+pub use crate::model::library::{Preparation, Smoothing};
 
 /// Why a demonstration cannot be learned from.
 #[derive(Clone, Debug, PartialEq)]

@@ -12,20 +12,10 @@ use crate::model::dynamics::{Input, Integrator, Response};
 use crate::model::library::PrimitiveType;
 use crate::model::primitive::{self, Forcing, ForcingGroup, Gate, Kernels};
 use crate::model::regen::{self, Request};
-use serde::{Deserialize, Serialize};
+pub use crate::scenario::settings::KernelWidth;
+pub use crate::scenario::round_duration;
 use std::f64::consts::PI;
 use std::fmt;
-
-/// Kernel widths of the joined sequence (SPEC.md §3).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum KernelWidth {
-    /// `pbar = p (T'/T_k)^2`: every primitive's kernels keep their width in seconds (SPEC).
-    #[default]
-    Squared,
-    /// `pbar = p T'/T_k`, the paper's eq. 15 as printed.
-    Paper,
-}
 
 /// The vehicle's state where a sequence starts, in the sequence frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -184,11 +174,6 @@ pub const STANDING: f64 = 1e-3;
 pub fn output_times(total: f64, h: f64) -> Vec<f64> {
     let n = (total / h).round() as usize;
     (0..=n).map(|i| i as f64 * h).collect()
-}
-
-/// A duration rounded to the output interval: `h floor(T / h + 1/2)` (SPEC.md §3).
-pub fn round_duration(t: f64, h: f64) -> f64 {
-    h * (t / h + 0.5).floor()
 }
 
 fn rot(d: f64, v: [f64; 2]) -> [f64; 2] {

@@ -5,19 +5,19 @@
 //! plan that misses a limit or a target or collides, 2 wrong input, 3 no plan found, 4 an output
 //! that could not be written.
 
-use crate::eval;
-use crate::learn::demo::{self, Preparation, Smoothing};
-use crate::learn::ngsim;
-use crate::learn::{self, JChoice, LearnSettings};
-use crate::model::dynamics::Integrator;
-use crate::model::library::{Library, PrimitiveType};
-use crate::model::primitive::Model;
-use crate::model::regen::{self, Request};
-use crate::optimise::OptimiseError;
-use crate::plan::{self, JoinMode, Plan, PlanError};
-use crate::scenario::{Protocol, Scenario};
-use crate::sequence::{JoinError, KernelWidth};
-use crate::Error;
+use primo::eval::representation as eval;
+use primo::learn::demo::{self, Preparation, Smoothing};
+use primo::learn::ngsim;
+use primo::learn::{self, JChoice, LearnSettings};
+use primo::model::dynamics::Integrator;
+use primo::model::library::{Library, PrimitiveType};
+use primo::model::primitive::Model;
+use primo::model::regen::{self, Request};
+use primo::plan::optimise::OptimiseError;
+use primo::plan::{self, JoinMode, Plan, PlanError};
+use primo::scenario::{Protocol, Scenario};
+use primo::plan::join::{JoinError, KernelWidth};
+use primo::Error;
 use clap::{Args, Parser, Subcommand};
 use serde_json::json;
 use std::io::Write;
@@ -475,7 +475,7 @@ impl<E: Into<Error>> From<E> for Failure {
                 f.kind = "output";
                 f
             }
-            Error::Library(crate::model::library::LibraryError::Io {
+            Error::Library(primo::model::library::LibraryError::Io {
                 path,
                 action: "write",
                 ..
@@ -651,7 +651,7 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         }) => {
             check_output(out)?;
             let started = std::time::Instant::now();
-            let d = crate::import::ngsim::Data::load_scenario(data, scenario)?;
+            let d = primo::import::ngsim::Data::load_scenario(data, scenario)?;
             let sc = d.replay(scenario, ego)?;
             write_imported(&cli, &sc, out, started)
         }
@@ -665,12 +665,12 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
             let started = std::time::Instant::now();
             let seq = sequence
                 .as_deref()
-                .map(crate::import::commonroad::parse_sequence)
+                .map(primo::import::commonroad::parse_sequence)
                 .transpose()
                 .map_err(fail)?;
             let lib = Library::load(&cli.library_dir())?;
             let sc =
-                crate::import::commonroad::import(file, seq.as_deref(), *planning_problem, &lib)?;
+                primo::import::commonroad::import(file, seq.as_deref(), *planning_problem, &lib)?;
             write_imported(&cli, &sc, out, started)
         }
     }
@@ -692,7 +692,7 @@ fn write_imported(
     let boundaries = sc
         .obstacles
         .iter()
-        .filter(|o| matches!(o, crate::scenario::Obstacle::Polyline { .. }))
+        .filter(|o| matches!(o, primo::scenario::Obstacle::Polyline { .. }))
         .count();
     let statics = sc.obstacles.len() - moving - boundaries;
     let unsupported = sc
@@ -742,7 +742,7 @@ fn eval_replay(cli: &Cli, scenarios: &[PathBuf]) -> Result<(), Failure> {
     for path in scenarios {
         let (sc, lib) = load_scenario(cli, path)?;
         eprintln!("replaying {}", path.display());
-        let r = crate::replay::evaluate(&sc, &lib)
+        let r = primo::eval::replay::evaluate(&sc, &lib)
             .map_err(|m| fail(format!("{}: {m}", path.display())))?;
         rows.push((path.display().to_string(), r));
     }
@@ -1151,7 +1151,7 @@ fn regen_cmd(cli: &Cli, a: &RegenArgs) -> Result<(), Failure> {
     });
     write_file(
         &a.out,
-        &crate::csv::to_string(&["t", "x", "y", "vx", "vy", "ax", "ay"], rows),
+        &primo::csv::to_string(&["t", "x", "y", "vx", "vy", "ax", "ay"], rows),
     )?;
     let n = tr.t.len() - 1;
     let a_max = (0..tr.t.len())
@@ -1333,7 +1333,7 @@ fn plan_json(p: &Plan) -> serde_json::Value {
 
 fn samples_text(p: &Plan, path: &Path) -> Result<String, Failure> {
     match path.extension().and_then(|e| e.to_str()) {
-        Some("csv") => Ok(crate::csv::to_string(
+        Some("csv") => Ok(primo::csv::to_string(
             &plan::COLUMNS,
             p.samples.iter().map(|s| s.values().to_vec()),
         )),
@@ -1513,7 +1513,7 @@ fn plan_timing(run_time: f64, p: &Plan) -> serde_json::Value {
 }
 
 /// The optimiser's report without its timings (those go under `timing`).
-fn optimiser_json(r: &crate::optimise::Report) -> serde_json::Value {
+fn optimiser_json(r: &primo::plan::optimise::Report) -> serde_json::Value {
     let mut v = json!(r);
     if let Some(m) = v.as_object_mut() {
         m.remove("setup_time");
@@ -1562,10 +1562,10 @@ fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
         outputs.push((o.clone(), samples_text(&p, o)?.into_bytes()));
     }
     if let Some(svg) = &a.svg {
-        outputs.push((svg.clone(), crate::svg::picture(&sc, &p).into_bytes()));
+        outputs.push((svg.clone(), primo::output::svg::picture(&sc, &p).into_bytes()));
     }
     if let Some(path) = &a.commonroad_solution {
-        let xml = crate::import::commonroad::solution(&sc, &p, run_time)?;
+        let xml = primo::import::commonroad::solution(&sc, &p, run_time)?;
         outputs.push((path.clone(), xml.into_bytes()));
     }
     write_outputs(outputs)?;
@@ -1630,7 +1630,7 @@ fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(),
         ));
     }
     let library = lib.dir.display().to_string();
-    let planner = crate::planner::Planner::new(lib);
+    let planner = primo::plan::planner::Planner::new(lib);
     let started = std::time::Instant::now();
     let sel = planner.select(&sc)?;
     let run_time = started.elapsed().as_secs_f64();
@@ -1646,7 +1646,7 @@ fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(),
         if let Some(svg) = &a.svg {
             outputs.push((
                 svg.clone(),
-                crate::svg::picture(&w.request(&sc), p).into_bytes(),
+                primo::output::svg::picture(&w.request(&sc), p).into_bytes(),
             ));
         }
         write_outputs(outputs)?;
@@ -1764,7 +1764,7 @@ fn scenario_table2(
         _ => PathBuf::from("."),
     };
     sc.library = relative(&library, &dir);
-    sc.limits = accel.map(|a| crate::scenario::Limits {
+    sc.limits = accel.map(|a| primo::scenario::Limits {
         accel: a,
         lon: None,
         lat: None,
@@ -1854,7 +1854,7 @@ fn eval_joining(
             lib
         };
         if let Some(a) = accel {
-            let mut l = sc.limits.unwrap_or(crate::scenario::Limits {
+            let mut l = sc.limits.unwrap_or(primo::scenario::Limits {
                 accel: a,
                 lon: None,
                 lat: None,
@@ -1969,7 +1969,7 @@ fn check_cmd(cli: &Cli, a: &CheckArgs) -> Result<(), Failure> {
     let accel = a.accel.or(base.map(|l| l.accel)).ok_or_else(|| {
         fail("no acceleration limit: give --accel A or a --scenario with [limits]")
     })?;
-    let limits = crate::scenario::Limits {
+    let limits = primo::scenario::Limits {
         accel,
         lon: a.lon.or(base.and_then(|l| l.lon)),
         lat: a.lat.or(base.and_then(|l| l.lat)),
@@ -1987,10 +1987,10 @@ fn check_cmd(cli: &Cli, a: &CheckArgs) -> Result<(), Failure> {
             }
         }
     }
-    let (p, h) = crate::check::read_positions(&a.plan).map_err(fail)?;
+    let (p, h) = primo::output::samples::read_positions(&a.plan).map_err(fail)?;
     if let Some(s) = &sc {
         let (start, first) = ([s.start.x, s.start.y], p[0]);
-        let off = crate::check::norm(first[0] - start[0], first[1] - start[1]);
+        let off = primo::plan::check::norm(first[0] - start[0], first[1] - start[1]);
         if off > START_TOLERANCE {
             let mm = |v: f64| (v * 1e3).round() / 1e3 + 0.0;
             return Err(fail(format!(
@@ -2010,14 +2010,14 @@ fn check_cmd(cli: &Cli, a: &CheckArgs) -> Result<(), Failure> {
     // With a scenario that has obstacles: the collision check of the plan's poses too.
     let mut contact = None;
     if let Some(s) = sc.as_ref().filter(|s| !s.obstacles.is_empty()) {
-        let world = crate::collision::World::new(s).map_err(|inv| {
+        let world = primo::plan::collision::World::new(s).map_err(|inv| {
             fail(format!(
                 "scenario: {}: {}",
-                crate::scenario::key_path(&inv.path),
+                primo::scenario::key_path(&inv.path),
                 inv.problem
             ))
         })?;
-        let poses = crate::check::read_poses(&a.plan).map_err(fail)?;
+        let poses = primo::output::samples::read_poses(&a.plan).map_err(fail)?;
         contact = world.first_contact(&poses);
     }
     if let (false, Some(hit)) = (cli.json, &contact) {
@@ -2111,17 +2111,17 @@ fn limit_peaks(
     p: &[[f64; 2]],
     h: f64,
     v0: [f64; 2],
-    limits: &crate::scenario::Limits,
+    limits: &primo::scenario::Limits,
 ) -> Vec<LimitPeak> {
-    let acc = crate::check::accelerations(p, h, v0);
+    let acc = primo::plan::check::accelerations(p, h, v0);
     let mut worst = [(0.0f64, 0.0f64); 4];
     for c in 0..acc.t.len() {
         let jerk = match acc.a.get(c + 1) {
-            Some(next) => crate::check::norm(next[0] - acc.a[c][0], next[1] - acc.a[c][1]) / h,
+            Some(next) => primo::plan::check::norm(next[0] - acc.a[c][0], next[1] - acc.a[c][1]) / h,
             None => 0.0,
         };
         let vals = [
-            crate::check::norm(acc.a[c][0], acc.a[c][1]),
+            primo::plan::check::norm(acc.a[c][0], acc.a[c][1]),
             acc.lon[c].abs(),
             acc.lat[c].abs(),
             jerk,

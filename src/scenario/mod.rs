@@ -4,7 +4,9 @@
 //! expected. The same types are built in code by library users; [`Scenario::validate`] checks
 //! them either way. `docs/scenario.md` is the annotated reference.
 
-use crate::sequence::KernelWidth;
+pub mod settings;
+
+pub use settings::{KernelWidth, OptimiseSettings, Solver, TimeLimit};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -30,12 +32,17 @@ pub const MAX_SPEED: f64 = 100.0;
 /// plan's samples).
 pub const MIN_DT: f64 = 0.001;
 
+/// A duration rounded to the output interval: `h floor(T / h + 1/2)` (SPEC.md §3).
+pub fn round_duration(t: f64, h: f64) -> f64 {
+    h * (t / h + 0.5).floor()
+}
+
 fn default_dt() -> f64 {
     0.1
 }
 
-fn is_default_optimiser(o: &crate::optimise::OptimiseSettings) -> bool {
-    *o == crate::optimise::OptimiseSettings::default()
+fn is_default_optimiser(o: &OptimiseSettings) -> bool {
+    *o == OptimiseSettings::default()
 }
 
 /// A planning scenario.
@@ -72,7 +79,7 @@ pub struct Scenario {
     pub planner: PlannerSettings,
     /// Weights and settings of the optimiser.
     #[serde(default, skip_serializing_if = "is_default_optimiser")]
-    pub optimiser: crate::optimise::OptimiseSettings,
+    pub optimiser: OptimiseSettings,
     /// Obstacles.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub obstacles: Vec<Obstacle>,
@@ -81,7 +88,7 @@ pub struct Scenario {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub source: Option<Source>,
     /// The goal and candidate sequences of `sequence = "auto"` (SPEC: selection;
-    /// [`crate::planner::Planner::select`]).
+    /// [`crate::plan::planner::Planner::select`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub select: Option<Select>,
 }
@@ -1298,7 +1305,7 @@ impl Scenario {
         let used: Vec<f64> = self
             .sequence
             .iter()
-            .map(|e| crate::sequence::round_duration(e.duration, self.dt))
+            .map(|e| round_duration(e.duration, self.dt))
             .collect();
         let mut speed_ok = true;
         if let (Some(e), Some(&d0)) = (self.sequence.first(), used.first()) {

@@ -15,13 +15,6 @@ use parry2d_f64::math::{Pose2, Vec2};
 use parry2d_f64::query;
 use parry2d_f64::shape::{Ball, ConvexPolygon, Cuboid, Polyline, Shape};
 
-/// Sample poses `(t, x, y, heading)` of a plan.
-pub fn poses(plan: &crate::plan::Plan) -> Vec<[f64; 4]> {
-    plan.samples
-        .iter()
-        .map(|s| [s.t, s.x, s.y, s.heading])
-        .collect()
-}
 use serde::Serialize;
 
 /// Largest spacing of the sub-samples between two output samples, m.

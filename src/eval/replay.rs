@@ -6,8 +6,8 @@
 //! recording already touches an obstacle (tracking noise, footprints drawn too large) is told
 //! apart from a planner failure.
 
-use crate::check;
-use crate::collision::{self, Hit, World};
+use crate::plan::check;
+use crate::plan::collision::{Hit, World};
 use crate::model::library::Library;
 use crate::plan;
 use crate::scenario::Scenario;
@@ -131,7 +131,7 @@ pub fn evaluate(sc: &Scenario, lib: &Library) -> Result<Replay, String> {
             })
             .collect();
         Planned {
-            collision: world.first_contact(&collision::poses(&p)),
+            collision: world.first_contact(&p.poses()),
             compliant: p.compliance.as_ref().is_some_and(|c| c.compliant),
             mean_deviation: dev.iter().sum::<f64>() / dev.len() as f64,
             max_deviation: dev.iter().copied().fold(0.0, f64::max),

@@ -5,7 +5,7 @@
 //!
 //! A request is a [`Scenario`], built in code ([`Scenario::new`]) or read from a file. What a
 //! request's sequence integrates depends only on its types, durations, output interval and
-//! join settings ([`crate::sequence::Basis`]): the planner keeps these bases, so a new start,
+//! join settings ([`crate::plan::join::Basis`]): the planner keeps these bases, so a new start,
 //! new targets, limits or obstacles integrate nothing, and every affine map and joined output
 //! of the optimiser is a combination of the kept responses. A re-plan also starts the
 //! optimiser from the previous plan's iterate, angles and constraints.
@@ -15,7 +15,7 @@
 //! ones by [`cost`]. Its cost is one optimised plan per candidate: a screening plan (the
 //! optimiser's first compliant, collision-free output, usually one program and one collision
 //! scan; a program is mostly solved without clarabel, by the objective's unconstrained
-//! minimiser or the active-set method, see [`crate::optimise`]), spread over rayon's threads;
+//! minimiser or the active-set method, see [`crate::plan::optimise`]), spread over rayon's threads;
 //! the winner is then optimised on to convergence. All candidates share one collision world.
 //! Every candidate is planned: nothing is screened out before planning except candidates
 //! whose primitives cannot reach the goal's side. By callgrind, a candidate of
@@ -27,7 +27,7 @@
 //!
 //! ```
 //! use primo::model::library::Library;
-//! use primo::planner::Planner;
+//! use primo::plan::planner::Planner;
 //! use primo::scenario::{Limits, Scenario, SequenceEntry, StartState};
 //! # let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("library");
 //! let planner = Planner::new(Library::load(&dir)?);
@@ -51,7 +51,7 @@ use crate::model::dynamics::Integrator;
 use crate::model::library::Library;
 use crate::plan::{self, Plan, PlanError};
 use crate::scenario::{Key, Scenario, SequenceEntry, StartState};
-use crate::sequence::{self, Basis, Entry, JoinError, JoinSettings, KernelWidth};
+use crate::plan::join::{self, Basis, Entry, JoinError, JoinSettings, KernelWidth};
 #[cfg(feature = "parallel")]
 use rayon::prelude::*;
 use serde::Serialize;
@@ -173,7 +173,7 @@ impl Planner {
     /// limits and obstacles unchanged): the kept basis, and the previous plan's `s`, goals,
     /// angles and active constraints start the optimiser, which returns its first compliant,
     /// collision-free output (one linearisation when that passes: the real-time iteration of
-    /// a planning loop, [`crate::optimise::Warm::first_compliant`]), so the proposed joining,
+    /// a planning loop, [`crate::plan::optimise::Warm::first_compliant`]), so the proposed joining,
     /// screening and re-solving rounds are skipped. Should that start fail, the request is
     /// planned afresh, so a re-plan fails only where [`Planner::plan`] fails. A plan without
     /// memory (not made by a planner) is an error.
@@ -203,7 +203,7 @@ impl Planner {
     /// `[select]` table is planned (in parallel), and the compliant, collision-free ones are
     /// ranked by [`cost`]; the others say why they failed. Candidates are screened with the
     /// optimiser's first compliant, collision-free output (one linearisation of the angles
-    /// when that passes, [`crate::optimise::Warm::first_compliant`]); the winner is then
+    /// when that passes, [`crate::plan::optimise::Warm::first_compliant`]); the winner is then
     /// optimised on to convergence. Errors only when the request
     /// itself is unusable; no compliant candidate is `Selection::best == None`.
     pub fn select(&self, request: &Scenario) -> Result<Selection, PlanError> {
@@ -219,7 +219,7 @@ impl Planner {
         let limit = request.limits.map(|l| l.accel).unwrap_or(1.0);
         // Every candidate has the request's obstacles and vehicle: one world serves them all.
         let world = std::sync::Arc::new(
-            crate::collision::World::new(request).map_err(PlanError::Scenario)?,
+            crate::plan::collision::World::new(request).map_err(PlanError::Scenario)?,
         );
         let run = |(index, (seq, req)): (usize, (Vec<SequenceEntry>, Result<Scenario, String>))| {
             let (plan, rejected) = match req {
@@ -451,7 +451,7 @@ fn candidates(sc: &Scenario, lib: &Library) -> Result<Vec<CandidateRequest>, Pla
         for mut idx in 0..n {
             let mut picks = vec![0.0; c.durations.len()];
             for (k, ds) in c.durations.iter().enumerate().rev() {
-                picks[k] = sequence::round_duration(ds[idx % ds.len()], sc.dt);
+                picks[k] = join::round_duration(ds[idx % ds.len()], sc.dt);
                 idx /= ds.len();
             }
             let total: f64 = picks.iter().sum();

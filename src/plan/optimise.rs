@@ -4,7 +4,7 @@
 //! own demonstrations; an outer loop re-linearises the rotation angles and headings.
 //!
 //! With the angles fixed, every output position is affine in `theta`
-//! ([`crate::sequence::affine`]), so the second-difference accelerations the checker judges are
+//! ([`crate::plan::join::affine`]), so the second-difference accelerations the checker judges are
 //! affine too and the Euclidean limit is one second-order cone per sample. Cones are added
 //! lazily: the program starts with the samples whose acceleration is near the limit and
 //! re-solves with every sample it violates.
@@ -21,226 +21,23 @@
 //! where the exact minimiser reaches it (`a_max = margin * accel`). Nothing is trusted from
 //! either: a plan is returned only when the independent checker passes its output.
 
-use crate::check::norm;
+use crate::plan::check::norm;
 use crate::model::dynamics::Integrator;
 use crate::model::library::PrimitiveType;
+pub use crate::scenario::settings::{OptimiseSettings, Solver, TimeLimit};
 use crate::scenario::Limits;
-use crate::sequence::{self, Affine, Basis, Entry, JoinSettings, Joined, Start};
+use crate::plan::join::{self, Affine, Basis, Entry, JoinSettings, Joined, Start};
 use clarabel::algebra::{CscMatrix, TriangularMatrixChecks};
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use std::fmt;
-
-/// Weights and settings of the program; the defaults and where they come from are in
-/// `docs/scenario.md` (`[optimiser]`).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct OptimiseSettings {
-    /// Weight of the squared target deviations, 1/m^2.
-    pub target: f64,
-    /// Weight of the Mahalanobis prior on `s` (distance from the demonstrations' mean).
-    pub prior: f64,
-    /// Weight of the squared distance of each goal point from its target, 1/m^2.
-    pub goal: f64,
-    /// Weight of the mean squared acceleration (comfort), s^4/m^2; 0 switches it off.
-    pub comfort: f64,
-    /// Regularisation of the demonstrations' covariance, `Cov + eps I`.
-    pub cov_eps: f64,
-    /// The planner aims at this fraction of every limit, so that re-linearisation and
-    /// round-off stay inside it.
-    pub margin: f64,
-    /// `s` stays within the demonstrations' range widened by this fraction of it on each side.
-    pub trust: f64,
-    /// Most outer iterations (re-linearisations) of one optimisation: a work budget; when it
-    /// runs out before a plan passes the checker the optimiser stops with
-    /// [`OptimiseError::Budget`].
-    pub max_outer: usize,
-    /// Most convex solves (direct or clarabel) of one optimisation, over all its outer
-    /// iterations: a work budget; when it runs out the optimiser stops with
-    /// [`OptimiseError::Budget`].
-    pub max_solves: usize,
-    /// The outer loop stops when no angle moves by more than this, rad.
-    pub angle_tol: f64,
-    /// A wall-clock deadline for one optimisation, for real-time callers; off by default.
-    /// When it is on, whether a request plans depends on the machine's speed and load (the
-    /// work budgets `max_outer` and `max_solves` do not); when it is hit the optimiser stops
-    /// with [`OptimiseError::TimeLimit`].
-    pub time_limit: TimeLimit,
-    /// How each program is solved: `auto` (an exact minimiser certified by the KKT conditions
-    /// where one is found, clarabel otherwise) or `clarabel` (every program by clarabel, as
-    /// SPEC.md §4 states it). Both solve the same program.
-    pub solver: Solver,
-}
-
-/// A wall-clock deadline (`[optimiser] time_limit`): `"off"` (the default) or a time in
-/// seconds. TOML: `time_limit = "off"` or `time_limit = 0.5`.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub enum TimeLimit {
-    /// No deadline: a plan is a function of its request alone.
-    #[default]
-    Off,
-    /// The optimisation's wall-clock time, s, checked before every solve (and clarabel is
-    /// given the time left).
-    Seconds(f64),
-}
-
-impl TimeLimit {
-    /// The deadline in seconds, infinite when off.
-    pub fn seconds(self) -> f64 {
-        match self {
-            TimeLimit::Off => f64::INFINITY,
-            TimeLimit::Seconds(s) => s,
-        }
-    }
-}
-
-impl fmt::Display for TimeLimit {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            TimeLimit::Off => f.write_str("\"off\""),
-            TimeLimit::Seconds(s) => write!(f, "{s}"),
-        }
-    }
-}
-
-impl Serialize for TimeLimit {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        match self {
-            TimeLimit::Off => s.serialize_str("off"),
-            TimeLimit::Seconds(v) => s.serialize_f64(*v),
-        }
-    }
-}
-
-impl<'de> Deserialize<'de> for TimeLimit {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        struct V;
-        impl serde::de::Visitor<'_> for V {
-            type Value = TimeLimit;
-            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
-                f.write_str("\"off\" or a time in seconds (a number)")
-            }
-            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<TimeLimit, E> {
-                if v == "off" {
-                    Ok(TimeLimit::Off)
-                } else {
-                    Err(E::invalid_value(serde::de::Unexpected::Str(v), &self))
-                }
-            }
-            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<TimeLimit, E> {
-                Ok(TimeLimit::Seconds(v))
-            }
-            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<TimeLimit, E> {
-                Ok(TimeLimit::Seconds(v as f64))
-            }
-            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<TimeLimit, E> {
-                Ok(TimeLimit::Seconds(v as f64))
-            }
-        }
-        d.deserialize_any(V)
-    }
-}
 
 /// clarabel's iteration cap for one program (an interior-point method converges in tens of
 /// iterations; a program that needs more is ill-conditioned, and the optimiser reports
 /// clarabel's status as [`OptimiseError::Solver`]).
 pub const CLARABEL_MAX_ITER: u32 = 200;
-
-/// How the optimiser solves each convex program (`[optimiser] solver`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Solver {
-    /// The objective's unconstrained minimiser, then an active-set solve, each accepted only
-    /// when the KKT conditions hold; clarabel for the rest and for every infeasibility verdict.
-    #[default]
-    Auto,
-    /// clarabel for every program.
-    Clarabel,
-}
-
-impl Default for OptimiseSettings {
-    fn default() -> Self {
-        OptimiseSettings {
-            target: 1.0,
-            prior: 0.01,
-            goal: 0.01,
-            comfort: 0.0,
-            cov_eps: 1e-4,
-            margin: 0.98,
-            trust: 0.5,
-            max_outer: 20,
-            max_solves: 400,
-            angle_tol: 1e-6,
-            time_limit: TimeLimit::Off,
-            solver: Solver::Auto,
-        }
-    }
-}
-
-impl OptimiseSettings {
-    /// Checks every setting; `Err` is the key (`target`, `prior`, ...) and what is expected.
-    pub fn validate(&self) -> Result<(), (&'static str, String)> {
-        let nonneg = |v: f64| v.is_finite() && v >= 0.0;
-        let pos = |v: f64| v.is_finite() && v > 0.0;
-        for (key, v, ok, want) in [
-            ("target", self.target, pos(self.target), "a positive weight"),
-            ("prior", self.prior, nonneg(self.prior), "a weight >= 0"),
-            ("goal", self.goal, nonneg(self.goal), "a weight >= 0"),
-            (
-                "comfort",
-                self.comfort,
-                nonneg(self.comfort),
-                "a weight >= 0",
-            ),
-            (
-                "cov_eps",
-                self.cov_eps,
-                pos(self.cov_eps),
-                "a positive regularisation",
-            ),
-            (
-                "margin",
-                self.margin,
-                self.margin > 0.0 && self.margin <= 1.0,
-                "a fraction in (0, 1]",
-            ),
-            ("trust", self.trust, nonneg(self.trust), "a fraction >= 0"),
-            (
-                "angle_tol",
-                self.angle_tol,
-                pos(self.angle_tol),
-                "a positive angle in rad",
-            ),
-        ] {
-            if !ok {
-                return Err((key, format!("{v}: expected {want}")));
-            }
-        }
-        if let TimeLimit::Seconds(v) = self.time_limit {
-            if !(pos(v) && v <= 3600.0) {
-                return Err((
-                    "time_limit",
-                    format!("{v}: expected \"off\" or a time in (0, 3600] s"),
-                ));
-            }
-        }
-        if !(1..=1000).contains(&self.max_outer) {
-            return Err((
-                "max_outer",
-                format!("{}: expected 1 to 1000 outer iterations", self.max_outer),
-            ));
-        }
-        if !(1..=100_000).contains(&self.max_solves) {
-            return Err((
-                "max_solves",
-                format!("{}: expected 1 to 100000 solves", self.max_solves),
-            ));
-        }
-        Ok(())
-    }
-}
 
 /// Why the optimiser returned no plan.
 #[derive(Clone, Debug, PartialEq)]
@@ -288,7 +85,7 @@ pub enum OptimiseError {
         status: String,
     },
     /// Joining failed while regenerating.
-    Join(sequence::JoinError),
+    Join(join::JoinError),
     /// The plan cannot avoid an obstacle within the limits.
     Collision {
         /// The obstacle.
@@ -841,7 +638,7 @@ fn meets(
     if !(in_box && rows_ok) {
         return false;
     }
-    let acc = crate::check::accelerations(&map.positions(theta), dt, v0).a;
+    let acc = crate::plan::check::accelerations(&map.positions(theta), dt, v0).a;
     let jerk_ok = extra.jerk.iter().all(|&c| {
         c + 1 < acc.len()
             && norm(acc[c + 1][0] - acc[c][0], acc[c + 1][1] - acc[c][1]) / dt <= extra.jerk_bound
@@ -1100,7 +897,7 @@ fn equality_solve(
 /// Accelerations `|a_c|` of `theta` at every judged sample (from the affine map).
 fn accel_norms(map: &Affine, theta: &[f64], v0: [f64; 2], dt: f64) -> Vec<f64> {
     let p = map.positions(theta);
-    crate::check::accelerations(&p, dt, v0)
+    crate::plan::check::accelerations(&p, dt, v0)
         .a
         .iter()
         .map(|a| norm(a[0], a[1]))
@@ -1206,7 +1003,7 @@ fn smallest_limit(
         return Ok(None);
     }
     // The free limit's largest value at the solution, and where.
-    let acc = crate::check::accelerations(&map.positions(&y[..map.n]), dt, v0).a;
+    let acc = crate::plan::check::accelerations(&map.positions(&y[..map.n]), dt, v0).a;
     let value = |c: usize| -> f64 {
         let a = acc[c];
         let u = heads[c];
@@ -1238,7 +1035,7 @@ pub fn optimise(
     join: &JoinSettings,
     st: &OptimiseSettings,
     integrator: &Integrator,
-    world: Option<&crate::collision::World>,
+    world: Option<&crate::plan::collision::World>,
 ) -> Result<Optimised, OptimiseError> {
     let basis = Basis::new(entries, dt, join, integrator).map_err(OptimiseError::Join)?;
     let from = Warm {
@@ -1283,7 +1080,7 @@ pub fn optimise_with(
     dt: f64,
     join: &JoinSettings,
     st: &OptimiseSettings,
-    world: Option<&crate::collision::World>,
+    world: Option<&crate::plan::collision::World>,
 ) -> Result<Optimised, OptimiseError> {
     let bound = limits.accel * st.margin;
     let prior = priors(entries, st.cov_eps);
@@ -1293,7 +1090,7 @@ pub fn optimise_with(
     let mut warm = from.active.cloned().unwrap_or_default();
     // A re-plan's constraints are kept only where they fit this sequence.
     let judged = basis.samples().saturating_sub(1);
-    let n_cols = sequence::theta_of(from.entries).len();
+    let n_cols = join::theta_of(from.entries).len();
     warm.cones.retain(|&c| c < judged);
     warm.lon_lat.retain(|&c| c < judged);
     warm.jerk.retain(|&c| c + 1 < judged);
@@ -1303,7 +1100,7 @@ pub fn optimise_with(
     // Collision half-planes: sample c must move along `away` to at least `reach`
     // (`away . p_c >= reach`), from contacts found at earlier iterates.
     let mut planes: Vec<(usize, [f64; 2], f64)> = warm.planes;
-    let mut last_hit: Option<crate::collision::Hit> = None;
+    let mut last_hit: Option<crate::plan::collision::Hit> = None;
     // Trust-region bounds in the program: added when crossed (they rarely bind).
     let mut active_box: Vec<usize> = warm.boxed;
     let mut active_jerk: Vec<usize> = warm.jerk;
@@ -1332,7 +1129,7 @@ pub fn optimise_with(
         let all_cols: Vec<usize> = (0..map.n).collect();
         report.setup_time += t_setup.elapsed().as_secs_f64();
         // Screen: start with the samples near or over the limit at the current theta.
-        let theta0 = sequence::theta_of(&current);
+        let theta0 = join::theta_of(&current);
         let norms0 = accel_norms(&map, &theta0, start.vel, dt);
         for (c, &a) in norms0.iter().enumerate() {
             if a > 0.7 * bound && !active.contains(&c) {
@@ -1383,7 +1180,7 @@ pub fn optimise_with(
             if lon.is_none() && lat.is_none() && jerk.is_none() {
                 return (vec![], vec![]);
             }
-            let acc = crate::check::accelerations(&map.positions(theta), dt, start.vel);
+            let acc = crate::plan::check::accelerations(&map.positions(theta), dt, start.vel);
             let mut ll = vec![];
             let mut jk = vec![];
             for (c, &u) in heads.iter().enumerate().take(acc.t.len()) {
@@ -1639,7 +1436,7 @@ pub fn optimise_with(
         current = next;
         deltas = out.deltas.clone();
         let pts = out.points();
-        let check = crate::plan::compliance(&pts, dt, start.vel, limits);
+        let check = crate::plan::check::compliance(&pts, dt, start.vel, limits);
         report.angle_change = moved;
         // Collisions of the exact output: a half-plane on each touching sample's position.
         let mut colliding = false;
@@ -1668,7 +1465,7 @@ pub fn optimise_with(
             report.converged = moved <= st.angle_tol;
             return Ok(Optimised {
                 joined: out,
-                theta: sequence::theta_of(&current),
+                theta: join::theta_of(&current),
                 report,
                 active: Active {
                     cones: active,

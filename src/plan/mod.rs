@@ -2,11 +2,18 @@
 //! (proposed or simple), and judge the output with the independent checker. The result carries
 //! every sample's kinematics and the Table 2 figures.
 
-use crate::check::{self, norm, Metrics};
+pub mod check;
+pub mod collision;
+pub mod join;
+pub mod optimise;
+pub mod planner;
+
+pub use check::{compliance, Compliance, Violation};
+use check::{norm, Metrics};
 use crate::model::dynamics::Integrator;
 use crate::model::library::{Library, LibraryError, PrimitiveType};
-use crate::scenario::{Limits, Protocol, Scenario};
-use crate::sequence::{self, Aim, Entry, JoinError, JoinSettings, Joined, Start};
+use crate::scenario::{Protocol, Scenario};
+use join::{Aim, Entry, JoinError, JoinSettings, Joined, Start};
 use serde::Serialize;
 use std::fmt;
 
@@ -33,7 +40,7 @@ pub enum PlanError {
     /// Joining failed.
     Join(JoinError),
     /// The optimiser found no compliant plan.
-    Optimise(crate::optimise::OptimiseError),
+    Optimise(crate::plan::optimise::OptimiseError),
     /// Optimising needs limits.
     NoLimits,
 }
@@ -129,81 +136,6 @@ impl Sample {
     }
 }
 
-/// Whether the checker's figures keep the limits (each within 1e-6 relative).
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct Compliance {
-    /// Every limit kept.
-    pub compliant: bool,
-    /// The limits that are exceeded, with the worst value and its time.
-    pub violations: Vec<Violation>,
-}
-
-/// One exceeded limit.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct Violation {
-    /// `accel`, `lon`, `lat` or `jerk`.
-    pub limit: &'static str,
-    /// The limit, in its unit.
-    pub bound: f64,
-    /// The worst value.
-    pub worst: f64,
-    /// Its time, s.
-    pub t: f64,
-}
-
-/// Judges positions sampled every `h` with start velocity `v0` against `limits`, from the
-/// positions alone (SPEC.md §3): second-difference accelerations, their parts along and
-/// across the central-difference velocity, and jerk as the change of consecutive
-/// second-difference accelerations over `h`.
-pub fn compliance(p: &[[f64; 2]], h: f64, v0: [f64; 2], limits: &Limits) -> Compliance {
-    let acc = check::accelerations(p, h, v0);
-    let mut worst: [(f64, f64); 4] = [(0.0, 0.0); 4];
-    for c in 0..acc.t.len() {
-        let t = acc.t[c];
-        let vals = [
-            norm(acc.a[c][0], acc.a[c][1]),
-            acc.lon[c].abs(),
-            acc.lat[c].abs(),
-            if c + 1 < acc.t.len() {
-                norm(acc.a[c + 1][0] - acc.a[c][0], acc.a[c + 1][1] - acc.a[c][1]) / h
-            } else {
-                0.0
-            },
-        ];
-        for (w, v) in worst.iter_mut().zip(vals) {
-            if v > w.0 || v.is_nan() {
-                *w = (v, t);
-            }
-        }
-    }
-    let mut violations = vec![];
-    for (k, (name, bound)) in [
-        ("accel", Some(limits.accel)),
-        ("lon", limits.lon),
-        ("lat", limits.lat),
-        ("jerk", limits.jerk),
-    ]
-    .into_iter()
-    .enumerate()
-    {
-        if let Some(b) = bound {
-            let (w, t) = worst[k];
-            if w.is_nan() || w > b * (1.0 + 1e-6) {
-                violations.push(Violation {
-                    limit: name,
-                    bound: b,
-                    worst: w,
-                    t,
-                });
-            }
-        }
-    }
-    Compliance {
-        compliant: violations.is_empty(),
-        violations,
-    }
-}
-
 /// A duration the planner rounded to the output interval.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Rounded {
@@ -239,13 +171,13 @@ pub struct Plan {
     /// Durations that were rounded.
     pub rounded: Vec<Rounded>,
     /// The optimiser's report (optimised plans).
-    pub optimiser: Option<crate::optimise::Report>,
+    pub optimiser: Option<crate::plan::optimise::Report>,
     /// The first contact with an obstacle (None: collision-free, or no obstacles).
-    pub collision: Option<crate::collision::Hit>,
+    pub collision: Option<crate::plan::collision::Hit>,
     /// How far the plan's end point may be from the final target, m (the request's
     /// `[planner] target_tolerance`; [`Plan::missed_targets`]).
     pub target_tolerance: f64,
-    /// What a re-plan of this plan's request reuses ([`crate::planner::Planner::replan`]);
+    /// What a re-plan of this plan's request reuses ([`crate::plan::planner::Planner::replan`]);
     /// plans of the planner carry it.
     #[serde(skip)]
     pub memory: Option<std::sync::Arc<Memory>>,
@@ -262,13 +194,21 @@ pub struct Memory {
     /// The rotation angles, rad.
     pub deltas: Vec<f64>,
     /// The optimiser's constraints (empty for a plan without limits).
-    pub active: crate::optimise::Active,
+    pub active: crate::plan::optimise::Active,
 }
 
 impl Plan {
     /// Positions as points.
     pub fn points(&self) -> Vec<[f64; 2]> {
         self.samples.iter().map(|s| [s.x, s.y]).collect()
+    }
+
+    /// Sample poses `(t, x, y, heading)`, as the collision checker takes them.
+    pub fn poses(&self) -> Vec<[f64; 4]> {
+        self.samples
+            .iter()
+            .map(|s| [s.t, s.x, s.y, s.heading])
+            .collect()
     }
 
     /// The targets the plan misses: the final target when the plan's end point is farther
@@ -342,7 +282,7 @@ struct Resolved<'a> {
     start: Start,
     entries: Vec<Entry<'a>>,
     rounded: Vec<Rounded>,
-    world: std::sync::Arc<crate::collision::World>,
+    world: std::sync::Arc<crate::plan::collision::World>,
 }
 
 fn resolve<'a>(sc: &Scenario, lib: &'a Library) -> Result<Resolved<'a>, PlanError> {
@@ -354,14 +294,14 @@ fn resolve<'a>(sc: &Scenario, lib: &'a Library) -> Result<Resolved<'a>, PlanErro
 fn resolve_in<'a>(
     sc: &Scenario,
     lib: &'a Library,
-    world: Option<&std::sync::Arc<crate::collision::World>>,
+    world: Option<&std::sync::Arc<crate::plan::collision::World>>,
 ) -> Result<Resolved<'a>, PlanError> {
     sc.validate().map_err(PlanError::Scenario)?;
     let mut entries = vec![];
     let mut rounded = vec![];
     for (i, e) in sc.sequence.iter().enumerate() {
         let ty: &PrimitiveType = lib.get(&e.primitive).map_err(PlanError::Library)?;
-        let used = sequence::round_duration(e.duration, sc.dt);
+        let used = join::round_duration(e.duration, sc.dt);
         if (used - e.duration).abs() > 1e-12 {
             rounded.push(Rounded {
                 entry: i,
@@ -389,7 +329,7 @@ fn resolve_in<'a>(
     };
     let world = match world {
         Some(w) => w.clone(),
-        None => std::sync::Arc::new(crate::collision::World::new(sc).map_err(PlanError::Scenario)?),
+        None => std::sync::Arc::new(crate::plan::collision::World::new(sc).map_err(PlanError::Scenario)?),
     };
     if let Some(h) = world.at(0.0, [st.x, st.y, st.heading]) {
         let i = sc
@@ -473,7 +413,7 @@ fn simple_of(sc: &Scenario, r: &Resolved, integrator: &Integrator) -> Result<Joi
         None => vec![Aim::Target; r.entries.len()],
     };
     let local_v0 = [sc.start.speed, 0.0];
-    sequence::simple(
+    join::simple(
         &r.start,
         &r.entries,
         &aims,
@@ -485,7 +425,7 @@ fn simple_of(sc: &Scenario, r: &Resolved, integrator: &Integrator) -> Result<Joi
 
 fn finish(sc: &Scenario, r: &Resolved, joined: &Joined, mode: JoinMode) -> Plan {
     let mut p = finish_kinematics(sc, r, joined, mode);
-    p.collision = r.world.first_contact(&crate::collision::poses(&p));
+    p.collision = r.world.first_contact(&p.poses());
     p
 }
 
@@ -530,9 +470,9 @@ fn proposed(sc: &Scenario, r: &Resolved, integrator: &Integrator) -> Result<Join
     // The angle iteration starts from the simple joining aimed at the targets, every
     // primitive with its type's mean initial velocity (SPEC.md §3).
     let aims = vec![Aim::Target; r.entries.len()];
-    let init = sequence::simple_angles(&r.start, &r.entries, &aims, None, sc.dt, integrator)
+    let init = join::simple_angles(&r.start, &r.entries, &aims, None, sc.dt, integrator)
         .map_err(PlanError::Join)?;
-    sequence::join(
+    join::join(
         &r.start,
         &r.entries,
         &init,
@@ -572,7 +512,7 @@ pub fn plan(sc: &Scenario, lib: &Library, mode: JoinMode) -> Result<Plan, PlanEr
 
 /// Where the basis of a sequence comes from (a planner's cache, or integrated on the spot).
 pub(crate) type BasisSource<'s> =
-    dyn Fn(&[Entry], f64, &JoinSettings) -> Result<std::sync::Arc<sequence::Basis>, JoinError> + 's;
+    dyn Fn(&[Entry], f64, &JoinSettings) -> Result<std::sync::Arc<join::Basis>, JoinError> + 's;
 
 /// The entries of `entries` with `s` and goals from `theta`.
 fn with_theta<'a>(entries: &[Entry<'a>], theta: &[f64]) -> Option<Vec<Entry<'a>>> {
@@ -597,9 +537,9 @@ fn with_theta<'a>(entries: &[Entry<'a>], theta: &[f64]) -> Option<Vec<Entry<'a>>
 /// plan of the same sequence start the optimiser instead of the proposed joining. With
 /// `unoptimised`, the proposed joining is returned as a plan too (cold starts only). With
 /// `quick`, the optimiser returns its first compliant, collision-free output
-/// ([`crate::optimise::Warm::first_compliant`]).
+/// ([`crate::plan::optimise::Warm::first_compliant`]).
 /// With `world`, the collision world the caller built from `sc`'s obstacles and vehicle
-/// ([`crate::collision::World::new`]), so that requests sharing them build it once.
+/// ([`crate::plan::collision::World::new`]), so that requests sharing them build it once.
 pub(crate) fn plan_with(
     sc: &Scenario,
     lib: &Library,
@@ -607,7 +547,7 @@ pub(crate) fn plan_with(
     from: Option<&Memory>,
     unoptimised: bool,
     quick: bool,
-    world: Option<&std::sync::Arc<crate::collision::World>>,
+    world: Option<&std::sync::Arc<crate::plan::collision::World>>,
 ) -> Result<(Plan, Option<Plan>), PlanError> {
     let r = resolve_in(sc, lib, world)?;
     let js = join_settings(sc);
@@ -626,7 +566,7 @@ pub(crate) fn plan_with(
         }
         _ => {
             let aims = vec![Aim::Target; r.entries.len()];
-            let init = sequence::simple_angles(
+            let init = join::simple_angles(
                 &r.start,
                 &r.entries,
                 &aims,
@@ -655,7 +595,7 @@ pub(crate) fn plan_with(
         let mut p = finish(sc, &r, &joined, JoinMode::Proposed);
         p.memory = Some(std::sync::Arc::new(Memory {
             request: sc.clone(),
-            theta: sequence::theta_of(&init_entries),
+            theta: join::theta_of(&init_entries),
             deltas: joined.deltas.clone(),
             active: Default::default(),
         }));
@@ -667,12 +607,12 @@ pub(crate) fn plan_with(
         None
     };
     let targets: Vec<[f64; 2]> = r.entries.iter().map(|e| e.goal).collect();
-    let opt = crate::optimise::optimise_with(
+    let opt = crate::plan::optimise::optimise_with(
         &basis,
         &r.start,
         &r.entries,
         &targets,
-        &crate::optimise::Warm {
+        &crate::plan::optimise::Warm {
             entries: &init_entries,
             deltas: &init_deltas,
             active,
@@ -701,17 +641,17 @@ pub(crate) fn plan_with(
 /// An infeasibility error with the request's warnings as its likely causes (an implausible
 /// speed, not the limit, is what a person should fix first).
 fn with_likely_causes(
-    e: crate::optimise::OptimiseError,
+    e: crate::plan::optimise::OptimiseError,
     sc: &Scenario,
-) -> crate::optimise::OptimiseError {
+) -> crate::plan::optimise::OptimiseError {
     match e {
-        crate::optimise::OptimiseError::Infeasible {
+        crate::plan::optimise::OptimiseError::Infeasible {
             limit,
             bound,
             smallest,
             at,
             ..
-        } => crate::optimise::OptimiseError::Infeasible {
+        } => crate::plan::optimise::OptimiseError::Infeasible {
             limit,
             bound,
             smallest,
@@ -741,7 +681,7 @@ fn shown(v: f64) -> f64 {
 }
 
 /// An infeasibility error whose smallest feasible value is verified by the planner itself. The
-/// value of the one program at the angles where the optimiser stopped ([`crate::optimise`]) can
+/// value of the one program at the angles where the optimiser stopped ([`crate::plan::optimise`]) can
 /// be a little low: at another linearisation the plan binds elsewhere, and near the boundary of
 /// a longitudinal or lateral limit the outer loop may not settle. So the request is planned
 /// with the limit at the value shown (usually it plans: one extra plan); while that fails, at
@@ -751,7 +691,7 @@ fn shown(v: f64) -> f64 {
 /// [`NARROW_ROUNDS`] times, to 0.25 %. The value returned is the smallest with which the
 /// planner returned a compliant plan (when none did, the last one tried).
 fn verified(e: PlanError, sc: &Scenario, lib: &Library) -> PlanError {
-    use crate::optimise::OptimiseError::Infeasible;
+    use crate::plan::optimise::OptimiseError::Infeasible;
     let PlanError::Optimise(Infeasible {
         limit,
         bound,
@@ -763,12 +703,12 @@ fn verified(e: PlanError, sc: &Scenario, lib: &Library) -> PlanError {
         return e;
     };
     // Every trial has the request's types and durations: one basis serves them all.
-    let cache: std::cell::RefCell<Option<std::sync::Arc<sequence::Basis>>> = Default::default();
+    let cache: std::cell::RefCell<Option<std::sync::Arc<join::Basis>>> = Default::default();
     let fresh = |e: &[Entry], h: f64, js: &JoinSettings| {
         if let Some(b) = cache.borrow().as_ref() {
             return Ok(b.clone());
         }
-        let b = std::sync::Arc::new(sequence::Basis::new(e, h, js, &Integrator::default())?);
+        let b = std::sync::Arc::new(join::Basis::new(e, h, js, &Integrator::default())?);
         *cache.borrow_mut() = Some(b.clone());
         Ok(b)
     };
@@ -858,7 +798,7 @@ pub fn plan_optimised(sc: &Scenario, lib: &Library) -> Result<(Plan, Plan), Plan
         return Err(PlanError::NoLimits);
     }
     let fresh = |e: &[Entry], h: f64, js: &JoinSettings| {
-        sequence::Basis::new(e, h, js, &Integrator::default()).map(std::sync::Arc::new)
+        join::Basis::new(e, h, js, &Integrator::default()).map(std::sync::Arc::new)
     };
     let (mut plan, unopt) =
         plan_with(sc, lib, &fresh, None, true, false, None).map_err(|e| verified(e, sc, lib))?;
@@ -892,14 +832,14 @@ pub fn table2_scenario(lib: &Library, ids: &[&str], dt: f64) -> Result<Scenario,
         .iter()
         .map(|ty| Entry {
             ty,
-            duration: sequence::round_duration(ty.nominal.duration, dt),
+            duration: join::round_duration(ty.nominal.duration, dt),
             goal: [0.0, 0.0],
             s_x: ty.shape.s_mean_x.clone(),
             s_y: ty.shape.s_mean_y.clone(),
         })
         .collect();
     let aims: Vec<Aim> = tys.iter().map(|t| Aim::Local(t.nominal.goal)).collect();
-    let chain = sequence::simple(
+    let chain = join::simple(
         &start,
         &entries,
         &aims,
