@@ -299,3 +299,35 @@ pub fn holdout(
         skipped_j,
     })
 }
+
+/// `primo learn`'s overwrite rule, part one: the mean position error of the type already at `path` on `demos` (fitted `s`), or why
+/// it cannot be had (the file does not load, or represents none of them).
+pub fn existing_accuracy(path: &std::path::Path, demos: &[Demonstration]) -> Result<f64, String> {
+    let old = PrimitiveType::load(path).map_err(|e| format!("it does not load ({e})"))?;
+    let fitted = fit_unseen(&old, demos)
+        .map_err(|e| format!("it cannot represent these demonstrations ({e})"))?;
+    if fitted.prepared.is_empty() {
+        return Err("its settings reject every one of these demonstrations".into());
+    }
+    let acc = accuracy(&old, &fitted.prepared, &fitted.s, &Integrator::default())
+        .map_err(|e| format!("it cannot be evaluated ({e})"))?;
+    if acc.mean_d.is_finite() {
+        Ok(acc.mean_d)
+    } else {
+        Err(format!("its mean_d is {}", acc.mean_d))
+    }
+}
+
+/// How much larger a new type's mean position error may be than the existing type's before
+/// the new one counts as worse: 1 % (relative) and 0.1 mm (absolute), so that refitting the
+/// same demonstrations with the same settings never counts as worse.
+pub const WORSE_RELATIVE: f64 = 0.01;
+/// See [`WORSE_RELATIVE`], m.
+pub const WORSE_ABSOLUTE: f64 = 1e-4;
+
+/// `primo learn`'s overwrite rule, part two: whether a new type with mean position error
+/// `new` represents the demonstrations worse than the existing type's `old` (then `learn`
+/// does not overwrite it without `--force`).
+pub fn represents_worse(new: f64, old: f64) -> bool {
+    new > old * (1.0 + WORSE_RELATIVE) + WORSE_ABSOLUTE
+}

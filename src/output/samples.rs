@@ -2,6 +2,72 @@
 //! `primo check` and replays use for either (one reader for both formats).
 
 use crate::csv;
+use crate::plan::{self, Plan};
+use serde_json::json;
+
+/// A samples file's format, by its extension.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// `.csv`: a header of [`plan::COLUMNS`], a row a sample.
+    Csv,
+    /// `.json`: `{"dt", "join", "t0", "targets", "samples": {column: [values]}}`.
+    Json,
+}
+
+impl Format {
+    /// The format of a path by its extension (`.csv`, `.json`); `None` for any other.
+    pub fn of_path(path: &std::path::Path) -> Option<Format> {
+        match path.extension().and_then(|e| e.to_str()) {
+            Some("csv") => Some(Format::Csv),
+            Some("json") => Some(Format::Json),
+            _ => None,
+        }
+    }
+}
+
+/// A plan's samples in `format` (what `primo plan --out` writes; [`read_table`] reads either).
+pub fn to_string(p: &Plan, format: Format) -> String {
+    match format {
+        Format::Csv => csv::to_string(
+            &plan::COLUMNS,
+            p.samples.iter().map(|s| s.values().to_vec()),
+        ),
+        Format::Json => {
+            let mut cols = serde_json::Map::new();
+            for (k, name) in plan::COLUMNS.iter().enumerate() {
+                let v: Vec<f64> = p.samples.iter().map(|s| s.values()[k]).collect();
+                cols.insert(name.to_string(), json!(v));
+            }
+            json!({"dt": p.dt, "join": p.join, "t0": p.t0, "targets": p.targets, "samples": cols})
+                .to_string()
+        }
+    }
+}
+
+/// The plan's figures as JSON: the keys `primo plan --json` promises (docs/errors.md).
+pub fn figures_json(p: &Plan) -> serde_json::Value {
+    json!({
+        "join": p.join,
+        "a_max": p.metrics.a_max,
+        "a_max_t": p.metrics.a_max_t,
+        "a_max_join": p.metrics.a_max_join,
+        "a_max_per_join": p.metrics.a_max_per_join,
+        "a_lon_max": p.metrics.a_lon_max,
+        "a_lat_max": p.metrics.a_lat_max,
+        "dd": p.metrics.delta_d,
+        "end_distance": p.metrics.end_distance,
+        "target_tolerance": p.target_tolerance,
+        "missed_targets": p.missed_targets(),
+        "compliant": p.compliance.as_ref().map(|c| c.compliant),
+        "violations": p.compliance.as_ref().map(|c| c.violations.clone()).unwrap_or_default(),
+        "iterations": p.iterations,
+        "deltas": p.deltas,
+        "samples": p.samples.len(),
+        "duration": p.samples.last().map(|s| s.t).unwrap_or(0.0),
+        "rounded": p.rounded,
+        "collision": p.collision,
+    })
+}
 
 /// Poses `(t, x, y, heading)` of a plan file (CSV or JSON, see [`read_table`]): the `heading` column where there is one, else the
 /// direction of the central-difference velocity (one-sided at the ends).

@@ -237,26 +237,7 @@ pub struct Violation {
 /// across the central-difference velocity, and jerk as the change of consecutive
 /// second-difference accelerations over `h`.
 pub fn compliance(p: &[[f64; 2]], h: f64, v0: [f64; 2], limits: &Limits) -> Compliance {
-    let acc = accelerations(p, h, v0);
-    let mut worst: [(f64, f64); 4] = [(0.0, 0.0); 4];
-    for c in 0..acc.t.len() {
-        let t = acc.t[c];
-        let vals = [
-            norm(acc.a[c][0], acc.a[c][1]),
-            acc.lon[c].abs(),
-            acc.lat[c].abs(),
-            if c + 1 < acc.t.len() {
-                norm(acc.a[c + 1][0] - acc.a[c][0], acc.a[c + 1][1] - acc.a[c][1]) / h
-            } else {
-                0.0
-            },
-        ];
-        for (w, v) in worst.iter_mut().zip(vals) {
-            if v > w.0 || v.is_nan() {
-                *w = (v, t);
-            }
-        }
-    }
+    let worst = worst(&accelerations(p, h, v0), h);
     let mut violations = vec![];
     for (k, (name, bound)) in [
         ("accel", Some(limits.accel)),
@@ -283,4 +264,75 @@ pub fn compliance(p: &[[f64; 2]], h: f64, v0: [f64; 2], limits: &Limits) -> Comp
         compliant: violations.is_empty(),
         violations,
     }
+}
+
+/// The worst value and its time of `|a|`, `|a_lon|`, `|a_lat|` and the jerk (the change of
+/// consecutive second-difference accelerations over `h`), in that order; a NaN is the worst.
+fn worst(acc: &Accelerations, h: f64) -> [(f64, f64); 4] {
+    let mut worst: [(f64, f64); 4] = [(0.0, 0.0); 4];
+    for c in 0..acc.t.len() {
+        let t = acc.t[c];
+        let vals = [
+            norm(acc.a[c][0], acc.a[c][1]),
+            acc.lon[c].abs(),
+            acc.lat[c].abs(),
+            if c + 1 < acc.t.len() {
+                norm(acc.a[c + 1][0] - acc.a[c][0], acc.a[c + 1][1] - acc.a[c][1]) / h
+            } else {
+                0.0
+            },
+        ];
+        for (w, v) in worst.iter_mut().zip(vals) {
+            if v > w.0 || v.is_nan() {
+                *w = (v, t);
+            }
+        }
+    }
+    worst
+}
+
+/// How far a checked plan's first sample may lie from its scenario's start, m (`primo check
+/// --scenario`: farther, it is not a plan of that scenario).
+pub const START_TOLERANCE: f64 = 1e-3;
+
+/// The peak of one limited quantity of a checked plan and its margin to the limit.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct LimitPeak {
+    /// `accel`, `lon`, `lat` or `jerk`.
+    pub limit: &'static str,
+    /// The limit.
+    pub bound: f64,
+    /// The largest value over the plan (the same figure [`compliance`] judges).
+    pub peak: f64,
+    /// Its time, s.
+    pub t: f64,
+    /// `bound - peak` (negative: exceeded).
+    pub margin: f64,
+    /// The unit of all three.
+    pub unit: &'static str,
+}
+
+/// The peaks of `|a|`, `|a_lon|`, `|a_lat|` and the jerk of positions `p` (every `h`, start
+/// velocity `v0`) for each limit given, with their margins.
+pub fn limit_peaks(p: &[[f64; 2]], h: f64, v0: [f64; 2], limits: &Limits) -> Vec<LimitPeak> {
+    let worst = worst(&accelerations(p, h, v0), h);
+    [
+        ("accel", Some(limits.accel), "m/s^2"),
+        ("lon", limits.lon, "m/s^2"),
+        ("lat", limits.lat, "m/s^2"),
+        ("jerk", limits.jerk, "m/s^3"),
+    ]
+    .into_iter()
+    .zip(worst)
+    .filter_map(|((limit, bound, unit), (peak, t))| {
+        bound.map(|bound| LimitPeak {
+            limit,
+            bound,
+            peak,
+            t,
+            margin: bound - peak,
+            unit,
+        })
+    })
+    .collect()
 }

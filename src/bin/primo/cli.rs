@@ -5,6 +5,8 @@
 //! plan that misses a limit or a target or collides, 2 wrong input, 3 no plan found, 4 an output
 //! that could not be written.
 
+use primo::eval::joining;
+use primo::output::samples;
 use primo::eval::representation as eval;
 use primo::learn::demo::{self, Preparation, Smoothing};
 use primo::learn::ngsim;
@@ -15,7 +17,7 @@ use primo::model::primitive::Model;
 use primo::model::regen::{self, Request};
 use primo::plan::optimise::OptimiseError;
 use primo::plan::{self, JoinMode, Plan, PlanError};
-use primo::scenario::{Protocol, Scenario};
+use primo::scenario::Scenario;
 use primo::plan::join::{JoinError, KernelWidth};
 use primo::Error;
 use clap::{Args, Parser, Subcommand};
@@ -1048,10 +1050,9 @@ fn learn_cmd(cli: &Cli, a: &LearnArgs) -> Result<(), Failure> {
         &Integrator::default(),
     )?;
     if a.out.exists() {
-        match existing_accuracy(&a.out, &demos) {
+        match eval::existing_accuracy(&a.out, &demos) {
             Err(why) => eprintln!("replacing {}: {why}", a.out.display()),
-            // Worse: a mean position error more than 1 % (and 0.1 mm) larger.
-            Ok(old) if acc.mean_d > old * 1.01 + 1e-4 => {
+            Ok(old) if eval::represents_worse(acc.mean_d, old) => {
                 let what = format!(
                     "{}: the type there represents these demonstrations better (mean_d {old:.4} m) than the new one ({:.4} m)",
                     a.out.display(),
@@ -1091,24 +1092,6 @@ fn learn_cmd(cli: &Cli, a: &LearnArgs) -> Result<(), Failure> {
         );
     }
     Ok(())
-}
-
-/// The mean position error of the type already at `path` on `demos` (fitted `s`), or why
-/// it cannot be had (the file does not load, or represents none of them).
-fn existing_accuracy(path: &Path, demos: &[demo::Demonstration]) -> Result<f64, String> {
-    let old = PrimitiveType::load(path).map_err(|e| format!("it does not load ({e})"))?;
-    let fitted = eval::fit_unseen(&old, demos)
-        .map_err(|e| format!("it cannot represent these demonstrations ({e})"))?;
-    if fitted.prepared.is_empty() {
-        return Err("its settings reject every one of these demonstrations".into());
-    }
-    let acc = eval::accuracy(&old, &fitted.prepared, &fitted.s, &Integrator::default())
-        .map_err(|e| format!("it cannot be evaluated ({e})"))?;
-    if acc.mean_d.is_finite() {
-        Ok(acc.mean_d)
-    } else {
-        Err(format!("its mean_d is {}", acc.mean_d))
-    }
 }
 
 fn regen_cmd(cli: &Cli, a: &RegenArgs) -> Result<(), Failure> {
@@ -1306,47 +1289,10 @@ fn load_scenario(cli: &Cli, path: &Path) -> Result<(Scenario, Library), Failure>
     Ok((sc, lib))
 }
 
-/// The plan's figures as JSON (the keys `primo plan --json` promises).
-fn plan_json(p: &Plan) -> serde_json::Value {
-    json!({
-        "join": p.join,
-        "a_max": p.metrics.a_max,
-        "a_max_t": p.metrics.a_max_t,
-        "a_max_join": p.metrics.a_max_join,
-        "a_max_per_join": p.metrics.a_max_per_join,
-        "a_lon_max": p.metrics.a_lon_max,
-        "a_lat_max": p.metrics.a_lat_max,
-        "dd": p.metrics.delta_d,
-        "end_distance": p.metrics.end_distance,
-        "target_tolerance": p.target_tolerance,
-        "missed_targets": p.missed_targets(),
-        "compliant": p.compliance.as_ref().map(|c| c.compliant),
-        "violations": p.compliance.as_ref().map(|c| c.violations.clone()).unwrap_or_default(),
-        "iterations": p.iterations,
-        "deltas": p.deltas,
-        "samples": p.samples.len(),
-        "duration": p.samples.last().map(|s| s.t).unwrap_or(0.0),
-        "rounded": p.rounded,
-        "collision": p.collision,
-    })
-}
-
 fn samples_text(p: &Plan, path: &Path) -> Result<String, Failure> {
-    match path.extension().and_then(|e| e.to_str()) {
-        Some("csv") => Ok(primo::csv::to_string(
-            &plan::COLUMNS,
-            p.samples.iter().map(|s| s.values().to_vec()),
-        )),
-        Some("json") => {
-            let mut cols = serde_json::Map::new();
-            for (k, name) in plan::COLUMNS.iter().enumerate() {
-                let v: Vec<f64> = p.samples.iter().map(|s| s.values()[k]).collect();
-                cols.insert(name.to_string(), json!(v));
-            }
-            Ok(json!({"dt": p.dt, "join": p.join, "t0": p.t0, "targets": p.targets, "samples": cols})
-                .to_string())
-        }
-        _ => Err(fail(format!(
+    match samples::Format::of_path(path) {
+        Some(format) => Ok(samples::to_string(p, format)),
+        None => Err(fail(format!(
             "--out {}: the extension must be .csv or .json",
             path.display()
         ))),
@@ -1570,12 +1516,12 @@ fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
     }
     write_outputs(outputs)?;
     if cli.json {
-        let mut v = plan_json(&p);
+        let mut v = samples::figures_json(&p);
         v["scenario"] = json!(a.scenario.display().to_string());
         v["library"] = json!(lib.dir.display().to_string());
         v["outcome"] = outcome.json();
         if let Some(u) = &unoptimised {
-            v["unoptimised"] = plan_json(u);
+            v["unoptimised"] = samples::figures_json(u);
         }
         if let Some(r) = &p.optimiser {
             v["optimiser"] = optimiser_json(r);
@@ -1667,7 +1613,7 @@ fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(),
             "ranking": sel.ranking,
         });
         if let Some(w) = best {
-            v["best"] = plan_json(w.plan.as_ref().expect("ranked"));
+            v["best"] = samples::figures_json(w.plan.as_ref().expect("ranked"));
         }
         match &outcome {
             Some(o) => v["outcome"] = o.json(),
@@ -1758,7 +1704,7 @@ fn scenario_table2(
     let lib = Library::load(&library)?;
     let ids: Vec<&str> = types.iter().map(|s| s.as_str()).collect();
     check_output(out)?;
-    let mut sc = plan::table2_scenario(&lib, &ids, dt)?;
+    let mut sc = joining::table2_scenario(&lib, &ids, dt)?;
     let dir = match out.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => PathBuf::from("."),
@@ -1801,26 +1747,6 @@ fn scenario_table2(
     Ok(())
 }
 
-/// The types of a scenario relearned with the paper's gate (m = 0).
-fn paper_gate_library(lib: &Library, sc: &Scenario) -> Result<Library, Failure> {
-    let mut types = std::collections::BTreeMap::new();
-    for e in &sc.sequence {
-        if types.contains_key(&e.primitive) {
-            continue;
-        }
-        let ty = lib.get(&e.primitive)?;
-        let demos = type_demos(lib, ty)?;
-        let mut settings = learn::settings_of(ty, None);
-        settings.model.gate_delay = 0.0;
-        let learned = learn::learn(&ty.id, &demos, &ty.learning.demos, &settings)?;
-        types.insert(ty.id.clone(), learned.ty);
-    }
-    Ok(Library {
-        dir: lib.dir.clone(),
-        types,
-    })
-}
-
 fn eval_joining(
     cli: &Cli,
     scenarios: &[PathBuf],
@@ -1828,74 +1754,44 @@ fn eval_joining(
     width: Option<WidthArg>,
     accel: Option<f64>,
 ) -> Result<(), Failure> {
+    let options = joining::Options {
+        paper_gate,
+        width: width.map(|w| match w {
+            WidthArg::Squared => KernelWidth::Squared,
+            WidthArg::Paper => KernelWidth::Paper,
+        }),
+        accel,
+    };
     let mut out = vec![];
     for path in scenarios {
-        let (mut sc, lib) = load_scenario(cli, path)?;
-        if let Some(w) = width {
-            sc.planner.kernel_width = match w {
-                WidthArg::Squared => KernelWidth::Squared,
-                WidthArg::Paper => KernelWidth::Paper,
-            };
-        }
-        let lib = if paper_gate {
+        let (sc, lib) = load_scenario(cli, path)?;
+        if paper_gate {
             eprintln!("relearning the types of {} with m = 0", path.display());
-            let relearned = paper_gate_library(&lib, &sc)?;
-            if sc.protocol == Some(Protocol::Table2) {
-                // Re-apply the protocol, so that the simple joining meets the targets again.
-                let ids: Vec<&str> = sc.sequence.iter().map(|e| e.primitive.as_str()).collect();
-                let mut again = plan::table2_scenario(&relearned, &ids, sc.dt)?;
-                again.planner = sc.planner;
-                again.limits = sc.limits;
-                again.optimiser = sc.optimiser;
-                sc = again;
-            }
-            relearned
-        } else {
-            lib
-        };
-        if let Some(a) = accel {
-            let mut l = sc.limits.unwrap_or(primo::scenario::Limits {
-                accel: a,
-                lon: None,
-                lat: None,
-                jerk: None,
-            });
-            l.accel = a;
-            sc.limits = Some(l);
         }
-        let simple = plan::plan(&sc, &lib, JoinMode::Simple)?;
-        let proposed = plan::plan(&sc, &lib, JoinMode::Proposed)?;
-        let fig = |p: &Plan| {
-            json!({"a_max": p.metrics.a_max, "a_max_join": p.metrics.a_max_join,
-                   "dd": p.metrics.delta_d, "iterations": p.iterations,
-                   "compliant": p.compliance.as_ref().map(|c| c.compliant)})
-        };
-        let ratio = proposed.metrics.a_max_join / simple.metrics.a_max_join;
+        let r = joining::evaluate(&sc, &lib, &options)?;
         let mut entry = json!({
             "scenario": path.display().to_string(),
-            "kernel_width": sc.planner.kernel_width,
+            "kernel_width": r.scenario.planner.kernel_width,
             "gate": if paper_gate { "paper (m = 0)" } else { "library" },
-            "simple": fig(&simple),
-            "proposed": fig(&proposed),
-            "ratio_join": ratio,
+            "simple": r.simple,
+            "proposed": r.proposed,
+            "ratio_join": r.ratio_join,
         });
-        if let Some(l) = &sc.limits {
+        if let Some(l) = &r.scenario.limits {
             entry["accel_limit"] = json!(l.accel);
-            // An optimised plan that cannot be had is a result of the evaluation, not its
-            // failure: the entry holds the error (wrong input still fails the command).
-            match plan::plan_optimised(&sc, &lib) {
-                Ok((optimised, _)) => {
-                    entry["optimised"] = fig(&optimised);
-                    entry["ratio_join_optimised"] =
-                        json!(optimised.metrics.a_max_join / simple.metrics.a_max_join);
+        }
+        match r.optimised {
+            None => {}
+            Some(Ok((figures, ratio))) => {
+                entry["optimised"] = json!(figures);
+                entry["ratio_join_optimised"] = json!(ratio);
+            }
+            Some(Err(e)) => {
+                let f = Failure::from(e);
+                if f.code == status::INPUT {
+                    return Err(f);
                 }
-                Err(e) => {
-                    let f = Failure::from(e);
-                    if f.code == status::INPUT {
-                        return Err(f);
-                    }
-                    entry["optimised_error"] = f.json()["error"].take();
-                }
+                entry["optimised_error"] = f.json()["error"].take();
             }
         }
         out.push(entry);
@@ -1991,7 +1887,7 @@ fn check_cmd(cli: &Cli, a: &CheckArgs) -> Result<(), Failure> {
     if let Some(s) = &sc {
         let (start, first) = ([s.start.x, s.start.y], p[0]);
         let off = primo::plan::check::norm(first[0] - start[0], first[1] - start[1]);
-        if off > START_TOLERANCE {
+        if off > primo::plan::check::START_TOLERANCE {
             let mm = |v: f64| (v * 1e3).round() / 1e3 + 0.0;
             return Err(fail(format!(
                 "{}: this plan starts at ({}, {}), the scenario at ({}, {}) ({off:.3} m apart): it is not a plan of this scenario",
@@ -2006,7 +1902,7 @@ fn check_cmd(cli: &Cli, a: &CheckArgs) -> Result<(), Failure> {
         }
     }
     let c = plan::compliance(&p, h, v0, &limits);
-    let peaks = limit_peaks(&p, h, v0, &limits);
+    let peaks = primo::plan::check::limit_peaks(&p, h, v0, &limits);
     // With a scenario that has obstacles: the collision check of the plan's poses too.
     let mut contact = None;
     if let Some(s) = sc.as_ref().filter(|s| !s.obstacles.is_empty()) {
@@ -2082,73 +1978,4 @@ fn check_cmd(cli: &Cli, a: &CheckArgs) -> Result<(), Failure> {
             ..Failure::new(status::MISSED, kind, message)
         })
     }
-}
-
-/// How far a checked plan's first sample may lie from the scenario's start, m.
-const START_TOLERANCE: f64 = 1e-3;
-
-/// The peak of one limited quantity of a checked plan and its margin to the limit.
-#[derive(Debug, serde::Serialize)]
-struct LimitPeak {
-    /// `accel`, `lon`, `lat` or `jerk`.
-    limit: &'static str,
-    /// The limit.
-    bound: f64,
-    /// The largest value over the plan (the checker's definition, as in
-    /// [`plan::compliance`]).
-    peak: f64,
-    /// Its time, s.
-    t: f64,
-    /// `bound - peak` (negative: exceeded).
-    margin: f64,
-    /// The unit of all three.
-    unit: &'static str,
-}
-
-/// The peaks of `|a|`, `|a_lon|`, `|a_lat|` and the jerk of positions `p` (every `h`, start
-/// velocity `v0`) for each limit given, with their margins.
-fn limit_peaks(
-    p: &[[f64; 2]],
-    h: f64,
-    v0: [f64; 2],
-    limits: &primo::scenario::Limits,
-) -> Vec<LimitPeak> {
-    let acc = primo::plan::check::accelerations(p, h, v0);
-    let mut worst = [(0.0f64, 0.0f64); 4];
-    for c in 0..acc.t.len() {
-        let jerk = match acc.a.get(c + 1) {
-            Some(next) => primo::plan::check::norm(next[0] - acc.a[c][0], next[1] - acc.a[c][1]) / h,
-            None => 0.0,
-        };
-        let vals = [
-            primo::plan::check::norm(acc.a[c][0], acc.a[c][1]),
-            acc.lon[c].abs(),
-            acc.lat[c].abs(),
-            jerk,
-        ];
-        for (w, v) in worst.iter_mut().zip(vals) {
-            if v > w.0 || v.is_nan() {
-                *w = (v, acc.t[c]);
-            }
-        }
-    }
-    [
-        ("accel", Some(limits.accel), "m/s^2"),
-        ("lon", limits.lon, "m/s^2"),
-        ("lat", limits.lat, "m/s^2"),
-        ("jerk", limits.jerk, "m/s^3"),
-    ]
-    .into_iter()
-    .zip(worst)
-    .filter_map(|((limit, bound, unit), (peak, t))| {
-        bound.map(|bound| LimitPeak {
-            limit,
-            bound,
-            peak,
-            t,
-            margin: bound - peak,
-            unit,
-        })
-    })
-    .collect()
 }
