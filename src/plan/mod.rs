@@ -608,21 +608,23 @@ pub(crate) fn plan_with(
     };
     let targets: Vec<[f64; 2]> = r.entries.iter().map(|e| e.goal).collect();
     let opt = crate::plan::optimise::optimise_with(
-        &basis,
-        &r.start,
-        &r.entries,
-        &targets,
+        &crate::plan::optimise::Problem {
+            basis: &basis,
+            start: &r.start,
+            entries: &r.entries,
+            targets: &targets,
+            limits,
+            dt: sc.dt,
+            join: &js,
+            settings: &sc.optimiser,
+            world: (!r.world.is_empty()).then_some(&r.world),
+        },
         &crate::plan::optimise::Warm {
             entries: &init_entries,
             deltas: &init_deltas,
             active,
             first_compliant: quick,
         },
-        limits,
-        sc.dt,
-        &js,
-        &sc.optimiser,
-        (!r.world.is_empty()).then_some(&r.world),
     )
     .map_err(|e| PlanError::Optimise(with_likely_causes(e, sc)))?;
     // The optimiser returns only an output whose exact poses touch no obstacle (it checked

@@ -1,0 +1,796 @@
+//! The outer loop (SPEC.md §4): each outer iteration linearises at the current angles, screens
+//! the samples near a limit into the working set, solves the program and adds every
+//! constraint its solution breaks until none is, regenerates the output exactly with the new
+//! `theta`, re-reads the angles, checks the output (limits, obstacles) and either returns it or
+//! goes round again. An infeasible program is explained: which limit, and its smallest
+//! feasible value.
+
+use super::program::{
+    lon_lat_rows, objective, plane_row, priors, Extra, Objective, Priors, Program,
+};
+use super::solve::{accel_norms, direct_solve, infeasible_status, solve, status_ok};
+use super::{Active, OptimiseError, OptimiseSettings, Optimised, Problem, Report, Warm};
+use crate::plan::check::{norm, Compliance, Violation};
+use crate::plan::collision::Hit;
+use crate::plan::join::{self, Affine, Entry, Joined};
+use crate::scenario::settings::{Solver, TimeLimit};
+use clarabel::solver::SolverStatus;
+use std::fmt;
+use std::time::Instant;
+
+/// A sample whose acceleration (or longitudinal, lateral part or jerk) is above this fraction
+/// of its bound at the current iterate starts in the program: the solve moves the plan little,
+/// so samples well below rarely bind, and each one screened in saves a re-solve.
+const SCREEN_FRACTION: f64 = 0.7;
+
+/// A solution breaks an acceleration cone when it exceeds the bound by more than this
+/// (relative): round-off of a binding cone must not add it again.
+const CONE_TOL: f64 = 1e-9;
+
+/// A solution crosses a trust-box bound when it is beyond it by more than this (absolute, in
+/// `theta`'s units): round-off of a binding bound must not add it again.
+const BOX_TOL: f64 = 1e-9;
+
+/// Each collision half-plane asks for this much beyond the contact, m, so that the next iterate
+/// clears the obstacle instead of grazing it.
+const CLEARANCE: f64 = 0.05;
+
+/// Margin-scaled limits of one program.
+#[derive(Clone, Copy)]
+struct Bounds {
+    accel: f64,
+    lon: Option<f64>,
+    lat: Option<f64>,
+    jerk: Option<f64>,
+}
+
+/// The limit a smallest-limit program leaves free (minimises).
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Free {
+    Accel,
+    Lon,
+    Lat,
+    Jerk,
+}
+
+impl Free {
+    /// Its name in [`OptimiseError::Infeasible`].
+    fn name(self) -> &'static str {
+        match self {
+            Free::Accel => "accel",
+            Free::Lon => "lon",
+            Free::Lat => "lat",
+            Free::Jerk => "jerk",
+        }
+    }
+}
+
+/// What was still wrong after the last outer iteration that returned no plan (the `problem`
+/// of [`OptimiseError::Budget`]).
+enum Unsettled {
+    /// No outer iteration has ended yet.
+    Nothing,
+    /// The exact output touches an obstacle (the first contact).
+    Touches(Hit),
+    /// The output passes but the angles still move by this much, rad.
+    AnglesMove(f64),
+    /// The output breaks a limit (the first violation).
+    Exceeds(Violation),
+}
+
+impl fmt::Display for Unsettled {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Unsettled::Nothing => Ok(()),
+            Unsettled::Touches(h) => write!(
+                f,
+                "still touches obstacle {:?} at {:.1} s by {:.3} m",
+                h.obstacle, h.t, h.depth
+            ),
+            Unsettled::AnglesMove(moved) => write!(f, "the angles still move by {moved:.2e} rad"),
+            Unsettled::Exceeds(v) => write!(
+                f,
+                "{} {} exceeded: {:.4} at {:.1} s",
+                v.limit, v.bound, v.worst, v.t
+            ),
+        }
+    }
+}
+
+/// Adds the items of `new` that `list` does not hold yet, in order; whether any was added.
+fn add_new(list: &mut Vec<usize>, new: impl IntoIterator<Item = usize>) -> bool {
+    let mut added = false;
+    for c in new {
+        if !list.contains(&c) {
+            list.push(c);
+            added = true;
+        }
+    }
+    added
+}
+
+impl Active {
+    /// Keeps only the constraints that fit a sequence of `samples` output samples and `n_cols`
+    /// columns of `theta` (a re-plan's constraints of another sequence are dropped).
+    fn fit(&mut self, samples: usize, n_cols: usize) {
+        let judged = samples.saturating_sub(1);
+        self.cones.retain(|&c| c < judged);
+        self.lon_lat.retain(|&c| c < judged);
+        self.jerk.retain(|&c| c + 1 < judged);
+        self.boxed.retain(|&c| c < n_cols);
+        self.planes.retain(|p| p.0 < samples);
+    }
+}
+
+/// One linearisation: the affine map at the current angles, the objective, the current
+/// iterate and the headings of the longitudinal and lateral limits along it.
+struct Linearisation {
+    map: Affine,
+    obj: Objective,
+    /// The current iterate.
+    theta: Vec<f64>,
+    /// Unit headings per judged sample.
+    heads: Vec<[f64; 2]>,
+}
+
+/// Headings for the longitudinal and lateral limits at the iterate `theta` (SPEC.md §3: the
+/// central-difference velocity, the start velocity `v0` at the first sample).
+fn headings(map: &Affine, theta: &[f64], v0: [f64; 2]) -> Vec<[f64; 2]> {
+    let pts0 = map.positions(theta);
+    (0..map.t.len() - 1)
+        .map(|c| {
+            let d = if c == 0 {
+                v0
+            } else {
+                [
+                    pts0[c + 1][0] - pts0[c - 1][0],
+                    pts0[c + 1][1] - pts0[c - 1][1],
+                ]
+            };
+            let l = norm(d[0], d[1]);
+            if l > 0.0 {
+                [d[0] / l, d[1] / l]
+            } else {
+                [1.0, 0.0]
+            }
+        })
+        .collect()
+}
+
+/// The entries with the `s` and goals of `theta`.
+fn entries_of<'a>(entries: &[Entry<'a>], map: &Affine, theta: &[f64]) -> Vec<Entry<'a>> {
+    entries
+        .iter()
+        .enumerate()
+        .map(|(k, e)| {
+            let j = e.ty.j();
+            let o = map.offsets[k];
+            Entry {
+                s_x: theta[o..o + j].to_vec(),
+                s_y: theta[o + j..o + 2 * j].to_vec(),
+                goal: [theta[o + 2 * j], theta[o + 2 * j + 1]],
+                ..e.clone()
+            }
+        })
+        .collect()
+}
+
+/// The exact output of one outer iteration and its verdict.
+struct Regenerated {
+    out: Joined,
+    /// The largest angle change, rad.
+    moved: f64,
+    check: Compliance,
+    /// Whether the output touches an obstacle.
+    colliding: bool,
+}
+
+/// The outer loop's state.
+struct Outer<'o, 'p, 'a> {
+    p: &'o Problem<'p, 'a>,
+    /// The limits, margin-scaled.
+    bounds: Bounds,
+    prior: Priors,
+    /// The constraints of the program: acceleration cones, longitudinal/lateral rows, jerk
+    /// cones and trust-box bounds are added when broken (or, at each linearisation, near
+    /// binding); collision half-planes (sample `c` must move along `away` to at least `reach`,
+    /// `away . p_c >= reach`) from the contacts of earlier iterates.
+    working: Active,
+    /// The last contact found.
+    last_hit: Option<Hit>,
+    /// The current linearisation's angles.
+    deltas: Vec<f64>,
+    /// The current iterate.
+    current: Vec<Entry<'a>>,
+    report: Report,
+    unsettled: Unsettled,
+    /// Only for the wall-clock deadline (off by default) and the report's timings.
+    started: Instant,
+}
+
+/// The outer loop of [`super::optimise_with`].
+pub(super) fn run<'a>(
+    p: &Problem<'_, 'a>,
+    from: &Warm<'_, 'a>,
+) -> Result<Optimised, OptimiseError> {
+    let st = p.settings;
+    let mut outer = Outer::new(p, from);
+    for k in 0..st.max_outer {
+        outer.report.outer_iterations = k + 1;
+        let lin = outer.linearise();
+        outer.screen(&lin);
+        let theta = outer.solve_working_set(&lin)?;
+        outer.report.cones = outer.working.cones.len();
+        let step = outer.regenerate(&lin, &theta)?;
+        // Converged; or, at the cap, a plan the checker passes (the output is the exact
+        // joining of its theta whatever the angles did, so only optimality is at stake).
+        if step.check.compliant
+            && !step.colliding
+            && (step.moved <= st.angle_tol || k + 1 == st.max_outer || from.first_compliant)
+        {
+            return Ok(outer.finish(step));
+        }
+        outer.unsettled = outer.what_is_left(step);
+    }
+    Err(outer.exhausted())
+}
+
+impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
+    /// The state before the first outer iteration: `from`'s iterate, angles and (where they
+    /// fit this sequence) constraints.
+    fn new(p: &'o Problem<'p, 'a>, from: &Warm<'_, 'a>) -> Self {
+        let st = p.settings;
+        let bounds = Bounds {
+            accel: p.limits.accel * st.margin,
+            lon: p.limits.lon.map(|v| v * st.margin),
+            lat: p.limits.lat.map(|v| v * st.margin),
+            jerk: p.limits.jerk.map(|v| v * st.margin),
+        };
+        let mut working = from.active.cloned().unwrap_or_default();
+        working.fit(p.basis.samples(), join::theta_of(from.entries).len());
+        Outer {
+            p,
+            bounds,
+            prior: priors(p.entries, st.cov_eps),
+            working,
+            last_hit: None,
+            deltas: from.deltas.to_vec(),
+            current: from.entries.to_vec(),
+            report: Report {
+                outer_iterations: 0,
+                solves: 0,
+                cones: 0,
+                setup_time: 0.0,
+                solve_time: 0.0,
+                converged: false,
+                angle_change: f64::NAN,
+                collision_planes: 0,
+                direct_solves: 0,
+            },
+            unsettled: Unsettled::Nothing,
+            started: Instant::now(),
+        }
+    }
+
+    /// The affine map and objective at the current angles, the current iterate and its
+    /// headings.
+    fn linearise(&mut self) -> Linearisation {
+        let p = self.p;
+        let t_setup = Instant::now();
+        let map = p.basis.affine(p.start, &self.deltas);
+        let obj = objective(
+            &map,
+            p.entries,
+            &self.prior,
+            p.targets,
+            p.start.vel,
+            p.dt,
+            p.settings,
+        );
+        self.report.setup_time += t_setup.elapsed().as_secs_f64();
+        let theta = join::theta_of(&self.current);
+        let heads = headings(&map, &theta, p.start.vel);
+        Linearisation {
+            map,
+            obj,
+            theta,
+            heads,
+        }
+    }
+
+    /// Starts the working set with the samples near or over a limit at the current iterate.
+    fn screen(&mut self, lin: &Linearisation) {
+        let bound = self.bounds.accel;
+        let norms0 = accel_norms(&lin.map, &lin.theta, self.p.start.vel, self.p.dt);
+        let near = norms0
+            .iter()
+            .enumerate()
+            .filter(|&(_, &a)| a > SCREEN_FRACTION * bound);
+        add_new(&mut self.working.cones, near.map(|(c, _)| c));
+        self.working.cones.sort_unstable();
+        let (ll0, jk0) = self.near_lon_lat_jerk(lin, &lin.theta);
+        add_new(&mut self.working.lon_lat, ll0);
+        add_new(&mut self.working.jerk, jk0);
+    }
+
+    /// Samples of `theta` near or over the longitudinal or lateral limits, and the jerk limit.
+    fn near_lon_lat_jerk(&self, lin: &Linearisation, theta: &[f64]) -> (Vec<usize>, Vec<usize>) {
+        let Bounds { lon, lat, jerk, .. } = self.bounds;
+        if lon.is_none() && lat.is_none() && jerk.is_none() {
+            return (vec![], vec![]);
+        }
+        let dt = self.p.dt;
+        let acc =
+            crate::plan::check::accelerations(&lin.map.positions(theta), dt, self.p.start.vel);
+        let mut ll = vec![];
+        let mut jk = vec![];
+        for (c, &u) in lin.heads.iter().enumerate().take(acc.t.len()) {
+            let a = acc.a[c];
+            let (al, at) = (u[0] * a[0] + u[1] * a[1], -u[1] * a[0] + u[0] * a[1]);
+            if lon.is_some_and(|b| al.abs() > SCREEN_FRACTION * b)
+                || lat.is_some_and(|b| at.abs() > SCREEN_FRACTION * b)
+            {
+                ll.push(c);
+            }
+            if c + 1 < acc.t.len() {
+                let j = norm(acc.a[c + 1][0] - a[0], acc.a[c + 1][1] - a[1]) / dt;
+                if jerk.is_some_and(|b| j > SCREEN_FRACTION * b) {
+                    jk.push(c);
+                }
+            }
+        }
+        (ll, jk)
+    }
+
+    /// The constraints beyond the box and the acceleration cones: longitudinal/lateral rows at
+    /// the samples `lon_lat`, every collision half-plane, jerk cones at the samples `jerk`.
+    fn extra(&self, lin: &Linearisation, lon_lat: &[usize], jerk: &[usize]) -> Extra {
+        let (map, v0, dt, b) = (&lin.map, self.p.start.vel, self.p.dt, self.bounds);
+        Extra {
+            linear: lon_lat
+                .iter()
+                .flat_map(|&c| lon_lat_rows(map, v0, dt, c, lin.heads[c], b.lon, b.lat))
+                .chain(
+                    self.working
+                        .planes
+                        .iter()
+                        .map(|&(c, away, reach)| plane_row(map, c, away, reach)),
+                )
+                .collect(),
+            jerk: jerk.to_vec(),
+            jerk_bound: b.jerk.unwrap_or(f64::INFINITY),
+            ..Extra::default()
+        }
+    }
+
+    /// Solves the program of the working set, adds every constraint its solution breaks and
+    /// solves again until none is: that solution.
+    fn solve_working_set(&mut self, lin: &Linearisation) -> Result<Vec<f64>, OptimiseError> {
+        loop {
+            let extra = self.extra(lin, &self.working.lon_lat, &self.working.jerk);
+            // The work budget first: it is the same on every machine.
+            self.within_budget()?;
+            let remaining = self.time_left()?;
+            let (theta, status) = self.solve_once(lin, &extra, remaining)?;
+            if infeasible_status(status) {
+                return Err(self.infeasibility(lin).unwrap_or_else(|e| e));
+            }
+            if !status_ok(status) {
+                return Err(OptimiseError::Solver {
+                    status: format!("{status:?}"),
+                });
+            }
+            if !self.add_broken(lin, &theta) {
+                return Ok(theta);
+            }
+            self.working.cones.sort_unstable();
+        }
+    }
+
+    /// [`OptimiseError::Budget`] when `optimiser.max_solves` is used up.
+    fn within_budget(&self) -> Result<(), OptimiseError> {
+        let st = self.p.settings;
+        if self.report.solves >= st.max_solves {
+            return Err(OptimiseError::Budget {
+                setting: "max_solves",
+                limit: st.max_solves,
+                outer_iterations: self.report.outer_iterations,
+                solves: self.report.solves,
+                problem: self.unsettled.to_string(),
+            });
+        }
+        Ok(())
+    }
+
+    /// What is left of the wall-clock deadline; [`OptimiseError::TimeLimit`] when nothing.
+    fn time_left(&self) -> Result<TimeLimit, OptimiseError> {
+        match self.p.settings.time_limit {
+            TimeLimit::Off => Ok(TimeLimit::Off),
+            TimeLimit::Seconds(limit) => {
+                let left = limit - self.started.elapsed().as_secs_f64();
+                if left <= 0.0 {
+                    return Err(self.time_out());
+                }
+                Ok(TimeLimit::Seconds(left))
+            }
+        }
+    }
+
+    fn time_out(&self) -> OptimiseError {
+        OptimiseError::TimeLimit {
+            limit: self.p.settings.time_limit.seconds(),
+            solves: self.report.solves,
+        }
+    }
+
+    /// One solve of the working set's program with `extra`: its solution and status.
+    fn solve_once(
+        &mut self,
+        lin: &Linearisation,
+        extra: &Extra,
+        remaining: TimeLimit,
+    ) -> Result<(Vec<f64>, SolverStatus), OptimiseError> {
+        let prog = Program {
+            map: &lin.map,
+            obj: &lin.obj,
+            v0: self.p.start.vel,
+            dt: self.p.dt,
+            samples: &self.working.cones,
+            bound: Some(self.bounds.accel),
+            extra,
+            boxed: &self.working.boxed,
+        };
+        // The program is strictly convex with smooth constraints: a point that meets the KKT
+        // conditions is its minimiser. Tried first (unless `solver = "clarabel"`): the
+        // objective's unconstrained minimiser, then an active-set solve; clarabel when
+        // neither is certified.
+        let t_direct = Instant::now();
+        let direct = if self.p.settings.solver == Solver::Auto {
+            direct_solve(&prog)
+        } else {
+            None
+        };
+        let (x, status, time) = match direct {
+            Some(x) => {
+                self.report.direct_solves += 1;
+                (x, SolverStatus::Solved, t_direct.elapsed().as_secs_f64())
+            }
+            None => solve(&prog, remaining)?,
+        };
+        self.report.solves += 1;
+        self.report.solve_time += time;
+        if status == SolverStatus::MaxTime {
+            return Err(self.time_out());
+        }
+        Ok((x, status))
+    }
+
+    /// Adds to the working set every cone, trust-box bound, longitudinal/lateral row and jerk
+    /// cone that `theta` breaks (or, for the last two, nearly binds); whether any was new.
+    fn add_broken(&mut self, lin: &Linearisation, theta: &[f64]) -> bool {
+        let bound = self.bounds.accel;
+        let obj = &lin.obj;
+        let norms = accel_norms(&lin.map, theta, self.p.start.vel, self.p.dt);
+        let over = norms
+            .iter()
+            .enumerate()
+            .filter(|&(_, &a)| a > bound * (1.0 + CONE_TOL));
+        let mut added = add_new(&mut self.working.cones, over.map(|(c, _)| c));
+        // The trust region: every bound theta crosses.
+        let crossed = theta
+            .iter()
+            .enumerate()
+            .take(lin.map.n)
+            .filter(|&(col, &v)| v < obj.lo[col] - BOX_TOL || v > obj.hi[col] + BOX_TOL);
+        added |= add_new(&mut self.working.boxed, crossed.map(|(col, _)| col));
+        let (ll, jk) = self.near_lon_lat_jerk(lin, theta);
+        added |= add_new(&mut self.working.lon_lat, ll);
+        added |= add_new(&mut self.working.jerk, jk);
+        added
+    }
+
+    /// Why the working set's program is infeasible: the obstacle last touched, or the limit
+    /// that makes it so with its smallest feasible value. Err: a solve failed meanwhile.
+    fn infeasibility(&self, lin: &Linearisation) -> Result<OptimiseError, OptimiseError> {
+        let limits = self.p.limits;
+        if !self.working.planes.is_empty() {
+            if let Some(h) = &self.last_hit {
+                return Ok(OptimiseError::Collision {
+                    obstacle: h.obstacle.clone(),
+                    t: h.t,
+                    problem: format!(
+                        "every plan that clears it breaks the limits (accel {})",
+                        limits.accel
+                    ),
+                });
+            }
+        }
+        let (jerk, lon_lat) = (&self.working.jerk, &self.working.lon_lat);
+        // Which limit makes it infeasible: the acceleration cones alone, or with one of the
+        // other limits.
+        let other_limits = !(lon_lat.is_empty() && jerk.is_empty());
+        if other_limits && !self.infeasible_with(lin, &Extra::default())? {
+            let jerk_only = Extra {
+                jerk: jerk.clone(),
+                jerk_bound: self.bounds.jerk.unwrap_or(f64::INFINITY),
+                ..Extra::default()
+            };
+            // The smallest feasible value of the limit that is the cause, every other limit
+            // as given.
+            let (free, value, found) =
+                if !jerk.is_empty() && self.infeasible_with(lin, &jerk_only)? {
+                    (
+                        Free::Jerk,
+                        limits.jerk,
+                        self.smallest(lin, Free::Jerk, true)?,
+                    )
+                } else if limits.lat.is_some() && limits.lon.is_none() {
+                    (Free::Lat, limits.lat, self.smallest(lin, Free::Lat, true)?)
+                } else if limits.lat.is_none() {
+                    (Free::Lon, limits.lon, self.smallest(lin, Free::Lon, true)?)
+                } else {
+                    // Both: the one that needs the smaller raise, relative to its value.
+                    let by_lon = self.smallest(lin, Free::Lon, true)?;
+                    let by_lat = self.smallest(lin, Free::Lat, true)?;
+                    let rel = |f: Option<(f64, f64)>, v: Option<f64>| {
+                        f.zip(v).map_or(f64::INFINITY, |(f, v)| f.0 / v)
+                    };
+                    if rel(by_lon, limits.lon) <= rel(by_lat, limits.lat) {
+                        (Free::Lon, limits.lon, by_lon)
+                    } else {
+                        (Free::Lat, limits.lat, by_lat)
+                    }
+                };
+            return Ok(OptimiseError::Infeasible {
+                limit: free.name(),
+                bound: value.unwrap_or(f64::NAN),
+                smallest: found.map(|f| f.0),
+                at: found.map(|f| f.1),
+                likely_causes: vec![],
+            });
+        }
+        // The smallest feasible acceleration limit with the other limits as given; when they
+        // are infeasible whatever it is, without them.
+        let found = match self.smallest(lin, Free::Accel, true)? {
+            Some(f) => Some(f),
+            None => self.smallest(lin, Free::Accel, false)?,
+        };
+        Ok(OptimiseError::Infeasible {
+            limit: "accel",
+            bound: limits.accel,
+            smallest: found.map(|f| f.0),
+            at: found.map(|f| f.1),
+            likely_causes: vec![],
+        })
+    }
+
+    /// Whether the working set's acceleration cones with `extra` (and the whole trust box)
+    /// alone are infeasible.
+    fn infeasible_with(&self, lin: &Linearisation, extra: &Extra) -> Result<bool, OptimiseError> {
+        let all_cols: Vec<usize> = (0..lin.map.n).collect();
+        let prog = Program {
+            map: &lin.map,
+            obj: &lin.obj,
+            v0: self.p.start.vel,
+            dt: self.p.dt,
+            samples: &self.working.cones,
+            bound: Some(self.bounds.accel),
+            extra,
+            boxed: &all_cols,
+        };
+        let (_, s, _) = solve(&prog, self.p.settings.time_limit)?;
+        Ok(infeasible_status(s))
+    }
+
+    /// The smallest feasible value of the limit `free` at these angles and headings, over
+    /// every judged sample, with the other limits as given (`others`) or off.
+    fn smallest(
+        &self,
+        lin: &Linearisation,
+        free: Free,
+        others: bool,
+    ) -> Result<Option<(f64, f64)>, OptimiseError> {
+        let given = |v: Option<f64>| v.filter(|_| others);
+        let b = Bounds {
+            accel: self.bounds.accel,
+            lon: given(self.bounds.lon),
+            lat: given(self.bounds.lat),
+            jerk: given(self.bounds.jerk),
+        };
+        let planes = self.extra(lin, &[], &[]).linear;
+        smallest_limit(
+            lin,
+            self.p.start.vel,
+            self.p.dt,
+            &planes,
+            b,
+            free,
+            self.p.settings,
+        )
+    }
+
+    /// Regenerates the output exactly with the new `theta`, re-reads the angles, checks the
+    /// output and adds a half-plane for each contact with an obstacle.
+    fn regenerate(
+        &mut self,
+        lin: &Linearisation,
+        theta: &[f64],
+    ) -> Result<Regenerated, OptimiseError> {
+        let p = self.p;
+        let next = entries_of(p.entries, &lin.map, theta);
+        let out = p
+            .basis
+            .join(p.start, &next, &self.deltas, p.join)
+            .map_err(OptimiseError::Join)?;
+        let moved = out
+            .deltas
+            .iter()
+            .zip(&self.deltas)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        self.current = next;
+        self.deltas = out.deltas.clone();
+        let pts = out.points();
+        let check = crate::plan::check::compliance(&pts, p.dt, p.start.vel, p.limits);
+        self.report.angle_change = moved;
+        let colliding = self.add_contacts(&out, &pts);
+        Ok(Regenerated {
+            out,
+            moved,
+            check,
+            colliding,
+        })
+    }
+
+    /// Collisions of the exact output `out` (positions `pts`): a half-plane on each touching
+    /// sample's position; whether there was any.
+    fn add_contacts(&mut self, out: &Joined, pts: &[[f64; 2]]) -> bool {
+        let Some(w) = self.p.world else {
+            return false;
+        };
+        let headings = out.headings(self.p.start.heading);
+        let poses: Vec<[f64; 4]> = (0..out.t.len())
+            .map(|i| [out.t[i], out.p[0][i], out.p[1][i], headings[i]])
+            .collect();
+        let hits = w.contacts(&poses);
+        for (c, h) in &hits {
+            let reach = h.away[0] * pts[*c][0] + h.away[1] * pts[*c][1] + h.depth + CLEARANCE;
+            self.working.planes.push((*c, h.away, reach));
+        }
+        if let Some((_, h)) = hits.first() {
+            self.last_hit = Some(h.clone());
+        }
+        self.report.collision_planes = self.working.planes.len();
+        !hits.is_empty()
+    }
+
+    /// What was still wrong with the output of an outer iteration that is not returned.
+    fn what_is_left(&self, step: Regenerated) -> Unsettled {
+        if step.colliding {
+            Unsettled::Touches(self.last_hit.clone().expect("colliding has a hit"))
+        } else if step.check.compliant {
+            Unsettled::AnglesMove(step.moved)
+        } else {
+            Unsettled::Exceeds(step.check.violations[0].clone())
+        }
+    }
+
+    /// The optimised sequence of the accepted output.
+    fn finish(self, step: Regenerated) -> Optimised {
+        let mut report = self.report;
+        report.converged = step.moved <= self.p.settings.angle_tol;
+        Optimised {
+            joined: step.out,
+            theta: join::theta_of(&self.current),
+            report,
+            active: self.working,
+        }
+    }
+
+    /// Why no plan was found in `optimiser.max_outer` outer iterations.
+    fn exhausted(self) -> OptimiseError {
+        let st = self.p.settings;
+        if let Unsettled::Touches(h) = self.unsettled {
+            return OptimiseError::Collision {
+                obstacle: h.obstacle,
+                t: h.t,
+                problem: format!("not cleared in {} outer iterations", st.max_outer),
+            };
+        }
+        OptimiseError::Budget {
+            setting: "max_outer",
+            limit: st.max_outer,
+            outer_iterations: self.report.outer_iterations,
+            solves: self.report.solves,
+            problem: self.unsettled.to_string(),
+        }
+    }
+}
+
+/// The smallest value of the limit `free` for which the program at these angles and headings
+/// (`lin`) is feasible, over every judged sample, with the other limits of `b` (margin-scaled)
+/// and the collision rows `planes`, and the time where it binds: one program that minimises
+/// the limit as a variable `tau`. The value is the limit a scenario states (`tau / margin`, so
+/// the planner aims at `tau`). None: infeasible whatever its value, or the solver failed.
+fn smallest_limit(
+    lin: &Linearisation,
+    v0: [f64; 2],
+    dt: f64,
+    planes: &[(Vec<f64>, f64)],
+    b: Bounds,
+    free: Free,
+    st: &OptimiseSettings,
+) -> Result<Option<(f64, f64)>, OptimiseError> {
+    let (map, heads) = (&lin.map, &lin.heads);
+    let judged = map.t.len() - 1;
+    let all: Vec<usize> = (0..judged).collect();
+    let (lon, lat) = match free {
+        Free::Lon => (None, b.lat),
+        Free::Lat => (b.lon, None),
+        _ => (b.lon, b.lat),
+    };
+    let linear: Vec<(Vec<f64>, f64)> = all
+        .iter()
+        .flat_map(|&c| lon_lat_rows(map, v0, dt, c, heads[c], lon, lat))
+        .chain(planes.iter().cloned())
+        .collect();
+    // `|d . a_c| <= tau` as rows `r . theta - tau <= rhs`: the rows of a zero bound.
+    let tau_rows: Vec<(Vec<f64>, f64)> = match free {
+        Free::Lon => all
+            .iter()
+            .flat_map(|&c| lon_lat_rows(map, v0, dt, c, heads[c], Some(0.0), None))
+            .collect(),
+        Free::Lat => all
+            .iter()
+            .flat_map(|&c| lon_lat_rows(map, v0, dt, c, heads[c], None, Some(0.0)))
+            .collect(),
+        _ => vec![],
+    };
+    let jerk_on = free == Free::Jerk || b.jerk.is_some();
+    let extra = Extra {
+        linear,
+        jerk: if jerk_on {
+            (0..judged.saturating_sub(1)).collect()
+        } else {
+            vec![]
+        },
+        jerk_bound: b.jerk.unwrap_or(f64::INFINITY),
+        tau_rows,
+        jerk_tau: free == Free::Jerk,
+    };
+    let cols: Vec<usize> = (0..map.n).collect();
+    let prog = Program {
+        map,
+        obj: &lin.obj,
+        v0,
+        dt,
+        samples: &all,
+        bound: (free != Free::Accel).then_some(b.accel),
+        extra: &extra,
+        boxed: &cols,
+    };
+    let (y, status, _) = solve(&prog, st.time_limit)?;
+    if !status_ok(status) {
+        return Ok(None);
+    }
+    // The free limit's largest value at the solution, and where.
+    let acc = crate::plan::check::accelerations(&map.positions(&y[..map.n]), dt, v0).a;
+    let value = |c: usize| -> f64 {
+        let a = acc[c];
+        let u = heads[c];
+        match free {
+            Free::Lon => (u[0] * a[0] + u[1] * a[1]).abs(),
+            Free::Lat => (-u[1] * a[0] + u[0] * a[1]).abs(),
+            Free::Jerk if c + 1 < acc.len() => {
+                norm(acc[c + 1][0] - a[0], acc[c + 1][1] - a[1]) / dt
+            }
+            Free::Jerk => 0.0,
+            Free::Accel => norm(a[0], a[1]),
+        }
+    };
+    let (c, v) = (0..acc.len().min(judged))
+        .map(|c| (c, value(c)))
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap_or((0, 0.0));
+    Ok(Some((v.max(y[map.n]) / st.margin, c as f64 * dt)))
+}

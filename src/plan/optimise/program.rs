@@ -1,0 +1,353 @@
+//! Building one convex program at fixed angles (SPEC.md §4): the quadratic objective (targets,
+//! the drivers' prior, the goal regulariser, comfort) with its trust box, the acceleration rows
+//! of a sample, the longitudinal/lateral rows along a heading, the collision half-planes and
+//! the constraints of a program in the form the active-set solve reads.
+
+use crate::model::library::PrimitiveType;
+use crate::plan::check::norm;
+use crate::plan::join::{Affine, Entry};
+use crate::scenario::settings::OptimiseSettings;
+
+/// The smallest spread of a demonstrated `s` component the trust box is widened from, so that
+/// a component every demonstration shares still gets a box of non-zero width.
+const MIN_TRUST_SPREAD: f64 = 1e-3;
+
+/// Second-difference acceleration rows at sample `c` (SPEC.md §3): `a_c = a0 + G theta`.
+pub(super) fn accel_rows(
+    map: &Affine,
+    v0: [f64; 2],
+    h: f64,
+    c: usize,
+) -> ([f64; 2], Vec<f64>, Vec<f64>) {
+    let n = map.n;
+    let h2 = h * h;
+    let mut gx = vec![0.0; n];
+    let mut gy = vec![0.0; n];
+    let a0;
+    if c == 0 {
+        for col in 0..n {
+            gx[col] = 2.0 * (map.mx[n + col] - map.mx[col]) / h2;
+            gy[col] = 2.0 * (map.my[n + col] - map.my[col]) / h2;
+        }
+        a0 = [
+            2.0 * (map.p0[1][0] - map.p0[0][0] - v0[0] * h) / h2,
+            2.0 * (map.p0[1][1] - map.p0[0][1] - v0[1] * h) / h2,
+        ];
+    } else {
+        for col in 0..n {
+            gx[col] = (map.mx[(c + 1) * n + col] - 2.0 * map.mx[c * n + col]
+                + map.mx[(c - 1) * n + col])
+                / h2;
+            gy[col] = (map.my[(c + 1) * n + col] - 2.0 * map.my[c * n + col]
+                + map.my[(c - 1) * n + col])
+                / h2;
+        }
+        a0 = [
+            (map.p0[c + 1][0] - 2.0 * map.p0[c][0] + map.p0[c - 1][0]) / h2,
+            (map.p0[c + 1][1] - 2.0 * map.p0[c][1] + map.p0[c - 1][1]) / h2,
+        ];
+    }
+    (a0, gx, gy)
+}
+
+/// Inverse of a small symmetric positive definite matrix (J x J).
+fn inverse(m: &[Vec<f64>], eps: f64) -> Vec<Vec<f64>> {
+    let j = m.len();
+    let mat = nalgebra::DMatrix::from_fn(j, j, |a, b| m[a][b] + if a == b { eps } else { 0.0 });
+    let inv = mat
+        .clone()
+        .cholesky()
+        .map(|c| c.inverse())
+        .unwrap_or_else(|| nalgebra::DMatrix::identity(j, j) / eps);
+    (0..j)
+        .map(|a| (0..j).map(|b| inv[(a, b)]).collect())
+        .collect()
+}
+
+/// The quadratic objective `theta^T H theta + 2 g^T theta` and the trust box.
+pub(super) struct Objective {
+    /// `H`, row-major `n x n`.
+    pub(super) h: Vec<f64>,
+    /// `g`.
+    pub(super) g: Vec<f64>,
+    /// The trust box's lower bounds (`-inf`: none).
+    pub(super) lo: Vec<f64>,
+    /// The trust box's upper bounds (`inf`: none).
+    pub(super) hi: Vec<f64>,
+}
+
+/// The prior's matrices `(Cov + eps I)^-1` of every primitive, per axis (factorised once per
+/// optimisation, not per outer iteration).
+pub(super) type Priors = Vec<[Vec<Vec<f64>>; 2]>;
+
+/// The [`Priors`] of `entries`.
+pub(super) fn priors(entries: &[Entry], eps: f64) -> Priors {
+    entries
+        .iter()
+        .map(|e| {
+            [
+                inverse(&e.ty.shape.s_cov_x, eps),
+                inverse(&e.ty.shape.s_cov_y, eps),
+            ]
+        })
+        .collect()
+}
+
+/// The objective of the program at the affine map `map`: the target deviations at the end of
+/// each primitive, the prior on `s` and the goal regulariser per primitive, the trust box on
+/// `s`, and (with `comfort > 0`) the mean squared acceleration.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn objective(
+    map: &Affine,
+    entries: &[Entry],
+    priors: &[[Vec<Vec<f64>>; 2]],
+    targets: &[[f64; 2]],
+    v0: [f64; 2],
+    dt: f64,
+    st: &OptimiseSettings,
+) -> Objective {
+    let n = map.n;
+    let mut h = vec![0.0; n * n];
+    let mut g = vec![0.0; n];
+    let mut lo = vec![f64::NEG_INFINITY; n];
+    let mut hi = vec![f64::INFINITY; n];
+    // Target deviations at the end of each primitive.
+    let mut t_end = 0.0;
+    for (k, e) in entries.iter().enumerate() {
+        t_end += e.duration;
+        let i = (t_end / dt).round() as usize;
+        for (m, p0, tgt) in [
+            (&map.mx, map.p0[i][0], targets[k][0]),
+            (&map.my, map.p0[i][1], targets[k][1]),
+        ] {
+            let row = &m[i * n..(i + 1) * n];
+            for a in 0..n {
+                g[a] += st.target * row[a] * (p0 - tgt);
+                for b in 0..n {
+                    h[a * n + b] += st.target * row[a] * row[b];
+                }
+            }
+        }
+    }
+    // Prior on s and goal regulariser, per primitive; the trust box on s.
+    for (k, e) in entries.iter().enumerate() {
+        let ty: &PrimitiveType = e.ty;
+        let j = ty.j();
+        let o = map.offsets[k];
+        for (axis, (mean, rows)) in [
+            (&ty.shape.s_mean_x, &ty.shape.s_x),
+            (&ty.shape.s_mean_y, &ty.shape.s_y),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let inv = &priors[k][axis];
+            let base = o + axis * j;
+            for a in 0..j {
+                for b in 0..j {
+                    h[(base + a) * n + base + b] += st.prior * inv[a][b];
+                    g[base + a] -= st.prior * inv[a][b] * mean[b];
+                }
+                let (mn, mx) = rows
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, u), r| {
+                        (l.min(r[a]), u.max(r[a]))
+                    });
+                let wide = st.trust * (mx - mn).max(MIN_TRUST_SPREAD);
+                lo[base + a] = mn - wide;
+                hi[base + a] = mx + wide;
+            }
+        }
+        for (axis, tgt) in targets[k].iter().enumerate() {
+            let c = o + 2 * j + axis;
+            h[c * n + c] += st.goal;
+            g[c] -= st.goal * tgt;
+        }
+    }
+    if st.comfort > 0.0 {
+        let m = map.t.len().saturating_sub(1).max(1);
+        let w = st.comfort / m as f64;
+        for c in 0..map.t.len() - 1 {
+            let (a0, gx, gy) = accel_rows(map, v0, dt, c);
+            for (row, a) in [(&gx, a0[0]), (&gy, a0[1])] {
+                for x in 0..n {
+                    g[x] += w * row[x] * a;
+                    for y in 0..n {
+                        h[x * n + y] += w * row[x] * row[y];
+                    }
+                }
+            }
+        }
+    }
+    Objective { h, g, lo, hi }
+}
+
+/// Constraints beyond the box and the acceleration cones.
+#[derive(Default)]
+pub(super) struct Extra {
+    /// `r . theta <= rhs`.
+    pub(super) linear: Vec<(Vec<f64>, f64)>,
+    /// Samples with a jerk cone.
+    pub(super) jerk: Vec<usize>,
+    /// The jerk bound, m/s^3.
+    pub(super) jerk_bound: f64,
+    /// Rows `r . theta - tau <= rhs` of the smallest-limit program ([`super::solve::solve`]
+    /// minimises the extra variable `tau`).
+    pub(super) tau_rows: Vec<(Vec<f64>, f64)>,
+    /// The jerk cones' bound is `tau` (the smallest jerk limit), not `jerk_bound`.
+    pub(super) jerk_tau: bool,
+}
+
+impl Extra {
+    /// Whether the program has the extra variable `tau` (minimised) in these constraints.
+    pub(super) fn has_tau(&self) -> bool {
+        self.jerk_tau || !self.tau_rows.is_empty()
+    }
+}
+
+/// The longitudinal and lateral rows at sample `c` for the heading `u` (unit vector):
+/// `|u . a_c| <= lon`, `|n . a_c| <= lat` with `n` = `u` turned left.
+pub(super) fn lon_lat_rows(
+    map: &Affine,
+    v0: [f64; 2],
+    dt: f64,
+    c: usize,
+    u: [f64; 2],
+    lon: Option<f64>,
+    lat: Option<f64>,
+) -> Vec<(Vec<f64>, f64)> {
+    let (a0, gx, gy) = accel_rows(map, v0, dt, c);
+    let mut out = vec![];
+    for (dir, bound) in [(u, lon), ([-u[1], u[0]], lat)] {
+        let Some(bd) = bound else { continue };
+        let r: Vec<f64> = gx
+            .iter()
+            .zip(&gy)
+            .map(|(x, y)| dir[0] * x + dir[1] * y)
+            .collect();
+        let r0 = dir[0] * a0[0] + dir[1] * a0[1];
+        out.push((r.clone(), bd - r0));
+        out.push((r.iter().map(|v| -v).collect(), bd + r0));
+    }
+    out
+}
+
+/// The collision half-plane `away . p_c >= reach` as a row `-(away . M_c) theta <= away . p0_c
+/// - reach`.
+pub(super) fn plane_row(map: &Affine, c: usize, away: [f64; 2], reach: f64) -> (Vec<f64>, f64) {
+    let n = map.n;
+    let row: Vec<f64> = (0..n)
+        .map(|col| -(away[0] * map.mx[c * n + col] + away[1] * map.my[c * n + col]))
+        .collect();
+    (row, away[0] * map.p0[c][0] + away[1] * map.p0[c][1] - reach)
+}
+
+/// One constraint of a program as the active-set solve sees it: `|a0 + G theta| <= b` (an
+/// acceleration or jerk cone; smooth where it binds, since `b > 0`) or `r . theta <= rhs`.
+pub(super) enum Con {
+    /// `|a0 + (gx, gy) theta| <= b`.
+    Cone {
+        a0: [f64; 2],
+        gx: Vec<f64>,
+        gy: Vec<f64>,
+        b: f64,
+    },
+    /// `r . theta <= rhs`.
+    Row { r: Vec<f64>, rhs: f64 },
+}
+
+impl Con {
+    /// How far `theta` violates it, relative to its bound (<= 0: met).
+    pub(super) fn excess(&self, theta: &[f64]) -> f64 {
+        match self {
+            Con::Cone { a0, gx, gy, b } => {
+                let (ax, ay) = cone_at(a0, gx, gy, theta);
+                (norm(ax, ay) - b) / b
+            }
+            Con::Row { r, rhs } => (dot(r, theta) - rhs) / rhs.abs().max(1.0),
+        }
+    }
+}
+
+/// `a . b`.
+pub(super) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// The cone's vector `a0 + (gx, gy) theta`.
+pub(super) fn cone_at(a0: &[f64; 2], gx: &[f64], gy: &[f64], theta: &[f64]) -> (f64, f64) {
+    (a0[0] + dot(gx, theta), a0[1] + dot(gy, theta))
+}
+
+/// One convex program at fixed angles: the objective and its trust box (the columns `boxed`
+/// bounded), acceleration cones `|a_c| <= bound` at `samples` (with `bound = None` the smallest
+/// common bound `tau`, an extra variable that is minimised, for the infeasibility report) and
+/// the constraints of `extra`.
+pub(super) struct Program<'p> {
+    /// The affine map of the output positions at these angles.
+    pub(super) map: &'p Affine,
+    /// The objective and the trust box.
+    pub(super) obj: &'p Objective,
+    /// The start velocity, m/s.
+    pub(super) v0: [f64; 2],
+    /// The sample step, s.
+    pub(super) dt: f64,
+    /// Samples with an acceleration cone.
+    pub(super) samples: &'p [usize],
+    /// The cones' bound, m/s^2 (None: `tau`).
+    pub(super) bound: Option<f64>,
+    /// The other constraints.
+    pub(super) extra: &'p Extra,
+    /// Columns of `theta` with trust-box bounds.
+    pub(super) boxed: &'p [usize],
+}
+
+impl Program<'_> {
+    /// Every constraint of the program with the cones' bound `bound`, in [`Con`] form.
+    pub(super) fn constraints(&self, bound: f64) -> Vec<Con> {
+        let (map, v0, dt, extra, obj) = (self.map, self.v0, self.dt, self.extra, self.obj);
+        let n = map.n;
+        let mut out = vec![];
+        for &col in self.boxed {
+            let unit = |v: f64| (0..n).map(|k| if k == col { v } else { 0.0 }).collect();
+            if obj.hi[col].is_finite() {
+                out.push(Con::Row {
+                    r: unit(1.0),
+                    rhs: obj.hi[col],
+                });
+            }
+            if obj.lo[col].is_finite() {
+                out.push(Con::Row {
+                    r: unit(-1.0),
+                    rhs: -obj.lo[col],
+                });
+            }
+        }
+        for (r, rhs) in &extra.linear {
+            out.push(Con::Row {
+                r: r.clone(),
+                rhs: *rhs,
+            });
+        }
+        for &c in &extra.jerk {
+            let (a0, gx, gy) = accel_rows(map, v0, dt, c);
+            let (a1, hx, hy) = accel_rows(map, v0, dt, c + 1);
+            out.push(Con::Cone {
+                a0: [(a1[0] - a0[0]) / dt, (a1[1] - a0[1]) / dt],
+                gx: hx.iter().zip(&gx).map(|(p, q)| (p - q) / dt).collect(),
+                gy: hy.iter().zip(&gy).map(|(p, q)| (p - q) / dt).collect(),
+                b: extra.jerk_bound,
+            });
+        }
+        for &c in self.samples {
+            let (a0, gx, gy) = accel_rows(map, v0, dt, c);
+            out.push(Con::Cone {
+                a0,
+                gx,
+                gy,
+                b: bound,
+            });
+        }
+        out
+    }
+}

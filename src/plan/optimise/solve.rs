@@ -1,0 +1,577 @@
+//! Solving one convex program ([`Program`]): the objective's unconstrained minimiser when it
+//! meets every constraint, else a primal active-set method certified by the KKT conditions
+//! ([`direct_solve`]), else clarabel's interior-point method ([`solve`]), which also decides
+//! every infeasibility.
+
+use super::program::{accel_rows, cone_at, dot, Con, Objective, Program};
+use super::OptimiseError;
+use crate::plan::check::norm;
+use crate::plan::join::Affine;
+use crate::scenario::settings::TimeLimit;
+use clarabel::algebra::{CscMatrix, TriangularMatrixChecks};
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+
+/// clarabel's iteration cap for one program (an interior-point method converges in tens of
+/// iterations; a program that needs more is ill-conditioned, and the optimiser reports
+/// clarabel's status as [`OptimiseError::Solver`]).
+pub const CLARABEL_MAX_ITER: u32 = 200;
+
+/// clarabel's gap and feasibility tolerances: the planner keeps a 2 % margin inside every limit
+/// and the checker has the final word, so 1e-7 is ample and saves iterations.
+const CLARABEL_TOL: f64 = 1e-7;
+
+/// The objective's weight in a program that minimises `tau`: a tiny pull towards the objective
+/// so that `theta` is determined, too small to move the smallest limit.
+const TAU_PULL: f64 = 2e-6;
+
+/// A constraint counts as broken when its relative excess is above this (round-off).
+const MET_TOL: f64 = 1e-12;
+
+/// A multiplier below `-NEGATIVE_MULTIPLIER` times the largest one means that constraint does
+/// not bind (round-off aside).
+const NEGATIVE_MULTIPLIER: f64 = 1e-9;
+
+/// The most working-set changes of one active-set solve before clarabel takes the program.
+const MAX_WORKING_SET_CHANGES: usize = 16;
+
+/// Newton steps of one equality-constrained solve before it gives up (it converges
+/// quadratically from the previous working set's point, in a handful).
+const NEWTON_STEPS: usize = 30;
+
+/// Newton's convergence: the step below this relative to `theta`...
+const NEWTON_STEP_TOL: f64 = 1e-10;
+
+/// ... and the KKT residual below this relative to the program's scale.
+const NEWTON_RESIDUAL_TOL: f64 = 1e-6;
+
+/// Solves the program with clarabel within `time_limit`: `theta` (and `tau` last when the
+/// program has it), clarabel's status and its solve time, s.
+pub(super) fn solve(
+    prog: &Program,
+    time_limit: TimeLimit,
+) -> Result<(Vec<f64>, SolverStatus, f64), OptimiseError> {
+    let (map, obj, v0, dt, extra) = (prog.map, prog.obj, prog.v0, prog.dt, prog.extra);
+    let bound = prog.bound;
+    let n = map.n;
+    let tau = bound.is_none() || extra.has_tau();
+    let nv = if tau { n + 1 } else { n };
+    // P (upper triangle), q: clarabel minimises x^T P x / 2 + q^T x, so the objective
+    // theta^T H theta + 2 g^T theta is P = 2 H, q = 2 g.
+    let w = if tau { TAU_PULL } else { 2.0 };
+    let (mut pi, mut pj, mut pv) = (vec![], vec![], vec![]);
+    let mut q = vec![0.0; nv];
+    for (a, qa) in q.iter_mut().enumerate().take(n) {
+        for b in a..n {
+            let v = w * obj.h[a * n + b];
+            if v != 0.0 {
+                pi.push(a);
+                pj.push(b);
+                pv.push(v);
+            }
+        }
+        *qa = w * obj.g[a];
+    }
+    if tau {
+        q[n] = 1.0;
+    }
+    let p = CscMatrix::new_from_triplets(nv, nv, pi, pj, pv);
+    // Only entries with a <= b were pushed: clarabel reads the upper triangle only.
+    debug_assert!(p.is_triu(), "P must be upper triangular for clarabel");
+    // Rows: box (nonnegative), then one 3-dimensional cone per sample.
+    let (mut ai, mut aj, mut av) = (vec![], vec![], vec![]);
+    let mut b = vec![];
+    let mut row = 0;
+    for &col in prog.boxed {
+        if obj.hi[col].is_finite() {
+            ai.push(row);
+            aj.push(col);
+            av.push(1.0);
+            b.push(obj.hi[col]);
+            row += 1;
+        }
+        if obj.lo[col].is_finite() {
+            ai.push(row);
+            aj.push(col);
+            av.push(-1.0);
+            b.push(-obj.lo[col]);
+            row += 1;
+        }
+    }
+    // Linear rows r . theta <= rhs (longitudinal and lateral limits along fixed headings).
+    for (r, rhs) in &extra.linear {
+        for (col, &v) in r.iter().enumerate() {
+            if v != 0.0 {
+                ai.push(row);
+                aj.push(col);
+                av.push(v);
+            }
+        }
+        b.push(*rhs);
+        row += 1;
+    }
+    for (r, rhs) in &extra.tau_rows {
+        for (col, &v) in r.iter().enumerate() {
+            if v != 0.0 {
+                ai.push(row);
+                aj.push(col);
+                av.push(v);
+            }
+        }
+        ai.push(row);
+        aj.push(n);
+        av.push(-1.0);
+        b.push(*rhs);
+        row += 1;
+    }
+    let n_box = row;
+    let mut cones: Vec<SupportedConeT<f64>> = vec![SupportedConeT::NonnegativeConeT(n_box)];
+    // Jerk cones: ||(a_{c+1} - a_c) / h|| <= bound.
+    for &c in &extra.jerk {
+        let (a0, gx, gy) = accel_rows(map, v0, dt, c);
+        let (a1, hx, hy) = accel_rows(map, v0, dt, c + 1);
+        if extra.jerk_tau {
+            ai.push(row);
+            aj.push(n);
+            av.push(-1.0);
+            b.push(0.0);
+        } else {
+            b.push(extra.jerk_bound);
+        }
+        row += 1;
+        for (g0, g1, z0, z1) in [(&gx, &hx, a0[0], a1[0]), (&gy, &hy, a0[1], a1[1])] {
+            for col in 0..n {
+                let v = (g1[col] - g0[col]) / dt;
+                if v != 0.0 {
+                    ai.push(row);
+                    aj.push(col);
+                    av.push(-v);
+                }
+            }
+            b.push((z1 - z0) / dt);
+            row += 1;
+        }
+        cones.push(SupportedConeT::SecondOrderConeT(3));
+    }
+    for &c in prog.samples {
+        let (a0, gx, gy) = accel_rows(map, v0, dt, c);
+        // (t; a0 + G theta) in SOC: rows [0; -G] theta + s = [bound; a0].
+        match bound {
+            Some(bd) => b.push(bd),
+            None => {
+                ai.push(row);
+                aj.push(n);
+                av.push(-1.0);
+                b.push(0.0);
+            }
+        }
+        row += 1;
+        for (grow, a) in [(&gx, a0[0]), (&gy, a0[1])] {
+            for (col, &v) in grow.iter().enumerate() {
+                if v != 0.0 {
+                    ai.push(row);
+                    aj.push(col);
+                    av.push(-v);
+                }
+            }
+            b.push(a);
+            row += 1;
+        }
+        cones.push(SupportedConeT::SecondOrderConeT(3));
+    }
+    let a = CscMatrix::new_from_triplets(row, nv, ai, aj, av);
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .time_limit(time_limit.seconds())
+        .max_iter(CLARABEL_MAX_ITER)
+        .tol_gap_abs(CLARABEL_TOL)
+        .tol_gap_rel(CLARABEL_TOL)
+        .tol_feas(CLARABEL_TOL)
+        .build()
+        .map_err(|e| OptimiseError::Solver {
+            status: format!("settings: {e:?}"),
+        })?;
+    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).map_err(|e| {
+        OptimiseError::Solver {
+            status: format!("setup: {e:?}"),
+        }
+    })?;
+    solver.solve();
+    let sol = &solver.solution;
+    Ok((sol.x.clone(), sol.status, sol.solve_time))
+}
+
+/// The minimiser of the objective `theta^T H theta + 2 g^T theta` without constraints,
+/// `H theta = -g` (Cholesky; None when `H` is not positive definite).
+fn minimiser(obj: &Objective, n: usize) -> Option<Vec<f64>> {
+    let h = nalgebra::DMatrix::from_row_slice(n, n, &obj.h);
+    let g = nalgebra::DVector::from_column_slice(&obj.g);
+    let x = h.cholesky()?.solve(&(-g));
+    x.iter()
+        .all(|v| v.is_finite())
+        .then(|| x.iter().copied().collect())
+}
+
+/// Whether `theta` meets every constraint of the program with the cones' bound `bound`: the
+/// acceleration cones at its samples (`|a_c| <= bound`), the linear rows, the jerk cones and
+/// the trust-box bounds of its boxed columns.
+fn meets(prog: &Program, bound: f64, theta: &[f64]) -> bool {
+    let (map, dt, v0, extra, obj) = (prog.map, prog.dt, prog.v0, prog.extra, prog.obj);
+    let in_box = prog
+        .boxed
+        .iter()
+        .all(|&c| theta[c] <= obj.hi[c] && theta[c] >= obj.lo[c]);
+    let rows_ok = extra
+        .linear
+        .iter()
+        .all(|(r, rhs)| r.iter().zip(theta).map(|(a, b)| a * b).sum::<f64>() <= *rhs);
+    if !(in_box && rows_ok) {
+        return false;
+    }
+    let acc = crate::plan::check::accelerations(&map.positions(theta), dt, v0).a;
+    let jerk_ok = extra.jerk.iter().all(|&c| {
+        c + 1 < acc.len()
+            && norm(acc[c + 1][0] - acc[c][0], acc[c + 1][1] - acc[c][1]) / dt <= extra.jerk_bound
+    });
+    jerk_ok
+        && prog
+            .samples
+            .iter()
+            .all(|&c| c < acc.len() && norm(acc[c][0], acc[c][1]) <= bound)
+}
+
+/// The program's minimiser without the interior-point solver, when it can be certified: the
+/// objective's unconstrained minimiser if it meets every constraint, else the result of a
+/// primal active-set method (each working set's equality-constrained problem solved by
+/// Newton's method) that meets the KKT conditions: stationarity, every constraint met, the
+/// working set's binding and its multipliers non-negative. The program is convex, so such a
+/// point is its minimiser. None: not certified (clarabel decides, including infeasibility), or
+/// a program that minimises `tau`.
+pub(super) fn direct_solve(prog: &Program) -> Option<Vec<f64>> {
+    let (obj, extra) = (prog.obj, prog.extra);
+    let bound = prog.bound?;
+    let n = prog.map.n;
+    let x0 = minimiser(obj, n)?;
+    if meets(prog, bound, &x0) {
+        return Some(x0);
+    }
+    let cons = prog.constraints(bound);
+    if !extra.jerk_bound.is_finite() && !extra.jerk.is_empty() {
+        return None;
+    }
+    let most_violated = |x: &[f64], skip: &[usize]| -> Option<(usize, f64)> {
+        cons.iter()
+            .enumerate()
+            .filter(|(i, _)| !skip.contains(i))
+            .map(|(i, c)| (i, c.excess(x)))
+            .filter(|&(_, e)| e > MET_TOL)
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+    };
+    let mut working: Vec<usize> = vec![most_violated(&x0, &[])?.0];
+    let mut x = x0;
+    // A few working-set changes certify the programs of a warm or lightly constrained start;
+    // beyond that clarabel is faster than dense Newton solves of a growing working set.
+    for _ in 0..(2 * cons.len() + 4).min(MAX_WORKING_SET_CHANGES) {
+        let (y, lambda) = equality_solve(obj, n, &cons, &working, &x)?;
+        // A negative multiplier: that constraint does not bind; drop the most negative.
+        let scale = lambda.iter().fold(1.0f64, |m, l| m.max(l.abs()));
+        if let Some((k, _)) = lambda
+            .iter()
+            .enumerate()
+            .filter(|(_, &l)| l < -NEGATIVE_MULTIPLIER * scale)
+            .min_by(|a, b| a.1.total_cmp(b.1))
+        {
+            working.remove(k);
+            x = y;
+            if working.is_empty() {
+                return None;
+            }
+            continue;
+        }
+        match most_violated(&y, &working) {
+            Some((i, _)) => {
+                working.push(i);
+                x = y;
+            }
+            None => {
+                // Certified: the working set binds (Newton's tolerance), every other
+                // constraint is met, the multipliers are non-negative.
+                return meets_relaxed(&cons, &y).then_some(y);
+            }
+        }
+    }
+    None
+}
+
+/// Every constraint met to round-off (the working set's ones bind to Newton's tolerance).
+fn meets_relaxed(cons: &[Con], x: &[f64]) -> bool {
+    cons.iter().all(|c| c.excess(x) <= MET_TOL)
+}
+
+/// Newton's method on the KKT system of `min f` subject to the working constraints as
+/// equalities (a cone as `(|a|^2 - b^2) / 2 = 0`), from `x`: the point and its multipliers,
+/// None when it does not converge ([`NEWTON_STEP_TOL`], [`NEWTON_RESIDUAL_TOL`]) in
+/// [`NEWTON_STEPS`] steps.
+fn equality_solve(
+    obj: &Objective,
+    n: usize,
+    cons: &[Con],
+    working: &[usize],
+    x: &[f64],
+) -> Option<(Vec<f64>, Vec<f64>)> {
+    let m = working.len();
+    let mut x = x.to_vec();
+    let mut lambda = vec![0.0; m];
+    for _ in 0..NEWTON_STEPS {
+        let mut jac = nalgebra::DMatrix::<f64>::zeros(n + m, n + m);
+        let mut f = nalgebra::DVector::<f64>::zeros(n + m);
+        for a in 0..n {
+            let mut grad = 2.0 * obj.g[a];
+            for b in 0..n {
+                jac[(a, b)] = 2.0 * obj.h[a * n + b];
+                grad += 2.0 * obj.h[a * n + b] * x[b];
+            }
+            f[a] = grad;
+        }
+        let mut size = f.amax().max(1.0);
+        for (k, &i) in working.iter().enumerate() {
+            let l = lambda[k];
+            match &cons[i] {
+                Con::Cone { a0, gx, gy, b } => {
+                    let (ax, ay) = cone_at(a0, gx, gy, &x);
+                    for a in 0..n {
+                        let da = gx[a] * ax + gy[a] * ay;
+                        f[a] += l * da;
+                        jac[(a, n + k)] = da;
+                        jac[(n + k, a)] = da;
+                        if l != 0.0 {
+                            for c in 0..n {
+                                jac[(a, c)] += l * (gx[a] * gx[c] + gy[a] * gy[c]);
+                            }
+                        }
+                    }
+                    f[n + k] = 0.5 * (ax * ax + ay * ay - b * b);
+                    size = size.max(b * b);
+                }
+                Con::Row { r, rhs } => {
+                    for a in 0..n {
+                        f[a] += l * r[a];
+                        jac[(a, n + k)] = r[a];
+                        jac[(n + k, a)] = r[a];
+                    }
+                    f[n + k] = dot(r, &x) - rhs;
+                    size = size.max(rhs.abs());
+                }
+            }
+        }
+        let step = jac.lu().solve(&(-&f))?;
+        if !step.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        for a in 0..n {
+            x[a] += step[a];
+        }
+        for k in 0..m {
+            lambda[k] += step[n + k];
+        }
+        let xs = x.iter().fold(1.0f64, |s, v| s.max(v.abs()));
+        let dx = step.rows(0, n).amax();
+        if dx <= NEWTON_STEP_TOL * xs && f.amax() <= NEWTON_RESIDUAL_TOL * size {
+            return Some((x, lambda));
+        }
+    }
+    None
+}
+
+/// Accelerations `|a_c|` of `theta` at every judged sample (from the affine map).
+pub(super) fn accel_norms(map: &Affine, theta: &[f64], v0: [f64; 2], dt: f64) -> Vec<f64> {
+    let p = map.positions(theta);
+    crate::plan::check::accelerations(&p, dt, v0)
+        .a
+        .iter()
+        .map(|a| norm(a[0], a[1]))
+        .collect()
+}
+
+/// clarabel found a solution (to its tolerances or nearly).
+pub(super) fn status_ok(s: SolverStatus) -> bool {
+    matches!(s, SolverStatus::Solved | SolverStatus::AlmostSolved)
+}
+
+/// clarabel found the program infeasible (or nearly).
+pub(super) fn infeasible_status(s: SolverStatus) -> bool {
+    matches!(
+        s,
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::program::Extra;
+    use super::*;
+
+    /// A program of `map` and `obj` with the cones at `samples` and the box on `boxed`.
+    fn program<'p>(
+        map: &'p Affine,
+        obj: &'p Objective,
+        dt: f64,
+        samples: &'p [usize],
+        bound: f64,
+        extra: &'p Extra,
+        boxed: &'p [usize],
+    ) -> Program<'p> {
+        Program {
+            map,
+            obj,
+            v0: [0.0; 2],
+            dt,
+            samples,
+            bound: Some(bound),
+            extra,
+            boxed,
+        }
+    }
+
+    /// The unconstrained minimiser (Cholesky) against clarabel's interior-point solution of
+    /// the same program with a trust box that does not bind.
+    #[test]
+    fn the_direct_minimiser_is_clarabels_solution() {
+        let n = 7;
+        // H = B^T B + 0.1 I (positive definite, dense), g arbitrary.
+        let b: Vec<f64> = (0..n * n)
+            .map(|k| ((k * 37 % 11) as f64 - 5.0) / 3.0)
+            .collect();
+        let mut h = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                h[i * n + j] = (0..n).map(|k| b[k * n + i] * b[k * n + j]).sum::<f64>()
+                    + if i == j { 0.1 } else { 0.0 };
+            }
+        }
+        let g: Vec<f64> = (0..n).map(|i| (i as f64 - 3.0) * 0.7).collect();
+        let obj = Objective {
+            h,
+            g,
+            lo: vec![-1e3; n],
+            hi: vec![1e3; n],
+        };
+        let map = Affine {
+            t: vec![0.0, 0.1],
+            t0: vec![0.0],
+            n,
+            offsets: vec![0],
+            p0: vec![[0.0; 2]; 2],
+            v0: vec![[0.0; 2]; 2],
+            mx: vec![0.0; 2 * n],
+            my: vec![0.0; 2 * n],
+            mvx: vec![0.0; 2 * n],
+            mvy: vec![0.0; 2 * n],
+        };
+        let x = minimiser(&obj, n).unwrap();
+        let boxed: Vec<usize> = (0..n).collect();
+        let extra = Extra {
+            jerk_bound: f64::INFINITY,
+            ..Extra::default()
+        };
+        let prog = program(&map, &obj, 0.1, &[], 1.0, &extra, &boxed);
+        assert!(meets(&prog, 1.0, &x));
+        let (y, status, _) = solve(&prog, TimeLimit::Off).unwrap();
+        assert!(status_ok(status), "{status:?}");
+        for (a, b) in x.iter().zip(&y) {
+            assert!((a - b).abs() < 1e-5 * (1.0 + b.abs()), "{x:?} vs {y:?}");
+        }
+        // A box that cuts the minimiser off: it does not meet the program.
+        let mut tight = obj;
+        tight.hi[2] = x[2] - 0.1;
+        let prog = program(&map, &tight, 0.1, &[], 1.0, &extra, &boxed);
+        assert!(!meets(&prog, 1.0, &x));
+    }
+
+    /// The active-set solve against clarabel on a program whose unconstrained minimiser
+    /// breaks several acceleration cones (a well-conditioned objective, so that both points
+    /// are close, not only their objective values).
+    #[test]
+    fn the_active_set_solve_is_clarabels_solution() {
+        let (n, nt, dt) = (6, 14, 0.1);
+        let mut seed = 12345u64;
+        let mut rnd = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        };
+        let mut h = vec![0.0; n * n];
+        let b: Vec<f64> = (0..n * n).map(|_| rnd()).collect();
+        for i in 0..n {
+            for j in 0..n {
+                h[i * n + j] = (0..n).map(|k| b[k * n + i] * b[k * n + j]).sum::<f64>()
+                    + if i == j { 1.0 } else { 0.0 };
+            }
+        }
+        let g: Vec<f64> = (0..n).map(|_| 4.0 * rnd()).collect();
+        let obj = Objective {
+            h,
+            g,
+            lo: vec![-1e3; n],
+            hi: vec![1e3; n],
+        };
+        let scale = dt * dt;
+        let map = Affine {
+            t: (0..nt).map(|i| i as f64 * dt).collect(),
+            t0: vec![0.0],
+            n,
+            offsets: vec![0],
+            p0: (0..nt).map(|_| [scale * rnd(), scale * rnd()]).collect(),
+            v0: vec![[0.0; 2]; nt],
+            mx: (0..nt * n).map(|_| scale * rnd()).collect(),
+            my: (0..nt * n).map(|_| scale * rnd()).collect(),
+            mvx: vec![0.0; nt * n],
+            mvy: vec![0.0; nt * n],
+        };
+        let extra = Extra {
+            jerk_bound: f64::INFINITY,
+            ..Extra::default()
+        };
+        let samples: Vec<usize> = (0..nt - 1).collect();
+        let free = minimiser(&obj, n).unwrap();
+        let peak = accel_norms(&map, &free, [0.0; 2], dt)
+            .into_iter()
+            .fold(0.0, f64::max);
+        let bound = 0.6 * peak;
+        let broken = accel_norms(&map, &free, [0.0; 2], dt)
+            .iter()
+            .filter(|&&a| a > bound)
+            .count();
+        assert!(broken >= 2, "{broken}");
+        let prog = program(&map, &obj, dt, &samples, bound, &extra, &[]);
+        let x = direct_solve(&prog).unwrap();
+        let (y, status, _) = solve(&prog, TimeLimit::Off).unwrap();
+        assert!(status_ok(status), "{status:?}");
+        let f = |z: &[f64]| {
+            (0..n)
+                .map(|a| {
+                    2.0 * obj.g[a] * z[a]
+                        + (0..n).map(|b| z[a] * obj.h[a * n + b] * z[b]).sum::<f64>()
+                })
+                .sum::<f64>()
+        };
+        assert!(
+            f(&x) <= f(&y) + 1e-9 * f(&y).abs(),
+            "{} vs {}",
+            f(&x),
+            f(&y)
+        );
+        for (a, b) in x.iter().zip(&y) {
+            assert!((a - b).abs() < 1e-4 * (1.0 + b.abs()), "{x:?} vs {y:?}");
+        }
+        let worst = accel_norms(&map, &x, [0.0; 2], dt)
+            .into_iter()
+            .fold(0.0, f64::max);
+        assert!(
+            worst <= bound * (1.0 + 1e-12) && worst >= bound * (1.0 - 1e-9),
+            "{worst} {bound}"
+        );
+    }
+}
