@@ -217,7 +217,8 @@ pub struct Optimised {
 /// The constraints of a program that were found to matter: the samples with acceleration
 /// cones, longitudinal/lateral rows and jerk cones, the trust-box bounds and the collision
 /// half-planes. A re-plan of the same sequence starts with them, so that the rounds of solving,
-/// finding violated samples and solving again are skipped when nothing changed much.
+/// finding violated samples and solving again are skipped when nothing changed much. While the
+/// optimiser runs, this is its working set: every constraint of the current program.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Active {
     /// Samples with an acceleration cone.
@@ -258,7 +259,8 @@ pub struct Problem<'p, 'a> {
     pub basis: &'p Basis,
     /// The start state.
     pub start: &'p Start,
-    /// The entries optimised (their types and durations; their goals are the targets' prior).
+    /// The entries optimised: their types and durations (the first iterate's `s` and goals
+    /// are [`Warm::entries`]).
     pub entries: &'p [Entry<'a>],
     /// The target of each entry, in the sequence frame.
     pub targets: &'p [[f64; 2]],
