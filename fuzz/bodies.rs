@@ -281,7 +281,8 @@ pub fn check_plan(sc: &Scenario, p: &Plan) {
         sc.start.speed * sc.start.heading.sin(),
     ];
     let pts = p.points();
-    let world = primo::plan::collision::World::new(sc).expect("a planned scenario builds its world");
+    let world =
+        primo::plan::collision::World::new(sc).expect("a planned scenario builds its world");
     let contact = world.first_contact(&p.poses());
     if let Some(l) = &sc.limits {
         let c = plan::compliance(&pts, sc.dt, v0, l);

@@ -212,7 +212,9 @@ fn an_unavoidable_obstacle_names_itself() {
     let lib = Library::load(&root().join("library")).unwrap();
     let sc = Scenario::load(&root().join("scenarios/blocked_lane.toml")).unwrap();
     let e = plan::plan(&sc, &lib, JoinMode::Optimised).unwrap_err();
-    let PlanError::Optimise(primo::plan::optimise::OptimiseError::Collision { obstacle, t, .. }) = &e
+    let PlanError::Optimise(primo::plan::optimise::OptimiseError::Collision {
+        obstacle, t, ..
+    }) = &e
     else {
         panic!("expected the collision error, got {e}");
     };

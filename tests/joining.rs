@@ -5,9 +5,9 @@
 use primo::model::dynamics::Integrator;
 use primo::model::library::Library;
 use primo::model::regen::{self, Request};
+use primo::plan::join::{self, Entry, JoinSettings, KernelWidth, Start};
 use primo::plan::{self, JoinMode};
 use primo::scenario::{Scenario, ScenarioError};
-use primo::plan::join::{self, Entry, JoinSettings, KernelWidth, Start};
 use std::path::{Path, PathBuf};
 
 fn root() -> PathBuf {
@@ -173,7 +173,7 @@ fn table2_scenarios_are_what_the_protocol_makes() {
         ),
     ] {
         let shipped_sc = Scenario::load(&root().join("scenarios").join(file)).unwrap();
-        let mut made = plan::table2_scenario(&lib, &types, 0.1).unwrap();
+        let mut made = primo::eval::joining::table2_scenario(&lib, &types, 0.1).unwrap();
         made.library = shipped_sc.library.clone();
         assert_eq!(made.sequence.len(), shipped_sc.sequence.len());
         for (a, b) in made.sequence.iter().zip(&shipped_sc.sequence) {

@@ -2,13 +2,13 @@
 //! re-plans that the independent checks pass and that repeat bit for bit, selection, typed
 //! errors for bad requests, and `sequence = "auto"` in scenario files.
 
-use primo::plan::collision::World;
 use primo::model::dynamics::Integrator;
 use primo::model::library::Library;
-use primo::plan::{self, Plan, PlanError};
-use primo::plan::planner::{self, Planner, Settings};
-use primo::scenario::{Candidate, Limits, Obstacle, Scenario, Select, SequenceEntry, StartState};
+use primo::plan::collision::World;
 use primo::plan::join::{self, Basis, Entry, JoinSettings, Start};
+use primo::plan::planner::{self, Planner, Settings};
+use primo::plan::{self, Plan, PlanError};
+use primo::scenario::{Candidate, Limits, Obstacle, Scenario, Select, SequenceEntry, StartState};
 use std::path::Path;
 
 fn lib() -> Library {

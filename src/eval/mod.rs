@@ -4,5 +4,5 @@
 //! ([`replay`]).
 
 pub mod joining;
-pub mod representation;
 pub mod replay;
+pub mod representation;

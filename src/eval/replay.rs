@@ -6,10 +6,10 @@
 //! recording already touches an obstacle (tracking noise, footprints drawn too large) is told
 //! apart from a planner failure.
 
-use crate::plan::check;
-use crate::plan::collision::{Hit, World};
 use crate::model::library::Library;
 use crate::plan;
+use crate::plan::check;
+use crate::plan::collision::{Hit, World};
 use crate::scenario::Scenario;
 use serde::Serialize;
 

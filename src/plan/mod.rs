@@ -8,11 +8,11 @@ pub mod join;
 pub mod optimise;
 pub mod planner;
 
-pub use check::{compliance, Compliance, Violation};
-use check::{norm, Metrics};
 use crate::model::dynamics::Integrator;
 use crate::model::library::{Library, LibraryError, PrimitiveType};
 use crate::scenario::{Protocol, Scenario};
+pub use check::{compliance, Compliance, Violation};
+use check::{norm, Metrics};
 use join::{Aim, Entry, JoinError, JoinSettings, Joined, Start};
 use serde::Serialize;
 use std::fmt;
@@ -329,7 +329,9 @@ fn resolve_in<'a>(
     };
     let world = match world {
         Some(w) => w.clone(),
-        None => std::sync::Arc::new(crate::plan::collision::World::new(sc).map_err(PlanError::Scenario)?),
+        None => std::sync::Arc::new(
+            crate::plan::collision::World::new(sc).map_err(PlanError::Scenario)?,
+        ),
     };
     if let Some(h) = world.at(0.0, [st.x, st.y, st.heading]) {
         let i = sc

@@ -49,9 +49,9 @@
 
 use crate::model::dynamics::Integrator;
 use crate::model::library::Library;
+use crate::plan::join::{self, Basis, Entry, JoinError, JoinSettings, KernelWidth};
 use crate::plan::{self, Plan, PlanError};
 use crate::scenario::{Key, Scenario, SequenceEntry, StartState};
-use crate::plan::join::{self, Basis, Entry, JoinError, JoinSettings, KernelWidth};
 #[cfg(feature = "parallel")]
 use rayon::prelude::*;
 use serde::Serialize;

@@ -6,8 +6,8 @@
 
 pub mod settings;
 
-pub use settings::{KernelWidth, OptimiseSettings, Solver, TimeLimit};
 use serde::{Deserialize, Serialize};
+pub use settings::{KernelWidth, OptimiseSettings, Solver, TimeLimit};
 use std::fmt;
 use std::path::{Path, PathBuf};
 

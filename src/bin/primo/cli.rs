@@ -5,8 +5,8 @@
 //! plan that misses a limit or a target or collides, 2 wrong input, 3 no plan found, 4 an output
 //! that could not be written.
 
+use clap::{Args, Parser, Subcommand};
 use primo::eval::joining;
-use primo::output::samples;
 use primo::eval::representation as eval;
 use primo::learn::demo::{self, Preparation, Smoothing};
 use primo::learn::ngsim;
@@ -15,12 +15,12 @@ use primo::model::dynamics::Integrator;
 use primo::model::library::{Library, PrimitiveType};
 use primo::model::primitive::Model;
 use primo::model::regen::{self, Request};
+use primo::output::samples;
+use primo::plan::join::{JoinError, KernelWidth};
 use primo::plan::optimise::OptimiseError;
 use primo::plan::{self, JoinMode, Plan, PlanError};
 use primo::scenario::Scenario;
-use primo::plan::join::{JoinError, KernelWidth};
 use primo::Error;
-use clap::{Args, Parser, Subcommand};
 use serde_json::json;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -1508,7 +1508,10 @@ fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
         outputs.push((o.clone(), samples_text(&p, o)?.into_bytes()));
     }
     if let Some(svg) = &a.svg {
-        outputs.push((svg.clone(), primo::output::svg::picture(&sc, &p).into_bytes()));
+        outputs.push((
+            svg.clone(),
+            primo::output::svg::picture(&sc, &p).into_bytes(),
+        ));
     }
     if let Some(path) = &a.commonroad_solution {
         let xml = primo::import::commonroad::solution(&sc, &p, run_time)?;
