@@ -27,16 +27,28 @@
 //!
 //! ## Modules, in the order data flows
 //!
-//! [`model`] is SPEC §1: [`model::primitive`] holds the equations, [`model::dynamics`] the one
-//! integrator, [`model::library`] stores a [`PrimitiveType`] as TOML and [`model::regen`]
-//! regenerates a primitive. [`learn`] is SPEC §2: [`learn::demo`] reads and prepares
-//! demonstrations, [`learn`] learns a [`PrimitiveType`] from them and [`learn::ngsim`] turns the
-//! NGSIM segments into demonstration files. [`eval`] measures the representation. A
-//! [`scenario::Scenario`] is planned by [`plan`] ([`sequence`] joins, [`optimise`] keeps the
-//! limits, [`collision`] the obstacles, [`check`] judges); a motion planner embeds
-//! [`planner::Planner`]: plan, re-plan and select among candidate sequences. [`import`] makes
-//! scenarios of recorded traffic (NGSIM replays, CommonRoad files) and [`replay`] judges plans
-//! against the recorded human.
+//! Each top-level module uses only those before it (`tests/architecture.rs` checks that the
+//! graph has no cycle):
+//!
+//! - [`csv`]: the one CSV table reader and writer.
+//! - [`model`] is SPEC §1: [`model::primitive`] holds the equations (one gate and forcing
+//!   evaluator), [`model::dynamics`] the one integrator, [`model::library`] stores a
+//!   [`PrimitiveType`] as TOML and [`model::regen`] regenerates a primitive.
+//! - [`learn`] is SPEC §2: [`learn::demo`] reads and prepares demonstrations, [`learn`] learns a
+//!   [`PrimitiveType`] from them and [`learn::ngsim`] turns NGSIM segments into demonstrations.
+//! - [`scenario`]: the request ([`Scenario`]) and every setting it carries; it depends on
+//!   nothing else of the crate.
+//! - [`plan`] is SPEC §3-5: [`plan::join`] joins primitives, [`plan::optimise`] keeps the
+//!   limits (program, solve, outer loop), [`plan::collision`] the obstacles, [`plan::check`]
+//!   judges (metrics and verdict), [`plan::planner`] is what a motion planner embeds
+//!   ([`Planner`]: plan, re-plan and select among candidate sequences).
+//! - [`eval`]: what `primo eval` computes, as typed results: [`eval::representation`] (Table 1),
+//!   [`eval::joining`] (Table 2), [`eval::replay`] (plans against the recorded human).
+//! - [`import`] (feature `import`): scenarios of recorded traffic (NGSIM replays, CommonRoad).
+//! - [`output`]: formats out ([`output::samples`] CSV/JSON and their reader, [`output::svg`]).
+//!
+//! The `primo` binary (`src/bin/primo`, feature `cli`) only parses arguments, calls these and
+//! prints.
 //!
 //! ```
 //! use primo::model::{dynamics::Integrator, regen::{self, Request}};
@@ -88,6 +100,8 @@ pub enum Error {
     /// Importing recorded traffic.
     #[cfg(feature = "import")]
     Import(import::ImportError),
+    /// A plan that cannot be written as a CommonRoad solution.
+    Solution(output::commonroad::SolutionError),
     /// Writing an output file.
     Write {
         /// The path.
@@ -109,6 +123,7 @@ impl fmt::Display for Error {
             Error::Plan(e) => e.fmt(f),
             #[cfg(feature = "import")]
             Error::Import(e) => e.fmt(f),
+            Error::Solution(e) => e.fmt(f),
             Error::Write { path, source } => write!(f, "{path}: cannot write: {source}"),
         }
     }
@@ -127,6 +142,7 @@ impl std::error::Error for Error {
             Error::Plan(e) => e,
             #[cfg(feature = "import")]
             Error::Import(e) => e,
+            Error::Solution(e) => e,
             Error::Write { source, .. } => source,
         })
     }
@@ -141,6 +157,7 @@ macro_rules! from_error {
 }
 from_error!(csv::CsvError => Csv, learn::demo::DemoError => Demo, learn::LearnError => Learn,
     model::library::LibraryError => Library, model::regen::RegenError => Regen,
-    scenario::ScenarioError => Scenario, plan::PlanError => Plan);
+    scenario::ScenarioError => Scenario, plan::PlanError => Plan,
+    output::commonroad::SolutionError => Solution);
 #[cfg(feature = "import")]
 from_error!(import::ImportError => Import);

@@ -393,7 +393,7 @@ fn commonroad_user_sequence_and_solution() {
         "the last target is the goal's"
     );
     let (p, _) = plan::plan_optimised(&proposed, &lib).unwrap();
-    let xml = commonroad::solution(&proposed, &p, 0.001).unwrap();
+    let xml = primo::output::commonroad::solution(&proposed, &p, 0.001).unwrap();
     let doc = roxmltree::Document::parse(&xml).unwrap();
     let root_el = doc.root_element();
     assert_eq!(root_el.tag_name().name(), "CommonRoadSolution");
@@ -530,13 +530,13 @@ fn import_errors_say_what_to_fix() {
     let (p, _) = plan::plan_optimised(&sc, &lib).unwrap();
     let mut other = sc.clone();
     other.source = None;
-    assert!(commonroad::solution(&other, &p, 0.0)
+    assert!(primo::output::commonroad::solution(&other, &p, 0.0)
         .unwrap_err()
         .to_string()
         .contains("not imported from CommonRoad"));
     let mut coarse = p.clone();
     coarse.dt = 0.2;
-    assert!(commonroad::solution(&sc, &coarse, 0.0)
+    assert!(primo::output::commonroad::solution(&sc, &coarse, 0.0)
         .unwrap_err()
         .to_string()
         .contains("set dt = 0.1"));

@@ -26,7 +26,6 @@
 use super::road::{self, Lanelet};
 use super::{read_text, ImportError};
 use crate::model::library::Library;
-use crate::plan::Plan;
 use crate::scenario::{
     Limits, Obstacle, Scenario, SequenceEntry, Source, SourceKind, StartState, Vehicle,
 };
@@ -44,9 +43,6 @@ pub const EGO_SIZE: [f64; 2] = [4.508, 1.610];
 /// The acceleration limit of an imported scenario: CommonRoad's `a_max` of its vehicle
 /// parameters (all three vehicle types), m/s^2, which its point-mass model checks.
 pub const EGO_ACCEL: f64 = 11.5;
-
-/// The vehicle type and cost function in the solution's benchmark id (`PM2:SM1:...`).
-pub const SOLUTION_VEHICLE_COST: &str = "PM2:SM1";
 
 /// Parses `type:duration,...` (durations in seconds).
 pub fn parse_sequence(s: &str) -> Result<Vec<(String, f64)>, String> {
@@ -773,61 +769,4 @@ fn end_course_change(ty: &crate::model::library::PrimitiveType) -> f64 {
         }
         Err(_) => 0.0,
     }
-}
-
-/// The plan as a CommonRoad solution (point-mass model states: position, velocity, time step),
-/// for the scenario it was planned from, which must have been imported from CommonRoad with
-/// the file's time step as its `dt`. `computation_time` is in seconds.
-pub fn solution(sc: &Scenario, plan: &Plan, computation_time: f64) -> Result<String, ImportError> {
-    let src = sc
-        .source
-        .as_ref()
-        .filter(|s| s.kind == SourceKind::Commonroad)
-        .ok_or_else(|| {
-            ImportError::Unusable(
-                "--commonroad-solution: the scenario was not imported from CommonRoad (`primo import commonroad`), so it names no benchmark and planning problem".into(),
-            )
-        })?;
-    let (Some(pp), Some(step), Some(t0), Some(version)) = (
-        src.planning_problem,
-        src.time_step,
-        src.initial_time_step,
-        src.version.as_deref(),
-    ) else {
-        return Err(ImportError::Unusable(
-            "--commonroad-solution: the scenario's [source] lacks planning_problem, time_step, initial_time_step or version".into(),
-        ));
-    };
-    if (plan.dt - step).abs() > 1e-9 * step {
-        return Err(ImportError::Unusable(format!(
-            "--commonroad-solution: the plan's output interval {} s is not the file's time step {step} s; set dt = {step}",
-            plan.dt
-        )));
-    }
-    let mut out = String::new();
-    out.push_str("<?xml version=\"1.0\" encoding=\"utf-8\"?>\n");
-    out.push_str(&format!(
-        "<CommonRoadSolution benchmark_id=\"{SOLUTION_VEHICLE_COST}:{}:{version}\" computation_time=\"{computation_time:.4}\">\n",
-        xml_escape(&src.name)
-    ));
-    out.push_str(&format!("  <pmTrajectory planningProblem=\"{pp}\">\n"));
-    for (k, s) in plan.samples.iter().enumerate() {
-        out.push_str(&format!(
-            "    <pmState>\n      <x>{:?}</x>\n      <y>{:?}</y>\n      <xVelocity>{:?}</xVelocity>\n      <yVelocity>{:?}</yVelocity>\n      <time>{}</time>\n    </pmState>\n",
-            s.x,
-            s.y,
-            s.vx,
-            s.vy,
-            t0 + k as i64
-        ));
-    }
-    out.push_str("  </pmTrajectory>\n</CommonRoadSolution>\n");
-    Ok(out)
-}
-
-fn xml_escape(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
 }

@@ -1514,7 +1514,7 @@ fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
         ));
     }
     if let Some(path) = &a.commonroad_solution {
-        let xml = primo::import::commonroad::solution(&sc, &p, run_time)?;
+        let xml = primo::output::commonroad::solution(&sc, &p, run_time)?;
         outputs.push((path.clone(), xml.into_bytes()));
     }
     write_outputs(outputs)?;
