@@ -18,61 +18,39 @@ fn traffic(sc: &mut Scenario, n: usize) {
         let lane = [-3.5, 7.0, 10.5, -7.0][k % 4];
         let x0 = -60.0 + 9.0 * k as f64;
         let v = 8.0 + (k % 7) as f64;
-        sc.obstacles.push(Obstacle::Box {
-            id: format!("car{k}"),
-            center: [0.0, 0.0],
-            size: [4.5, 1.8],
-            heading: 0.0,
-            trajectory: vec![[0.0, x0, lane, 0.0], [12.0, x0 + 12.0 * v, lane, 0.0]],
-            hold: true,
-        });
+        sc.obstacles.push(
+            Obstacle::oriented_box(format!("car{k}"), [0.0, 0.0], [4.5, 1.8], 0.0)
+                .with_trajectory(vec![[0.0, x0, lane, 0.0], [12.0, x0 + 12.0 * v, lane, 0.0]])
+                .with_hold(true),
+        );
     }
 }
 
 fn next_start(p: &primo::plan::Plan) -> StartState {
     let s = p.samples[1];
-    StartState {
-        x: s.x,
-        y: s.y,
-        heading: s.heading,
-        speed: s.speed,
-    }
+    StartState::new([s.x, s.y], s.heading, s.speed)
 }
 
 /// 100 candidates: lane change then lane keeping and lane keeping then lane change, 10 x 5
 /// durations each.
 fn selection(speed: f64) -> Scenario {
-    let mut sc = Scenario::new(
-        StartState {
-            x: 0.0,
-            y: 0.0,
-            heading: 0.0,
-            speed,
-        },
-        vec![],
-    );
-    sc.limits = Some(Limits {
-        accel: 3.0,
-        lon: None,
-        lat: None,
-        jerk: None,
-    });
+    let mut sc = Scenario::new(StartState::new([0.0, 0.0], 0.0, speed), vec![]);
+    sc.limits = Some(Limits::accel(3.0));
     let change: Vec<f64> = (0..10).map(|i| 3.0 + 0.3 * i as f64).collect();
     let keep: Vec<f64> = (0..5).map(|i| 3.0 + 0.5 * i as f64).collect();
-    sc.select = Some(Select {
-        offset: 3.5,
-        distance: None,
-        candidates: vec![
-            Candidate {
-                primitives: vec!["lane_change_left".into(), "lane_keep_high".into()],
-                durations: vec![change.clone(), keep.clone()],
-            },
-            Candidate {
-                primitives: vec!["lane_keep_high".into(), "lane_change_left".into()],
-                durations: vec![keep, change],
-            },
+    sc.select = Some(Select::new(
+        3.5,
+        vec![
+            Candidate::new(
+                vec!["lane_change_left".into(), "lane_keep_high".into()],
+                vec![change.clone(), keep.clone()],
+            ),
+            Candidate::new(
+                vec!["lane_keep_high".into(), "lane_change_left".into()],
+                vec![keep, change],
+            ),
         ],
-    });
+    ));
     sc
 }
 
@@ -84,12 +62,7 @@ fn benches(c: &mut Criterion) {
     for n_obs in [0, 20] {
         let mut req = base.clone();
         if n_obs > 0 {
-            req.limits = Some(Limits {
-                accel: 3.0,
-                lon: None,
-                lat: None,
-                jerk: None,
-            });
+            req.limits = Some(Limits::accel(3.0));
             traffic(&mut req, n_obs);
         }
         let p = planner.plan(&req).unwrap();

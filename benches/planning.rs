@@ -69,24 +69,16 @@ fn benches(c: &mut Criterion) {
     // Issue 5: the collision check of a 101-sample plan against 50 moving cars (in the lanes
     // beside and behind, never touching), and an optimised plan among 20 obstacles.
     let mut traffic = opt.clone();
-    traffic.limits = Some(primo::scenario::Limits {
-        accel: 3.0,
-        lon: None,
-        lat: None,
-        jerk: None,
-    });
+    traffic.limits = Some(primo::scenario::Limits::accel(3.0));
     for k in 0..50 {
         let lane = [-3.5, 7.0, 10.5, -7.0][k % 4];
         let x0 = -60.0 + 9.0 * k as f64;
         let v = 8.0 + (k % 7) as f64;
-        traffic.obstacles.push(primo::scenario::Obstacle::Box {
-            id: format!("car{k}"),
-            center: [0.0, 0.0],
-            size: [4.5, 1.8],
-            heading: 0.0,
-            trajectory: vec![[0.0, x0, lane, 0.0], [12.0, x0 + 12.0 * v, lane, 0.0]],
-            hold: true,
-        });
+        traffic.obstacles.push(
+            primo::scenario::Obstacle::oriented_box(format!("car{k}"), [0.0, 0.0], [4.5, 1.8], 0.0)
+                .with_trajectory(vec![[0.0, x0, lane, 0.0], [12.0, x0 + 12.0 * v, lane, 0.0]])
+                .with_hold(true),
+        );
     }
     let world = primo::plan::collision::World::new(&traffic).unwrap();
     let poses = p.poses();

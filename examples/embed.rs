@@ -12,33 +12,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let planner = Planner::new(Library::load(Path::new("library"))?);
     // Every cycle: a request (the same types a scenario file deserialises into).
     let mut request = Scenario::new(
-        StartState {
-            x: 0.0,
-            y: 0.0,
-            heading: 0.0,
-            speed: 14.0,
-        },
+        StartState::new([0.0, 0.0], 0.0, 14.0),
         vec![
-            SequenceEntry {
-                primitive: "lane_change_left".into(),
-                duration: 4.0,
-                target: [58.0, 3.5],
-                s: None,
-            },
-            SequenceEntry {
-                primitive: "lane_keep_high".into(),
-                duration: 4.0,
-                target: [114.0, 3.5],
-                s: None,
-            },
+            SequenceEntry::new("lane_change_left", 4.0, [58.0, 3.5]),
+            SequenceEntry::new("lane_keep_high", 4.0, [114.0, 3.5]),
         ],
     );
-    request.limits = Some(Limits {
-        accel: 2.0,
-        lon: None,
-        lat: Some(1.5),
-        jerk: None,
-    });
+    request.limits = Some(Limits::accel(2.0).with_lat(1.5));
     let plan = planner.plan(&request)?;
     let verdict = plan.compliance.as_ref().map(|c| c.compliant);
     println!(

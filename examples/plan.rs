@@ -10,46 +10,19 @@ use std::path::Path;
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let lib = Library::load(Path::new("library"))?;
     let mut request = Scenario::new(
-        StartState {
-            x: 0.0,
-            y: 0.0,
-            heading: 0.0,
-            speed: 14.0,
-        },
+        StartState::new([0.0, 0.0], 0.0, 14.0),
         vec![
-            SequenceEntry {
-                primitive: "lane_change_left".into(),
-                duration: 4.5,
-                target: [63.0, 3.5],
-                s: None,
-            },
-            SequenceEntry {
-                primitive: "lane_keep_high".into(),
-                duration: 3.0,
-                target: [105.0, 3.5],
-                s: None,
-            },
+            SequenceEntry::new("lane_change_left", 4.5, [63.0, 3.5]),
+            SequenceEntry::new("lane_keep_high", 3.0, [105.0, 3.5]),
         ],
     );
-    request.vehicle = Vehicle {
-        length: 4.6,
-        width: 1.9,
-        margin: 0.2,
-    };
-    request.limits = Some(Limits {
-        accel: 2.0,
-        lon: None,
-        lat: Some(1.8),
-        jerk: None,
-    });
-    request.obstacles.push(Obstacle::Box {
-        id: "slow_truck".into(),
-        center: [0.0, 0.0],
-        size: [12.0, 2.5],
-        heading: 0.0,
-        trajectory: vec![[0.0, 30.0, 0.0, 0.0], [10.0, 110.0, 0.0, 0.0]],
-        hold: true,
-    });
+    request.vehicle = Vehicle::new(4.6, 1.9).with_margin(0.2);
+    request.limits = Some(Limits::accel(2.0).with_lat(1.8));
+    request.obstacles.push(
+        Obstacle::oriented_box("slow_truck", [0.0, 0.0], [12.0, 2.5], 0.0)
+            .with_trajectory(vec![[0.0, 30.0, 0.0, 0.0], [10.0, 110.0, 0.0, 0.0]])
+            .with_hold(true),
+    );
     let (p, unoptimised) = plan::plan_optimised(&request, &lib)?;
     println!(
         "unoptimised a_max {:.2} m/s^2, optimised {:.2} m/s^2 (limit 2.0), deviations {:?} m",

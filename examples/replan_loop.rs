@@ -10,20 +10,14 @@
 
 use primo::model::library::Library;
 use primo::plan::planner::Planner;
-use primo::scenario::{Obstacle, Scenario, StartState};
+use primo::scenario::{Scenario, StartState};
 use std::path::Path;
 
 /// The request one cycle later: the obstacles' clocks on by one output interval.
 fn one_cycle_on(mut req: Scenario) -> Scenario {
     let dt = req.dt;
     for o in &mut req.obstacles {
-        let traj = match o {
-            Obstacle::Box { trajectory, .. }
-            | Obstacle::Polygon { trajectory, .. }
-            | Obstacle::Circle { trajectory, .. }
-            | Obstacle::Polyline { trajectory, .. } => trajectory,
-        };
-        for pose in traj.iter_mut() {
+        for pose in o.trajectory_mut().iter_mut() {
             pose[0] -= dt;
         }
     }
@@ -44,12 +38,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for _ in 0..10 {
         let s = plan.samples[1];
         request = one_cycle_on(request);
-        request.start = StartState {
-            x: s.x,
-            y: s.y,
-            heading: s.heading,
-            speed: s.speed,
-        };
+        request.start = StartState::new([s.x, s.y], s.heading, s.speed);
         let t = std::time::Instant::now();
         plan = planner.replan_request(&plan, &request)?;
         let ms = t.elapsed().as_secs_f64() * 1e3;

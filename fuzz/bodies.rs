@@ -101,12 +101,11 @@ impl<'a> Bytes<'a> {
 pub fn request(b: &mut Bytes) -> Scenario {
     let ids: Vec<&String> = library().types.keys().collect();
     let heading = b.num(-3.2, 3.2);
-    let start = StartState {
-        x: b.num(-100.0, 100.0),
-        y: b.num(-100.0, 100.0),
+    let start = StartState::new(
+        [b.num(-100.0, 100.0), b.num(-100.0, 100.0)],
         heading,
-        speed: b.num(0.0, 30.0),
-    };
+        b.num(0.0, 30.0),
+    );
     let n = 1 + b.pick(3);
     let mut seq = vec![];
     let (mut px, mut py) = (start.x, start.y);
@@ -127,39 +126,32 @@ pub fn request(b: &mut Bytes) -> Scenario {
         let s = match b.pick(8) {
             0 => {
                 let j = b.pick(7);
-                Some(ShapeParams {
-                    x: (0..j).map(|_| b.num(-2.0, 2.0)).collect(),
-                    y: (0..j).map(|_| b.num(-2.0, 2.0)).collect(),
-                })
+                Some(ShapeParams::new(
+                    (0..j).map(|_| b.num(-2.0, 2.0)).collect(),
+                    (0..j).map(|_| b.num(-2.0, 2.0)).collect(),
+                ))
             }
             _ => None,
         };
-        seq.push(SequenceEntry {
-            primitive,
-            duration,
-            target,
-            s,
-        });
+        let mut entry = SequenceEntry::new(primitive, duration, target);
+        entry.s = s;
+        seq.push(entry);
     }
     let mut sc = Scenario::new(start, seq);
     if b.pick(8) == 0 {
         sc.dt = b.num(0.01, 0.5);
     }
     if b.pick(4) == 0 {
-        sc.vehicle = Vehicle {
-            length: b.num(1.0, 10.0),
-            width: b.num(0.5, 3.0),
-            margin: b.num(0.0, 1.0),
-        };
+        sc.vehicle = Vehicle::new(b.num(1.0, 10.0), b.num(0.5, 3.0)).with_margin(b.num(0.0, 1.0));
     }
     if b.pick(2) == 0 {
         let opt = |b: &mut Bytes, lo: f64, hi: f64| (b.pick(3) == 0).then(|| b.num(lo, hi));
-        sc.limits = Some(Limits {
-            accel: b.num(0.5, 8.0),
-            lon: opt(b, 0.5, 6.0),
-            lat: opt(b, 0.5, 6.0),
-            jerk: opt(b, 1.0, 20.0),
-        });
+        // Drawn in this order: accel, lon, lat, jerk.
+        let mut l = Limits::accel(b.num(0.5, 8.0));
+        l.lon = opt(b, 0.5, 6.0);
+        l.lat = opt(b, 0.5, 6.0);
+        l.jerk = opt(b, 1.0, 20.0);
+        sc.limits = Some(l);
     }
     if b.pick(8) == 0 {
         sc.planner.gate_delay = Some(b.num(0.0, 10.0));
@@ -180,52 +172,37 @@ pub fn request(b: &mut Bytes) -> Scenario {
         let id = format!("o{i}");
         let c = [px - b.num(0.0, 80.0), py + b.num(-8.0, 8.0)];
         let obstacle = match b.pick(4) {
-            0 => Obstacle::Box {
+            0 => {
+                Obstacle::oriented_box(id, c, [b.num(0.5, 6.0), b.num(0.5, 3.0)], b.num(-3.2, 3.2))
+            }
+            1 => Obstacle::circle(id, c, b.num(0.2, 3.0)),
+            2 => Obstacle::polygon(
                 id,
-                center: c,
-                size: [b.num(0.5, 6.0), b.num(0.5, 3.0)],
-                heading: b.num(-3.2, 3.2),
-                trajectory: vec![],
-                hold: false,
-            },
-            1 => Obstacle::Circle {
-                id,
-                center: c,
-                radius: b.num(0.2, 3.0),
-                trajectory: vec![],
-                hold: false,
-            },
-            2 => Obstacle::Polygon {
-                id,
-                points: (0..3 + b.pick(3))
+                (0..3 + b.pick(3))
                     .map(|k| {
                         let a = k as f64 * 1.9;
                         let r = b.num(0.5, 3.0);
                         [c[0] + r * a.cos(), c[1] + r * a.sin()]
                     })
                     .collect(),
-                trajectory: vec![],
-                hold: false,
-            },
-            _ => Obstacle::Polyline {
+            ),
+            _ => Obstacle::polyline(
                 id,
-                points: vec![
+                vec![
                     [start.x - 50.0, c[1]],
                     [px + b.num(0.0, 100.0), c[1] + b.num(-1.0, 1.0)],
                 ],
-                free_side: if b.pick(2) == 0 {
+                if b.pick(2) == 0 {
                     Side::Left
                 } else {
                     Side::Right
                 },
-                depth: if b.pick(2) == 0 {
+                if b.pick(2) == 0 {
                     None
                 } else {
                     Some(b.num(0.5, 10.0))
                 },
-                trajectory: vec![],
-                hold: false,
-            },
+            ),
         };
         sc.obstacles.push(obstacle);
     }
@@ -281,7 +258,8 @@ pub fn check_plan(sc: &Scenario, p: &Plan) {
         sc.start.speed * sc.start.heading.sin(),
     ];
     let pts = p.points();
-    let world = primo::plan::collision::World::new(sc).expect("a planned scenario builds its world");
+    let world =
+        primo::plan::collision::World::new(sc).expect("a planned scenario builds its world");
     let contact = world.first_contact(&p.poses());
     if let Some(l) = &sc.limits {
         let c = plan::compliance(&pts, sc.dt, v0, l);

@@ -20,6 +20,7 @@ pub struct Table {
 
 /// An error reading a CSV file.
 #[derive(Debug)]
+#[non_exhaustive]
 pub enum CsvError {
     /// The file could not be read.
     Io {

@@ -60,8 +60,8 @@ pub mod plan;
 pub mod scenario;
 
 pub use model::library::{Library, PrimitiveType};
-pub use plan::Plan;
 pub use plan::planner::Planner;
+pub use plan::Plan;
 pub use scenario::Scenario;
 // `Error` (below) is the crate's error; stage B of issue 13 moves `Scenario`, `Planner` and
 // `Plan` into `scenario/` and `plan/` and re-exports them here from there.
@@ -70,6 +70,7 @@ use std::fmt;
 
 /// Any error of the library, by module. Each variant's message says what to fix.
 #[derive(Debug)]
+#[non_exhaustive]
 pub enum Error {
     /// Reading a CSV file.
     Csv(csv::CsvError),

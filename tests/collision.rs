@@ -148,6 +148,7 @@ fn collides(o: &Obstacle, t: f64, car: &[P], c: P) -> bool {
                 };
             touches || wrong
         }
+        other => panic!("the reference check has no rule for the shape of {other:?}"),
     }
 }
 
@@ -212,7 +213,9 @@ fn an_unavoidable_obstacle_names_itself() {
     let lib = Library::load(&root().join("library")).unwrap();
     let sc = Scenario::load(&root().join("scenarios/blocked_lane.toml")).unwrap();
     let e = plan::plan(&sc, &lib, JoinMode::Optimised).unwrap_err();
-    let PlanError::Optimise(primo::plan::optimise::OptimiseError::Collision { obstacle, t, .. }) = &e
+    let PlanError::Optimise(primo::plan::optimise::OptimiseError::Collision {
+        obstacle, t, ..
+    }) = &e
     else {
         panic!("expected the collision error, got {e}");
     };

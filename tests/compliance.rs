@@ -12,27 +12,12 @@ use std::path::Path;
 
 fn scenario(speed: f64, seq: &[(&str, f64, [f64; 2])], accel: f64) -> Scenario {
     let mut sc = Scenario::new(
-        StartState {
-            x: 0.0,
-            y: 0.0,
-            heading: 0.0,
-            speed,
-        },
+        StartState::new([0.0, 0.0], 0.0, speed),
         seq.iter()
-            .map(|(id, d, t)| SequenceEntry {
-                primitive: id.to_string(),
-                duration: *d,
-                target: *t,
-                s: None,
-            })
+            .map(|(id, d, t)| SequenceEntry::new(id.to_string(), *d, *t))
             .collect(),
     );
-    sc.limits = Some(Limits {
-        accel,
-        lon: None,
-        lat: None,
-        jerk: None,
-    });
+    sc.limits = Some(Limits::accel(accel));
     sc
 }
 

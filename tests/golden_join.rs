@@ -4,9 +4,9 @@
 
 mod common;
 use common::*;
-use primo::plan::check;
 use primo::model::dynamics::Integrator;
 use primo::model::library::PrimitiveType;
+use primo::plan::check;
 use primo::plan::join::{self, Aim, Entry, JoinSettings, KernelWidth, Start};
 use serde_json::Value;
 use std::collections::BTreeMap;

@@ -3,12 +3,12 @@
 //! CommonRoad import against the XML's own counts and values, the solution export checked by
 //! the point-mass model's rules, and every error path of the imports.
 
-use primo::plan::collision::World;
 use primo::import::commonroad;
 use primo::import::ngsim::{Data, LIMIT_FACTOR};
 use primo::import::ImportError;
 use primo::model::library::Library;
 use primo::plan;
+use primo::plan::collision::World;
 use primo::scenario::{Obstacle, Scenario, SourceKind};
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -223,9 +223,7 @@ fn replay_evaluation_on_the_shipped_replays() {
                 // The evaluation's own figures agree with the independent checks.
                 let (optimised, _) = plan::plan_optimised(&sc, &lib).unwrap();
                 let world = World::new(&sc).unwrap();
-                assert!(world
-                    .first_contact(&optimised.poses())
-                    .is_none());
+                assert!(world.first_contact(&optimised.poses()).is_none());
                 assert_eq!(planned.collision, None, "{}", p.display());
                 let limits = sc.limits.unwrap();
                 let v0 = [

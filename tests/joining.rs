@@ -5,9 +5,9 @@
 use primo::model::dynamics::Integrator;
 use primo::model::library::Library;
 use primo::model::regen::{self, Request};
+use primo::plan::join::{self, Entry, JoinSettings, KernelWidth, Start};
 use primo::plan::{self, JoinMode};
 use primo::scenario::{Scenario, ScenarioError};
-use primo::plan::join::{self, Entry, JoinSettings, KernelWidth, Start};
 use std::path::{Path, PathBuf};
 
 fn root() -> PathBuf {

@@ -2,13 +2,13 @@
 //! re-plans that the independent checks pass and that repeat bit for bit, selection, typed
 //! errors for bad requests, and `sequence = "auto"` in scenario files.
 
-use primo::plan::collision::World;
 use primo::model::dynamics::Integrator;
 use primo::model::library::Library;
-use primo::plan::{self, Plan, PlanError};
-use primo::plan::planner::{self, Planner, Settings};
-use primo::scenario::{Candidate, Limits, Obstacle, Scenario, Select, SequenceEntry, StartState};
+use primo::plan::collision::World;
 use primo::plan::join::{self, Basis, Entry, JoinSettings, Start};
+use primo::plan::planner::{self, Planner, Settings};
+use primo::plan::{self, Plan, PlanError};
+use primo::scenario::{Candidate, Limits, Obstacle, Scenario, Select, SequenceEntry, StartState};
 use std::path::Path;
 
 fn lib() -> Library {
@@ -16,21 +16,11 @@ fn lib() -> Library {
 }
 
 fn start(x: f64, speed: f64) -> StartState {
-    StartState {
-        x,
-        y: 0.0,
-        heading: 0.0,
-        speed,
-    }
+    StartState::new([x, 0.0], 0.0, speed)
 }
 
 fn limits(accel: f64) -> Option<Limits> {
-    Some(Limits {
-        accel,
-        lon: None,
-        lat: Some(2.5),
-        jerk: None,
-    })
+    Some(Limits::accel(accel).with_lat(2.5))
 }
 
 /// A lane change among a truck ahead in the ego lane and cars in the lanes beside.
@@ -38,39 +28,23 @@ fn request() -> Scenario {
     let mut sc = Scenario::new(
         start(0.0, 14.0),
         vec![
-            SequenceEntry {
-                primitive: "lane_change_left".into(),
-                duration: 4.5,
-                target: [63.0, 3.5],
-                s: None,
-            },
-            SequenceEntry {
-                primitive: "lane_keep_high".into(),
-                duration: 3.0,
-                target: [105.0, 3.5],
-                s: None,
-            },
+            SequenceEntry::new("lane_change_left", 4.5, [63.0, 3.5]),
+            SequenceEntry::new("lane_keep_high", 3.0, [105.0, 3.5]),
         ],
     );
     sc.limits = limits(2.5);
-    sc.obstacles.push(Obstacle::Box {
-        id: "truck".into(),
-        center: [0.0, 0.0],
-        size: [12.0, 2.5],
-        heading: 0.0,
-        trajectory: vec![[0.0, 30.0, 0.0, 0.0], [10.0, 110.0, 0.0, 0.0]],
-        hold: true,
-    });
+    sc.obstacles.push(
+        Obstacle::oriented_box("truck", [0.0, 0.0], [12.0, 2.5], 0.0)
+            .with_trajectory(vec![[0.0, 30.0, 0.0, 0.0], [10.0, 110.0, 0.0, 0.0]])
+            .with_hold(true),
+    );
     for k in 0..6 {
         let x0 = -40.0 + 20.0 * k as f64;
-        sc.obstacles.push(Obstacle::Box {
-            id: format!("car{k}"),
-            center: [0.0, 0.0],
-            size: [4.5, 1.8],
-            heading: 0.0,
-            trajectory: vec![[0.0, x0, 7.0, 0.0], [10.0, x0 + 130.0, 7.0, 0.0]],
-            hold: true,
-        });
+        sc.obstacles.push(
+            Obstacle::oriented_box(format!("car{k}"), [0.0, 0.0], [4.5, 1.8], 0.0)
+                .with_trajectory(vec![[0.0, x0, 7.0, 0.0], [10.0, x0 + 130.0, 7.0, 0.0]])
+                .with_hold(true),
+        );
     }
     sc
 }
@@ -162,12 +136,7 @@ fn replans_pass_the_independent_checks_and_repeat_bit_for_bit() {
     // Ten cycles at 10 Hz, each from the previous plan's next sample.
     for cycle in 0..10 {
         let s = p.samples[1];
-        let moved = StartState {
-            x: s.x,
-            y: s.y,
-            heading: s.heading,
-            speed: s.speed,
-        };
+        let moved = StartState::new([s.x, s.y], s.heading, s.speed);
         let q = planner.replan(&p, moved).unwrap();
         let again = planner.replan(&p, moved).unwrap();
         assert_eq!(
@@ -207,18 +176,9 @@ fn bad_requests_are_typed_errors() {
     }
     let p = planner.plan(&request()).unwrap();
     for bad in [
-        StartState {
-            speed: f64::INFINITY,
-            ..start(0.0, 14.0)
-        },
-        StartState {
-            speed: -1.0,
-            ..start(0.0, 14.0)
-        },
-        StartState {
-            heading: f64::NAN,
-            ..start(0.0, 14.0)
-        },
+        StartState::new([0.0, 0.0], 0.0, f64::INFINITY),
+        StartState::new([0.0, 0.0], 0.0, -1.0),
+        StartState::new([0.0, 0.0], f64::NAN, 14.0),
     ] {
         let e = planner.replan(&p, bad).unwrap_err();
         assert!(e.to_string().contains("start."), "{e}");
@@ -236,24 +196,26 @@ fn bad_requests_are_typed_errors() {
 fn selection() -> Scenario {
     let mut sc = request();
     sc.sequence.clear();
-    sc.select = Some(Select {
-        offset: 3.5,
-        distance: Some(105.0),
-        candidates: vec![
-            Candidate {
-                primitives: vec!["lane_change_left".into(), "lane_keep_high".into()],
-                durations: vec![vec![3.0, 4.5, 6.0], vec![3.0, 4.0]],
-            },
-            Candidate {
-                primitives: vec!["lane_change_right".into(), "lane_keep_high".into()],
-                durations: vec![vec![4.0], vec![3.0]],
-            },
-            Candidate {
-                primitives: vec!["lane_keep_high".into(), "lane_keep_high".into()],
-                durations: vec![vec![4.0], vec![3.0]],
-            },
-        ],
-    });
+    sc.select = Some(
+        Select::new(
+            3.5,
+            vec![
+                Candidate::new(
+                    vec!["lane_change_left".into(), "lane_keep_high".into()],
+                    vec![vec![3.0, 4.5, 6.0], vec![3.0, 4.0]],
+                ),
+                Candidate::new(
+                    vec!["lane_change_right".into(), "lane_keep_high".into()],
+                    vec![vec![4.0], vec![3.0]],
+                ),
+                Candidate::new(
+                    vec!["lane_keep_high".into(), "lane_keep_high".into()],
+                    vec![vec![4.0], vec![3.0]],
+                ),
+            ],
+        )
+        .with_distance(105.0),
+    );
     sc
 }
 

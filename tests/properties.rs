@@ -42,37 +42,21 @@ fn request() -> impl Strategy<Value = Scenario> {
             for (primitive, duration, ahead, side) in entries {
                 px += ahead * c - side * s;
                 py += ahead * s + side * c;
-                seq.push(SequenceEntry {
-                    primitive,
-                    duration,
-                    target: [px, py],
-                    s: None,
-                });
+                seq.push(SequenceEntry::new(primitive, duration, [px, py]));
             }
-            let mut sc = Scenario::new(
-                StartState {
-                    x,
-                    y,
-                    heading,
-                    speed,
-                },
-                seq,
-            );
-            sc.limits = limits.map(|(accel, lat)| Limits {
-                accel,
-                lon: None,
-                lat,
-                jerk: None,
+            let mut sc = Scenario::new(StartState::new([x, y], heading, speed), seq);
+            sc.limits = limits.map(|(accel, lat)| {
+                let mut l = Limits::accel(accel);
+                l.lat = lat;
+                l
             });
             for (i, (along, off, radius)) in circles.into_iter().enumerate() {
                 let (ex, ey) = (x + along * (px - x), y + along * (py - y));
-                sc.obstacles.push(Obstacle::Circle {
-                    id: format!("c{i}"),
-                    center: [ex - off * s, ey + off * c],
+                sc.obstacles.push(Obstacle::circle(
+                    format!("c{i}"),
+                    [ex - off * s, ey + off * c],
                     radius,
-                    trajectory: vec![],
-                    hold: false,
-                });
+                ));
             }
             sc
         })
@@ -99,14 +83,7 @@ fn malformed() -> impl Strategy<Value = Scenario> {
             }
             9 => sc.optimiser.prior = v,
             10 => sc.planner.gate_delay = Some(v),
-            _ => {
-                sc.limits = Some(Limits {
-                    accel: v,
-                    lon: None,
-                    lat: None,
-                    jerk: None,
-                })
-            }
+            _ => sc.limits = Some(Limits::accel(v)),
         }
         sc
     })

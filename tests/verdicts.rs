@@ -162,27 +162,12 @@ fn target_tolerance_is_read_validated_and_written() {
 
 fn request(speed: f64, heading: f64, seq: &[(&str, f64, [f64; 2])]) -> Scenario {
     let mut sc = Scenario::new(
-        StartState {
-            x: 0.0,
-            y: 0.0,
-            heading,
-            speed,
-        },
+        StartState::new([0.0, 0.0], heading, speed),
         seq.iter()
-            .map(|&(p, d, t)| SequenceEntry {
-                primitive: p.into(),
-                duration: d,
-                target: t,
-                s: None,
-            })
+            .map(|&(p, d, t)| SequenceEntry::new(p, d, t))
             .collect(),
     );
-    sc.limits = Some(Limits {
-        accel: 3.0,
-        lon: None,
-        lat: None,
-        jerk: None,
-    });
+    sc.limits = Some(Limits::accel(3.0));
     sc
 }
 

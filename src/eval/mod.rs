@@ -3,5 +3,5 @@
 //! protocol of the paper's Table 2 ([`joining`]) and plans judged against the recorded human
 //! ([`replay`]).
 
-pub mod representation;
 pub mod replay;
+pub mod representation;

@@ -6,10 +6,10 @@
 //! recording already touches an obstacle (tracking noise, footprints drawn too large) is told
 //! apart from a planner failure.
 
-use crate::plan::check;
-use crate::plan::collision::{Hit, World};
 use crate::model::library::Library;
 use crate::plan;
+use crate::plan::check;
+use crate::plan::collision::{Hit, World};
 use crate::scenario::Scenario;
 use serde::Serialize;
 
@@ -108,12 +108,8 @@ pub fn evaluate(sc: &Scenario, lib: &Library) -> Result<Replay, String> {
         .limits
         .as_ref()
         .ok_or("the scenario has no [limits]; a replay plans at the human's limit")?;
-    let world = World::new(sc)
-        .map_err(|inv| format!("{}: {}", crate::scenario::key_path(&inv.path), inv.problem))?;
-    let v0 = [
-        sc.start.speed * sc.start.heading.cos(),
-        sc.start.speed * sc.start.heading.sin(),
-    ];
+    let world = World::new(sc).map_err(|inv| inv.to_string())?;
+    let v0 = sc.start.velocity();
     let human: Vec<[f64; 2]> = src.reference.iter().map(|r| [r[1], r[2]]).collect();
     let h = src.reference[1][0] - src.reference[0][0];
     let human_peaks = peaks(&human, h, v0);

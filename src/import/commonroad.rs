@@ -251,36 +251,27 @@ impl Reader {
             }
         };
         Ok(match s.tag_name().name() {
-            "rectangle" => Some(Obstacle::Box {
-                id: id.into(),
-                center: centre(self)?,
-                size: [
+            "rectangle" => Some(Obstacle::oriented_box(
+                id,
+                centre(self)?,
+                [
                     self.field(s, "length", &sat)?,
                     self.field(s, "width", &sat)?,
                 ],
-                heading: match child(s, "orientation") {
+                match child(s, "orientation") {
                     Some(o) => self.number(o, &format!("{sat}/orientation"))?,
                     None => 0.0,
                 },
-                trajectory: vec![],
-                hold: false,
-            }),
-            "circle" => Some(Obstacle::Circle {
-                id: id.into(),
-                center: centre(self)?,
-                radius: self.field(s, "radius", &sat)?,
-                trajectory: vec![],
-                hold: false,
-            }),
+            )),
+            "circle" => Some(Obstacle::circle(
+                id,
+                centre(self)?,
+                self.field(s, "radius", &sat)?,
+            )),
             "polygon" => {
                 let points = self.points(s, &sat)?;
                 if crate::scenario::is_convex(&points) {
-                    Some(Obstacle::Polygon {
-                        id: id.into(),
-                        points,
-                        trajectory: vec![],
-                        hold: false,
-                    })
+                    Some(Obstacle::polygon(id, points))
                 } else {
                     self.note("obstacle/shape/polygon (not convex)".into());
                     None
@@ -305,29 +296,13 @@ fn placed(o: Obstacle, p: [f64; 2], h: f64) -> Obstacle {
             size,
             heading,
             ..
-        } => Obstacle::Box {
-            id,
-            center: tf(center),
-            size,
-            heading: heading + h,
-            trajectory: vec![],
-            hold: false,
-        },
+        } => Obstacle::oriented_box(id, tf(center), size, heading + h),
         Obstacle::Circle {
             id, center, radius, ..
-        } => Obstacle::Circle {
-            id,
-            center: tf(center),
-            radius,
-            trajectory: vec![],
-            hold: false,
-        },
-        Obstacle::Polygon { id, points, .. } => Obstacle::Polygon {
-            id,
-            points: points.into_iter().map(tf).collect(),
-            trajectory: vec![],
-            hold: false,
-        },
+        } => Obstacle::circle(id, tf(center), radius),
+        Obstacle::Polygon { id, points, .. } => {
+            Obstacle::polygon(id, points.into_iter().map(tf).collect())
+        }
         other => other,
     }
 }
@@ -689,12 +664,11 @@ pub fn import(
     for ((ty_id, d), q) in plan_seq.iter().zip(&chain) {
         elapsed += d;
         let w = elapsed / total;
-        entries.push(SequenceEntry {
-            primitive: ty_id.clone(),
-            duration: *d,
-            target: [q[0] + w * miss[0], q[1] + w * miss[1]],
-            s: None,
-        });
+        entries.push(SequenceEntry::new(
+            ty_id.clone(),
+            *d,
+            [q[0] + w * miss[0], q[1] + w * miss[1]],
+        ));
     }
     if let Some(last) = entries.last_mut() {
         last.target = target;
@@ -704,27 +678,10 @@ pub fn import(
     let roads = road::road_of(&lanelets, &start_poses, &goal.lanelets);
     obstacles.extend(road::boundaries(&lanelets, &roads));
 
-    let mut sc = Scenario::new(
-        StartState {
-            x: p0[0],
-            y: p0[1],
-            heading,
-            speed,
-        },
-        entries,
-    );
+    let mut sc = Scenario::new(StartState::new([p0[0], p0[1]], heading, speed), entries);
     sc.dt = dt;
-    sc.vehicle = Vehicle {
-        length: EGO_SIZE[0],
-        width: EGO_SIZE[1],
-        margin: 0.0,
-    };
-    sc.limits = Some(Limits {
-        accel: EGO_ACCEL,
-        lon: None,
-        lat: None,
-        jerk: None,
-    });
+    sc.vehicle = Vehicle::new(EGO_SIZE[0], EGO_SIZE[1]);
+    sc.limits = Some(Limits::accel(EGO_ACCEL));
     sc.obstacles = obstacles;
     sc.source = Some(Source {
         kind: SourceKind::Commonroad,
@@ -745,11 +702,7 @@ pub fn import(
         reference: vec![],
     });
     sc.validate().map_err(|inv| {
-        ImportError::Unusable(format!(
-            "{name}: the imported scenario is not valid: {}: {}",
-            crate::scenario::key_path(&inv.path),
-            inv.problem
-        ))
+        ImportError::Unusable(format!("{name}: the imported scenario is not valid: {inv}"))
     })?;
     Ok(sc)
 }

@@ -14,6 +14,7 @@ use std::path::Path;
 
 /// Why an import failed.
 #[derive(Debug)]
+#[non_exhaustive]
 pub enum ImportError {
     /// A file cannot be read.
     Io {

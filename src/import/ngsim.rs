@@ -367,17 +367,19 @@ impl Data {
             }
         }
         for (v, mine) in by_vehicle {
-            obstacles.push(Obstacle::Box {
-                id: format!("vehicle {v}"),
-                center: [0.0, 0.0],
-                size: [mine[0].length, mine[0].width],
-                heading: 0.0,
-                trajectory: mine
-                    .iter()
-                    .map(|r| [since(r.t), r.x, r.y, r.heading])
-                    .collect(),
-                hold: false,
-            });
+            obstacles.push(
+                Obstacle::oriented_box(
+                    format!("vehicle {v}"),
+                    [0.0, 0.0],
+                    [mine[0].length, mine[0].width],
+                    0.0,
+                )
+                .with_trajectory(
+                    mine.iter()
+                        .map(|r| [since(r.t), r.x, r.y, r.heading])
+                        .collect(),
+                ),
+            );
         }
         let lanelets: Vec<Lanelet> = self
             .lanelets
@@ -395,30 +397,15 @@ impl Data {
             )));
         }
         let mut sc = Scenario::new(
-            StartState {
-                x: first.x,
-                y: first.y,
-                heading: first.heading,
-                speed: first.speed,
-            },
-            vec![SequenceEntry {
-                primitive: seg.primitive(first.speed),
-                duration: since(last.t),
-                target: [last.x, last.y],
-                s: None,
-            }],
+            StartState::new([first.x, first.y], first.heading, first.speed),
+            vec![SequenceEntry::new(
+                seg.primitive(first.speed),
+                since(last.t),
+                [last.x, last.y],
+            )],
         );
-        sc.vehicle = Vehicle {
-            length: first.length,
-            width: first.width,
-            margin: 0.0,
-        };
-        sc.limits = Some(Limits {
-            accel: LIMIT_FACTOR * peak,
-            lon: None,
-            lat: None,
-            jerk: None,
-        });
+        sc.vehicle = Vehicle::new(first.length, first.width);
+        sc.limits = Some(Limits::accel(LIMIT_FACTOR * peak));
         sc.obstacles = obstacles;
         sc.source = Some(Source {
             kind: SourceKind::Ngsim,
@@ -436,9 +423,7 @@ impl Data {
         });
         sc.validate().map_err(|inv| {
             ImportError::Unusable(format!(
-                "segment {segment:?}: the replay is not a valid scenario: {}: {}",
-                crate::scenario::key_path(&inv.path),
-                inv.problem
+                "segment {segment:?}: the replay is not a valid scenario: {inv}"
             ))
         })?;
         Ok(sc)

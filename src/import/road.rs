@@ -306,14 +306,12 @@ pub fn boundaries(lanelets: &[Lanelet], road: &[usize]) -> Vec<Obstacle> {
                 let points = simplified(&pts[start..k]);
                 if (k - start - 1) as f64 * length / (n - 1) as f64 >= MIN_PIECE {
                     piece += 1;
-                    out.push(Obstacle::Polyline {
-                        id: format!("lanelet {} {side} bound {piece}", l.id),
+                    out.push(Obstacle::polyline(
+                        format!("lanelet {} {side} bound {piece}", l.id),
                         points,
                         free_side,
-                        depth: Some(BOUNDARY_DEPTH),
-                        trajectory: vec![],
-                        hold: false,
-                    });
+                        Some(BOUNDARY_DEPTH),
+                    ));
                 }
             }
         }

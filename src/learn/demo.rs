@@ -25,6 +25,7 @@ pub struct Demonstration {
 
 /// An error reading a demonstration file.
 #[derive(Debug)]
+#[non_exhaustive]
 pub enum DemoError {
     /// The file could not be read or parsed as CSV.
     Csv(CsvError),

@@ -68,6 +68,7 @@ impl LearnSettings {
 
 /// An error of learning.
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum LearnError {
     /// A setting is unusable.
     Settings(String),

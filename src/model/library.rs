@@ -115,6 +115,7 @@ pub struct PrimitiveType {
 
 /// An error loading or saving library files.
 #[derive(Debug)]
+#[non_exhaustive]
 pub enum LibraryError {
     /// A file or directory could not be read or written.
     Io {

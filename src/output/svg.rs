@@ -236,8 +236,7 @@ pub fn picture(scenario: &Scenario, plan: &Plan) -> String {
     );
     // The accelerations the limits apply to: the checker's second differences of the output
     // positions (the first sample with the start velocity), not the model's own.
-    let st = &scenario.start;
-    let v0 = [st.speed * st.heading.cos(), st.speed * st.heading.sin()];
+    let v0 = scenario.start.velocity();
     let judged = crate::plan::check::accelerations(&plan.points(), plan.dt, v0);
     let acc: Vec<(f64, f64)> = judged
         .t

@@ -674,39 +674,31 @@ mod tests {
                 [9.0, 30.0 + 4.0 * f, lane, 2.0],
             ];
             sc.obstacles.push(match k % 3 {
-                0 => Obstacle::Box {
-                    id: format!("box{k}"),
-                    center: [0.5 * f - 3.0, 0.7],
-                    size: [4.5, 1.8],
-                    heading: 0.2 * f,
-                    trajectory: traj,
-                    hold: k % 2 == 0,
-                },
-                1 => Obstacle::Circle {
-                    id: format!("ball{k}"),
-                    center: [1.5, -0.5],
-                    radius: 0.4 + 0.05 * f,
-                    trajectory: traj,
-                    hold: k % 4 == 1,
-                },
-                _ => Obstacle::Box {
-                    id: format!("still{k}"),
-                    center: [8.0 * f, lane + 0.8],
-                    size: [2.0, 1.0],
-                    heading: 0.3,
-                    trajectory: vec![],
-                    hold: false,
-                },
+                0 => Obstacle::oriented_box(
+                    format!("box{k}"),
+                    [0.5 * f - 3.0, 0.7],
+                    [4.5, 1.8],
+                    0.2 * f,
+                )
+                .with_trajectory(traj)
+                .with_hold(k % 2 == 0),
+                1 => Obstacle::circle(format!("ball{k}"), [1.5, -0.5], 0.4 + 0.05 * f)
+                    .with_trajectory(traj)
+                    .with_hold(k % 4 == 1),
+                _ => Obstacle::oriented_box(
+                    format!("still{k}"),
+                    [8.0 * f, lane + 0.8],
+                    [2.0, 1.0],
+                    0.3,
+                ),
             });
         }
-        sc.obstacles.push(Obstacle::Polyline {
-            id: "kerb".into(),
-            points: vec![[-20.0, -4.0], [60.0, -3.0], [200.0, -5.0]],
-            free_side: Side::Left,
-            depth: Some(2.0),
-            trajectory: vec![],
-            hold: false,
-        });
+        sc.obstacles.push(Obstacle::polyline(
+            "kerb",
+            vec![[-20.0, -4.0], [60.0, -3.0], [200.0, -5.0]],
+            Side::Left,
+            Some(2.0),
+        ));
         let w = World::new(&sc).unwrap();
         // A weaving path with turns, 12 s at 0.1 s.
         let poses: Vec<[f64; 4]> = (0..121)
@@ -739,28 +731,22 @@ mod tests {
         sc.obstacles.clear();
         for k in 0..6 {
             let f = k as f64;
-            sc.obstacles.push(Obstacle::Box {
-                id: format!("box{k}"),
-                center: [0.3 * f, -0.2 * f],
-                size: [1.0 + f, 0.8 + 0.3 * f],
-                heading: 0.4 * f,
-                trajectory: vec![],
-                hold: false,
-            });
-            sc.obstacles.push(Obstacle::Circle {
-                id: format!("ball{k}"),
-                center: [0.0, 0.0],
-                radius: 0.3 + 0.4 * f,
-                trajectory: vec![],
-                hold: false,
-            });
+            sc.obstacles.push(Obstacle::oriented_box(
+                format!("box{k}"),
+                [0.3 * f, -0.2 * f],
+                [1.0 + f, 0.8 + 0.3 * f],
+                0.4 * f,
+            ));
+            sc.obstacles.push(Obstacle::circle(
+                format!("ball{k}"),
+                [0.0, 0.0],
+                0.3 + 0.4 * f,
+            ));
         }
-        sc.obstacles.push(Obstacle::Polygon {
-            id: "tri".into(),
-            points: vec![[0.0, 0.0], [3.0, 0.5], [1.0, 2.5]],
-            trajectory: vec![],
-            hold: false,
-        });
+        sc.obstacles.push(Obstacle::polygon(
+            "tri",
+            vec![[0.0, 0.0], [3.0, 0.5], [1.0, 2.5]],
+        ));
         let w = World::new(&sc).unwrap();
         let (mut skipped, mut apart, mut touching) = (0, 0, 0);
         for i in 0..4000 {

@@ -12,8 +12,8 @@ use crate::model::dynamics::{Input, Integrator, Response};
 use crate::model::library::PrimitiveType;
 use crate::model::primitive::{self, Forcing, ForcingGroup, Gate, Kernels};
 use crate::model::regen::{self, Request};
-pub use crate::scenario::settings::KernelWidth;
 pub use crate::scenario::round_duration;
+pub use crate::scenario::settings::KernelWidth;
 use std::f64::consts::PI;
 use std::fmt;
 
@@ -72,6 +72,7 @@ impl Default for JoinSettings {
 
 /// An error of joining.
 #[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
 pub enum JoinError {
     /// The sequence is empty.
     Empty,

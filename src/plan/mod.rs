@@ -8,11 +8,11 @@ pub mod join;
 pub mod optimise;
 pub mod planner;
 
-pub use check::{compliance, Compliance, Violation};
-use check::{norm, Metrics};
 use crate::model::dynamics::Integrator;
 use crate::model::library::{Library, LibraryError, PrimitiveType};
 use crate::scenario::{Protocol, Scenario};
+pub use check::{compliance, Compliance, Violation};
+use check::{norm, Metrics};
 use join::{Aim, Entry, JoinError, JoinSettings, Joined, Start};
 use serde::Serialize;
 use std::fmt;
@@ -32,6 +32,7 @@ pub enum JoinMode {
 
 /// An error of planning.
 #[derive(Debug)]
+#[non_exhaustive]
 pub enum PlanError {
     /// The scenario names a type the library lacks.
     Library(LibraryError),
@@ -49,12 +50,7 @@ impl fmt::Display for PlanError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             PlanError::Library(e) => e.fmt(f),
-            PlanError::Scenario(inv) => write!(
-                f,
-                "scenario: {}: {}",
-                crate::scenario::key_path(&inv.path),
-                inv.problem
-            ),
+            PlanError::Scenario(inv) => write!(f, "scenario: {inv}"),
             PlanError::Join(e) => e.fmt(f),
             PlanError::Optimise(e) => e.fmt(f),
             PlanError::NoLimits => write!(
@@ -65,7 +61,18 @@ impl fmt::Display for PlanError {
     }
 }
 
-impl std::error::Error for PlanError {}
+impl std::error::Error for PlanError {
+    /// The library, scenario, joining or optimiser error it wraps; `NoLimits` wraps none.
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            PlanError::Library(e) => Some(e),
+            PlanError::Scenario(e) => Some(e),
+            PlanError::Join(e) => Some(e),
+            PlanError::Optimise(e) => Some(e),
+            PlanError::NoLimits => None,
+        }
+    }
+}
 
 /// One output sample's kinematics.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -324,12 +331,14 @@ fn resolve_in<'a>(
     let st = &sc.start;
     let start = Start {
         pos: [st.x, st.y],
-        vel: [st.speed * st.heading.cos(), st.speed * st.heading.sin()],
+        vel: st.velocity(),
         heading: st.heading,
     };
     let world = match world {
         Some(w) => w.clone(),
-        None => std::sync::Arc::new(crate::plan::collision::World::new(sc).map_err(PlanError::Scenario)?),
+        None => std::sync::Arc::new(
+            crate::plan::collision::World::new(sc).map_err(PlanError::Scenario)?,
+        ),
     };
     if let Some(h) = world.at(0.0, [st.x, st.y, st.heading]) {
         let i = sc
@@ -854,23 +863,10 @@ pub fn table2_scenario(lib: &Library, ids: &[&str], dt: f64) -> Result<Scenario,
         .map(|e| {
             t_end += e.duration;
             let i = (t_end / dt).round() as usize;
-            SequenceEntry {
-                primitive: e.ty.id.clone(),
-                duration: e.duration,
-                target: [chain.p[0][i], chain.p[1][i]],
-                s: None,
-            }
+            SequenceEntry::new(e.ty.id.clone(), e.duration, [chain.p[0][i], chain.p[1][i]])
         })
         .collect();
-    let mut sc = Scenario::new(
-        StartState {
-            x: 0.0,
-            y: 0.0,
-            heading: 0.0,
-            speed,
-        },
-        sequence,
-    );
+    let mut sc = Scenario::new(StartState::new([0.0, 0.0], 0.0, speed), sequence);
     sc.dt = dt;
     sc.protocol = Some(Protocol::Table2);
     Ok(sc)

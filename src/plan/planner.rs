@@ -31,17 +31,15 @@
 //! use primo::scenario::{Limits, Scenario, SequenceEntry, StartState};
 //! # let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("library");
 //! let planner = Planner::new(Library::load(&dir)?);
-//! let start = StartState { x: 0.0, y: 0.0, heading: 0.0, speed: 14.0 };
-//! let mut request = Scenario::new(start, vec![SequenceEntry {
-//!     primitive: "lane_change_left".into(),
-//!     duration: 4.0,
-//!     target: [58.0, 3.5],
-//!     s: None,
-//! }]);
-//! request.limits = Some(Limits { accel: 2.0, lon: None, lat: None, jerk: None });
+//! let start = StartState::new([0.0, 0.0], 0.0, 14.0);
+//! let mut request = Scenario::new(
+//!     start,
+//!     vec![SequenceEntry::new("lane_change_left", 4.0, [58.0, 3.5])],
+//! );
+//! request.limits = Some(Limits::accel(2.0));
 //! let plan = planner.plan(&request)?;
 //! assert!(plan.compliance.as_ref().unwrap().compliant);
-//! let moved = StartState { x: 1.4, ..start };
+//! let moved = StartState::new([1.4, 0.0], start.heading, start.speed);
 //! let again = planner.replan(&plan, moved)?;
 //! assert_eq!(again.samples.len(), plan.samples.len());
 //! # Ok::<(), Box<dyn std::error::Error>>(())
@@ -49,9 +47,9 @@
 
 use crate::model::dynamics::Integrator;
 use crate::model::library::Library;
+use crate::plan::join::{self, Basis, Entry, JoinError, JoinSettings, KernelWidth};
 use crate::plan::{self, Plan, PlanError};
 use crate::scenario::{Key, Scenario, SequenceEntry, StartState};
-use crate::plan::join::{self, Basis, Entry, JoinError, JoinSettings, KernelWidth};
 #[cfg(feature = "parallel")]
 use rayon::prelude::*;
 use serde::Serialize;
@@ -383,12 +381,7 @@ impl Ranked {
         r.sequence = self
             .sequence
             .iter()
-            .map(|c| SequenceEntry {
-                primitive: c.primitive.clone(),
-                duration: c.duration,
-                target: c.target,
-                s: None,
-            })
+            .map(|c| SequenceEntry::new(c.primitive.clone(), c.duration, c.target))
             .collect();
         r
     }
@@ -470,12 +463,11 @@ fn candidates(sc: &Scenario, lib: &Library) -> Result<Vec<CandidateRequest>, Pla
                         y += sel.offset * g.abs() / total_lat;
                     }
                     let x = reach * t_end / total;
-                    SequenceEntry {
-                        primitive: id.clone(),
-                        duration: d,
-                        target: [sc.start.x + ch * x - sh * y, sc.start.y + sh * x + ch * y],
-                        s: None,
-                    }
+                    SequenceEntry::new(
+                        id.clone(),
+                        d,
+                        [sc.start.x + ch * x - sh * y, sc.start.y + sh * x + ch * y],
+                    )
                 })
                 .collect();
             let req = match &problem {

@@ -6,8 +6,8 @@
 
 pub mod settings;
 
-pub use settings::{KernelWidth, OptimiseSettings, Solver, TimeLimit};
 use serde::{Deserialize, Serialize};
+pub use settings::{KernelWidth, OptimiseSettings, Solver, TimeLimit};
 use std::fmt;
 use std::path::{Path, PathBuf};
 
@@ -48,6 +48,7 @@ fn is_default_optimiser(o: &OptimiseSettings) -> bool {
 /// A planning scenario.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[non_exhaustive]
 pub struct Scenario {
     /// The primitive library directory, relative to the scenario file (default: the
     /// `--library` of the command, `library/`).
@@ -96,6 +97,7 @@ pub struct Scenario {
 /// The data source of an imported scenario.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[non_exhaustive]
 pub enum SourceKind {
     /// An NGSIM replay: the ego vehicle is a recorded human driver.
     Ngsim,
@@ -106,6 +108,7 @@ pub enum SourceKind {
 /// Where an imported scenario came from (`[source]`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[non_exhaustive]
 pub struct Source {
     /// The data source.
     pub kind: SourceKind,
@@ -153,6 +156,7 @@ pub const MAX_CANDIDATES: usize = 10_000;
 /// candidate sequences, each with a set of durations per entry.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[non_exhaustive]
 pub struct Select {
     /// Lateral offset to reach, left of the start heading positive, m.
     pub offset: f64,
@@ -164,10 +168,29 @@ pub struct Select {
     pub candidates: Vec<Candidate>,
 }
 
+impl Select {
+    /// A goal `offset` m to the left of the start heading (right: negative) and the candidates;
+    /// the distance at its default (the start speed times each candidate's total duration).
+    pub fn new(offset: f64, candidates: Vec<Candidate>) -> Self {
+        Select {
+            offset,
+            distance: None,
+            candidates,
+        }
+    }
+
+    /// With the distance along the start heading of the last target, m.
+    pub fn with_distance(mut self, distance: f64) -> Self {
+        self.distance = Some(distance);
+        self
+    }
+}
+
 /// One candidate sequence: primitive types and, per entry, the durations to try (every
 /// combination is one candidate).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[non_exhaustive]
 pub struct Candidate {
     /// Primitive type ids, in order.
     pub primitives: Vec<String>,
@@ -176,6 +199,14 @@ pub struct Candidate {
 }
 
 impl Candidate {
+    /// A candidate: primitive type ids and, per entry, the durations to try, s.
+    pub fn new(primitives: Vec<String>, durations: Vec<Vec<f64>>) -> Self {
+        Candidate {
+            primitives,
+            durations,
+        }
+    }
+
     /// The number of duration combinations.
     pub fn count(&self) -> usize {
         self.durations
@@ -231,6 +262,7 @@ mod sequence_or_auto {
 /// How a scenario's targets were made.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[non_exhaustive]
 pub enum Protocol {
     /// The paper's Table 2 protocol (SPEC.md §3): mean durations, the first type's mean
     /// speed, targets at the ends of the simple chain of mean goals and mean `s`.
@@ -240,6 +272,7 @@ pub enum Protocol {
 /// The start state.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[non_exhaustive]
 pub struct StartState {
     /// Position x, m.
     pub x: f64,
@@ -249,6 +282,33 @@ pub struct StartState {
     pub heading: f64,
     /// Speed along the heading, m/s.
     pub speed: f64,
+}
+
+impl StartState {
+    /// A start at `position` `[x, y]` (m) with `heading` (rad, counter-clockwise from +x) and
+    /// `speed` (m/s) along it.
+    pub fn new(position: [f64; 2], heading: f64, speed: f64) -> Self {
+        StartState {
+            x: position[0],
+            y: position[1],
+            heading,
+            speed,
+        }
+    }
+
+    /// The position `[x, y]`, m.
+    pub fn position(&self) -> [f64; 2] {
+        [self.x, self.y]
+    }
+
+    /// The start velocity, `speed (cos, sin)(heading)`, m/s: what planning, the checker and
+    /// the pictures start from.
+    pub fn velocity(&self) -> [f64; 2] {
+        [
+            self.speed * self.heading.cos(),
+            self.speed * self.heading.sin(),
+        ]
+    }
 }
 
 /// Fine-tuning parameters of one primitive.
@@ -264,6 +324,7 @@ pub struct ShapeParams {
 /// One primitive of the sequence.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[non_exhaustive]
 pub struct SequenceEntry {
     /// Primitive type id.
     pub primitive: String,
@@ -276,9 +337,36 @@ pub struct SequenceEntry {
     pub s: Option<ShapeParams>,
 }
 
+impl ShapeParams {
+    /// The parameters of the x and y axes (J values each).
+    pub fn new(x: Vec<f64>, y: Vec<f64>) -> Self {
+        ShapeParams { x, y }
+    }
+}
+
+impl SequenceEntry {
+    /// An entry: the primitive type `primitive` for `duration` s (rounded to the output
+    /// interval) to `target` (scenario frame, m), with the type's mean fine-tuning parameters.
+    pub fn new(primitive: impl Into<String>, duration: f64, target: [f64; 2]) -> Self {
+        SequenceEntry {
+            primitive: primitive.into(),
+            duration,
+            target,
+            s: None,
+        }
+    }
+
+    /// With these fine-tuning parameters instead of the type's mean.
+    pub fn with_s(mut self, s: ShapeParams) -> Self {
+        self.s = Some(s);
+        self
+    }
+}
+
 /// The vehicle's footprint.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[non_exhaustive]
 pub struct Vehicle {
     /// Length, m.
     pub length: f64,
@@ -300,9 +388,27 @@ impl Default for Vehicle {
     }
 }
 
+impl Vehicle {
+    /// A footprint of `length` x `width`, m, without a safety margin.
+    pub fn new(length: f64, width: f64) -> Self {
+        Vehicle {
+            length,
+            width,
+            margin: 0.0,
+        }
+    }
+
+    /// With a safety margin around the footprint, m.
+    pub fn with_margin(mut self, margin: f64) -> Self {
+        self.margin = margin;
+        self
+    }
+}
+
 /// Limits.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[non_exhaustive]
 pub struct Limits {
     /// Euclidean acceleration limit, m/s^2.
     pub accel: f64,
@@ -315,6 +421,36 @@ pub struct Limits {
     /// Jerk limit, m/s^3.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub jerk: Option<f64>,
+}
+
+impl Limits {
+    /// A Euclidean acceleration limit, m/s^2, and no other limit.
+    pub fn accel(accel: f64) -> Self {
+        Limits {
+            accel,
+            lon: None,
+            lat: None,
+            jerk: None,
+        }
+    }
+
+    /// With a longitudinal acceleration limit, m/s^2.
+    pub fn with_lon(mut self, lon: f64) -> Self {
+        self.lon = Some(lon);
+        self
+    }
+
+    /// With a lateral acceleration limit, m/s^2.
+    pub fn with_lat(mut self, lat: f64) -> Self {
+        self.lat = Some(lat);
+        self
+    }
+
+    /// With a jerk limit, m/s^3.
+    pub fn with_jerk(mut self, jerk: f64) -> Self {
+        self.jerk = Some(jerk);
+        self
+    }
 }
 
 /// The default of [`PlannerSettings::target_tolerance`], m.
@@ -331,6 +467,7 @@ fn is_default_target_tolerance(v: &f64) -> bool {
 /// Planner settings.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
+#[non_exhaustive]
 pub struct PlannerSettings {
     /// Kernel-width variant of the joined sequence: `squared` (SPEC) or `paper` (eq. 15).
     #[serde(default)]
@@ -373,6 +510,7 @@ pub enum Side {
 /// last pose unless `hold` keeps it at its end poses.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "shape", rename_all = "snake_case", deny_unknown_fields)]
+#[non_exhaustive]
 pub enum Obstacle {
     /// An oriented box.
     Box {
@@ -442,6 +580,79 @@ pub enum Obstacle {
 }
 
 impl Obstacle {
+    /// A static oriented box: `center` (m), `size` `[length, width]` (m), `heading` (rad).
+    pub fn oriented_box(
+        id: impl Into<String>,
+        center: [f64; 2],
+        size: [f64; 2],
+        heading: f64,
+    ) -> Self {
+        Obstacle::Box {
+            id: id.into(),
+            center,
+            size,
+            heading,
+            trajectory: vec![],
+            hold: false,
+        }
+    }
+
+    /// A static convex polygon with these vertices (m, either orientation).
+    pub fn polygon(id: impl Into<String>, points: Vec<[f64; 2]>) -> Self {
+        Obstacle::Polygon {
+            id: id.into(),
+            points,
+            trajectory: vec![],
+            hold: false,
+        }
+    }
+
+    /// A static circle: `center` and `radius`, m.
+    pub fn circle(id: impl Into<String>, center: [f64; 2], radius: f64) -> Self {
+        Obstacle::Circle {
+            id: id.into(),
+            center,
+            radius,
+            trajectory: vec![],
+            hold: false,
+        }
+    }
+
+    /// A road boundary through `points` (m), free on `free_side`; its other side reaches
+    /// `depth` m from the line (`None`: without bound).
+    pub fn polyline(
+        id: impl Into<String>,
+        points: Vec<[f64; 2]>,
+        free_side: Side,
+        depth: Option<f64>,
+    ) -> Self {
+        Obstacle::Polyline {
+            id: id.into(),
+            points,
+            free_side,
+            depth,
+            trajectory: vec![],
+            hold: false,
+        }
+    }
+
+    /// Moving along the pose trajectory `[t, x, y, heading]` (the shape then in its own frame).
+    pub fn with_trajectory(mut self, trajectory: Vec<[f64; 4]>) -> Self {
+        *self.trajectory_mut() = trajectory;
+        self
+    }
+
+    /// Kept (or not) at its end poses before and after its trajectory.
+    pub fn with_hold(mut self, hold: bool) -> Self {
+        match &mut self {
+            Obstacle::Box { hold: h, .. }
+            | Obstacle::Polygon { hold: h, .. }
+            | Obstacle::Circle { hold: h, .. }
+            | Obstacle::Polyline { hold: h, .. } => *h = hold,
+        }
+        self
+    }
+
     /// The obstacle's name.
     pub fn id(&self) -> &str {
         match self {
@@ -531,6 +742,7 @@ pub fn key_path(path: &[Key]) -> String {
 
 /// A bad value: its key path and what is expected.
 #[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
 pub struct Invalid {
     /// Where.
     pub path: Vec<Key>,
@@ -538,8 +750,28 @@ pub struct Invalid {
     pub problem: String,
 }
 
+impl fmt::Display for Invalid {
+    /// `key.path: problem`, e.g. `sequence[1].duration: 0 s: ...`.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {}", key_path(&self.path), self.problem)
+    }
+}
+
+impl std::error::Error for Invalid {}
+
+impl Invalid {
+    /// A bad value at `path` and what is wrong with it.
+    pub fn new(path: Vec<Key>, problem: impl Into<String>) -> Self {
+        Invalid {
+            path,
+            problem: problem.into(),
+        }
+    }
+}
+
 /// An error reading a scenario.
 #[derive(Debug)]
+#[non_exhaustive]
 pub enum ScenarioError {
     /// The file cannot be read.
     Io {
@@ -593,7 +825,15 @@ impl fmt::Display for ScenarioError {
     }
 }
 
-impl std::error::Error for ScenarioError {}
+impl std::error::Error for ScenarioError {
+    /// The I/O error of `Io`; the others wrap none.
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            ScenarioError::Io { source, .. } => Some(source),
+            ScenarioError::Parse { .. } | ScenarioError::Invalid { .. } => None,
+        }
+    }
+}
 
 fn line_of(text: &str, offset: usize) -> usize {
     text[..offset.min(text.len())].matches('\n').count() + 1
@@ -1144,6 +1384,7 @@ pub const BEHIND_TURN_DEG: f64 = 135.0;
 /// the plan is unlikely to be what was meant.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
+#[non_exhaustive]
 pub enum Warning {
     /// The start heading is outside [-2π, 2π] rad: likely degrees.
     Heading {

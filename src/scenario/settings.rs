@@ -21,6 +21,7 @@ pub enum KernelWidth {
 /// `docs/scenario.md` (`[optimiser]`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
+#[non_exhaustive]
 pub struct OptimiseSettings {
     /// Weight of the squared target deviations, 1/m^2.
     pub target: f64,
@@ -130,6 +131,7 @@ impl<'de> Deserialize<'de> for TimeLimit {
 /// How the optimiser solves each convex program (`[optimiser] solver`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
+#[non_exhaustive]
 pub enum Solver {
     /// The objective's unconstrained minimiser, then an active-set solve, each accepted only
     /// when the KKT conditions hold; clarabel for the rest and for every infeasibility verdict.

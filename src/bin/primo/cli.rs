@@ -5,6 +5,7 @@
 //! plan that misses a limit or a target or collides, 2 wrong input, 3 no plan found, 4 an output
 //! that could not be written.
 
+use clap::{Args, Parser, Subcommand};
 use primo::eval::representation as eval;
 use primo::learn::demo::{self, Preparation, Smoothing};
 use primo::learn::ngsim;
@@ -13,12 +14,11 @@ use primo::model::dynamics::Integrator;
 use primo::model::library::{Library, PrimitiveType};
 use primo::model::primitive::Model;
 use primo::model::regen::{self, Request};
+use primo::plan::join::{JoinError, KernelWidth};
 use primo::plan::optimise::OptimiseError;
 use primo::plan::{self, JoinMode, Plan, PlanError};
 use primo::scenario::{Protocol, Scenario};
-use primo::plan::join::{JoinError, KernelWidth};
 use primo::Error;
-use clap::{Args, Parser, Subcommand};
 use serde_json::json;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -1562,7 +1562,10 @@ fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
         outputs.push((o.clone(), samples_text(&p, o)?.into_bytes()));
     }
     if let Some(svg) = &a.svg {
-        outputs.push((svg.clone(), primo::output::svg::picture(&sc, &p).into_bytes()));
+        outputs.push((
+            svg.clone(),
+            primo::output::svg::picture(&sc, &p).into_bytes(),
+        ));
     }
     if let Some(path) = &a.commonroad_solution {
         let xml = primo::import::commonroad::solution(&sc, &p, run_time)?;
@@ -1764,12 +1767,7 @@ fn scenario_table2(
         _ => PathBuf::from("."),
     };
     sc.library = relative(&library, &dir);
-    sc.limits = accel.map(|a| primo::scenario::Limits {
-        accel: a,
-        lon: None,
-        lat: None,
-        jerk: None,
-    });
+    sc.limits = accel.map(primo::scenario::Limits::accel);
     let text = format!(
         "# The paper's Table 2 protocol (SPEC.md §3) for {}, written by\n# `primo scenario table2 --types {} --out {}{}`: mean durations, the first\n# type's mean speed, targets at the ends of the simple chain of mean goals and mean s.\n{}",
         ids.join(" then "),
@@ -1854,12 +1852,7 @@ fn eval_joining(
             lib
         };
         if let Some(a) = accel {
-            let mut l = sc.limits.unwrap_or(primo::scenario::Limits {
-                accel: a,
-                lon: None,
-                lat: None,
-                jerk: None,
-            });
+            let mut l = sc.limits.unwrap_or(primo::scenario::Limits::accel(a));
             l.accel = a;
             sc.limits = Some(l);
         }
@@ -1955,10 +1948,7 @@ fn check_cmd(cli: &Cli, a: &CheckArgs) -> Result<(), Failure> {
     let sc = a.scenario.as_ref().map(|p| Scenario::load(p)).transpose()?;
     let v0 = match (a.v0, &sc) {
         (Some(v), _) => v,
-        (None, Some(s)) => [
-            s.start.speed * s.start.heading.cos(),
-            s.start.speed * s.start.heading.sin(),
-        ],
+        (None, Some(s)) => s.start.velocity(),
         (None, None) => {
             return Err(fail(
                 "the checker needs the start velocity: give --scenario FILE or --v0 VX,VY",
@@ -1969,12 +1959,10 @@ fn check_cmd(cli: &Cli, a: &CheckArgs) -> Result<(), Failure> {
     let accel = a.accel.or(base.map(|l| l.accel)).ok_or_else(|| {
         fail("no acceleration limit: give --accel A or a --scenario with [limits]")
     })?;
-    let limits = primo::scenario::Limits {
-        accel,
-        lon: a.lon.or(base.and_then(|l| l.lon)),
-        lat: a.lat.or(base.and_then(|l| l.lat)),
-        jerk: a.jerk.or(base.and_then(|l| l.jerk)),
-    };
+    let mut limits = primo::scenario::Limits::accel(accel);
+    limits.lon = a.lon.or(base.and_then(|l| l.lon));
+    limits.lat = a.lat.or(base.and_then(|l| l.lat));
+    limits.jerk = a.jerk.or(base.and_then(|l| l.jerk));
     for (name, v) in [
         ("--accel", Some(limits.accel)),
         ("--lon", limits.lon),
@@ -2010,13 +1998,8 @@ fn check_cmd(cli: &Cli, a: &CheckArgs) -> Result<(), Failure> {
     // With a scenario that has obstacles: the collision check of the plan's poses too.
     let mut contact = None;
     if let Some(s) = sc.as_ref().filter(|s| !s.obstacles.is_empty()) {
-        let world = primo::plan::collision::World::new(s).map_err(|inv| {
-            fail(format!(
-                "scenario: {}: {}",
-                primo::scenario::key_path(&inv.path),
-                inv.problem
-            ))
-        })?;
+        let world = primo::plan::collision::World::new(s)
+            .map_err(|inv| fail(format!("scenario: {inv}")))?;
         let poses = primo::output::samples::read_poses(&a.plan).map_err(fail)?;
         contact = world.first_contact(&poses);
     }
@@ -2117,7 +2100,9 @@ fn limit_peaks(
     let mut worst = [(0.0f64, 0.0f64); 4];
     for c in 0..acc.t.len() {
         let jerk = match acc.a.get(c + 1) {
-            Some(next) => primo::plan::check::norm(next[0] - acc.a[c][0], next[1] - acc.a[c][1]) / h,
+            Some(next) => {
+                primo::plan::check::norm(next[0] - acc.a[c][0], next[1] - acc.a[c][1]) / h
+            }
             None => 0.0,
         };
         let vals = [
