@@ -89,7 +89,7 @@ fn benches(c: &mut Criterion) {
         let mut req = selection(14.0);
         traffic(&mut req, n_obs);
         let sel = planner.select(&req).unwrap();
-        let ok = sel.ranking.iter().filter(|r| r.cost.is_some()).count();
+        let ok = sel.ranking.iter().filter(|r| r.cost().is_some()).count();
         eprintln!(
             "select, {n_obs} obstacles: {} candidates, {ok} compliant and collision-free, threads {}",
             sel.ranking.len(),

@@ -84,16 +84,16 @@ fn main() {
     let mut acc = 0.0;
     if mode.starts_with("select") {
         let sel = planner.select(&sreq).unwrap();
-        let ok = sel.ranking.iter().filter(|r| r.cost.is_some()).count();
-        eprintln!("ok {ok}, best {:?}", sel.ranking[0].cost);
+        let ok = sel.ranking.iter().filter(|r| r.cost().is_some()).count();
+        eprintln!("ok {ok}, best {:?}", sel.ranking[0].cost());
         if std::env::var("SHOW").is_ok() {
             for r in &sel.ranking {
-                let rep = r.plan.as_ref().and_then(|p| p.optimiser.clone());
+                let rep = r.plan().and_then(|p| p.optimiser.clone());
                 eprintln!(
                     "{} {:?} {:?} {:?}",
                     r.index,
-                    r.cost,
-                    r.rejected,
+                    r.cost(),
+                    r.rejected(),
                     rep.map(|o| (
                         o.outer_iterations,
                         o.solves,

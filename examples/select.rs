@@ -4,7 +4,7 @@
 //! Run with `cargo run --release --example select`.
 
 use primo::model::library::Library;
-use primo::plan::planner::Planner;
+use primo::plan::planner::{Outcome, Planner};
 use primo::scenario::Scenario;
 use std::path::Path;
 
@@ -28,10 +28,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     .iter()
                     .map(|c| format!("{} {:.1} s", c.primitive, c.duration))
                     .collect();
-                match (r.cost, &r.rejected) {
-                    (Some(c), _) => println!("  cost {c:.4}: {}", seq.join(" + ")),
-                    (None, Some(why)) => println!("  rejected: {} ({why})", seq.join(" + ")),
-                    (None, None) => {}
+                match &r.outcome {
+                    Outcome::Accepted { cost, .. } => {
+                        println!("  cost {cost:.4}: {}", seq.join(" + "))
+                    }
+                    Outcome::Rejected { why, .. } | Outcome::Failed { why } => {
+                        println!("  rejected: {} ({why})", seq.join(" + "))
+                    }
+                    _ => {}
                 }
             }
             if let Some(p) = sel.best_plan() {

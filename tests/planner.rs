@@ -226,17 +226,17 @@ fn selection_ranks_compliant_candidates_and_says_why_others_fail() {
     let sel = planner.select(&sc).unwrap();
     assert_eq!(sel.ranking.len(), 8);
     assert_eq!(sel.best, Some(0));
-    let costs: Vec<f64> = sel.ranking.iter().filter_map(|r| r.cost).collect();
+    let costs: Vec<f64> = sel.ranking.iter().filter_map(|r| r.cost()).collect();
     assert!(costs.len() >= 2, "{:?}", sel.ranking);
     // The ranked ones (after the refined winner) in order of cost; each one's cost is the
     // documented function of its plan's checker figures, and each passes the checks.
     assert!(costs[1..].windows(2).all(|w| w[0] <= w[1]));
-    for r in sel.ranking.iter().filter(|r| r.cost.is_some()) {
-        let p = r.plan.as_ref().unwrap();
+    for r in sel.ranking.iter().filter(|r| r.cost().is_some()) {
+        let p = r.plan().unwrap();
         let d: f64 = p.metrics.delta_d.iter().map(|d| d * d).sum();
         let expect = d + (p.metrics.a_max / 2.5).powi(2);
-        assert!((r.cost.unwrap() - expect).abs() < 1e-12);
-        assert_eq!(planner::cost(p, 2.5), r.cost.unwrap());
+        assert!((r.cost().unwrap() - expect).abs() < 1e-12);
+        assert_eq!(planner::cost(p, 2.5), r.cost().unwrap());
         let one = r.request(&sc);
         assert!(one.select.is_none());
         assert_eq!(one.sequence.len(), r.sequence.len());
@@ -246,16 +246,11 @@ fn selection_ranks_compliant_candidates_and_says_why_others_fail() {
     // The right lane change and the plain lane keeping cannot reach a left offset: rejected
     // before planning, with the reason.
     let right = sel.ranking.iter().find(|r| r.index == 6).unwrap();
-    assert!(right
-        .rejected
-        .as_deref()
-        .unwrap()
-        .contains("moves to the right"));
-    assert!(right.plan.is_none());
+    assert!(right.rejected().unwrap().contains("moves to the right"));
+    assert!(right.plan().is_none());
     let keep = sel.ranking.iter().find(|r| r.index == 7).unwrap();
     assert!(keep
-        .rejected
-        .as_deref()
+        .rejected()
         .unwrap()
         .contains("no primitive moves sideways"));
     // The targets follow the documented rule: the last at the distance along the heading,
@@ -276,8 +271,8 @@ fn selection_ranks_compliant_candidates_and_says_why_others_fail() {
     assert_eq!(seq.ranking.len(), sel.ranking.len());
     for (a, b) in sel.ranking.iter().zip(&seq.ranking) {
         assert_eq!(a.index, b.index);
-        assert_eq!(a.cost.map(f64::to_bits), b.cost.map(f64::to_bits));
-        assert_eq!(a.rejected, b.rejected);
+        assert_eq!(a.cost().map(f64::to_bits), b.cost().map(f64::to_bits));
+        assert_eq!(a.rejected(), b.rejected());
     }
 }
 
@@ -347,17 +342,13 @@ fn the_shipped_selection_scenario() {
     assert_eq!(sel.ranking.len(), 17);
     let best = &sel.ranking[sel.best.unwrap()];
     let one = best.request(&sc);
-    let (ok, free) = independent(&one, best.plan.as_ref().unwrap());
+    let (ok, free) = independent(&one, best.plan().unwrap());
     assert!(ok && free);
     assert!(best
         .sequence
         .iter()
         .any(|c| c.primitive == "lane_change_left"));
-    let rejected: Vec<&str> = sel
-        .ranking
-        .iter()
-        .filter_map(|r| r.rejected.as_deref())
-        .collect();
+    let rejected: Vec<&str> = sel.ranking.iter().filter_map(|r| r.rejected()).collect();
     assert!(rejected
         .iter()
         .any(|w| w.contains("lane_change_right moves to the right")));

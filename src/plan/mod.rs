@@ -541,23 +541,38 @@ fn with_theta<'a>(entries: &[Entry<'a>], theta: &[f64]) -> Option<Vec<Entry<'a>>
     (o == theta.len()).then_some(out)
 }
 
+/// How [`plan_with`] plans a request; the default is a cold start optimised to convergence,
+/// the proposed joining not returned, the world built from the request.
+#[derive(Clone, Copy, Default)]
+pub(crate) struct PlanWith<'a> {
+    /// The iterate, angles and constraints of an earlier plan of the same sequence start the
+    /// optimiser instead of the proposed joining.
+    pub warm: Option<&'a Memory>,
+    /// The proposed joining is returned as a plan too (cold starts only).
+    pub with_proposed: bool,
+    /// The optimiser returns its first compliant, collision-free output
+    /// ([`crate::plan::optimise::Warm::first_compliant`]) instead of optimising on.
+    pub first_compliant: bool,
+    /// The collision world the caller built from the request's obstacles and vehicle
+    /// ([`crate::plan::collision::World::new`]), so that requests sharing them build it once.
+    pub world: Option<&'a std::sync::Arc<crate::plan::collision::World>>,
+}
+
 /// Plans `sc` with bases from `bases`: the optimiser under the scenario's limits (else the
-/// proposed joining alone). With `from`, the iterate, angles and constraints of an earlier
-/// plan of the same sequence start the optimiser instead of the proposed joining. With
-/// `unoptimised`, the proposed joining is returned as a plan too (cold starts only). With
-/// `quick`, the optimiser returns its first compliant, collision-free output
-/// ([`crate::plan::optimise::Warm::first_compliant`]).
-/// With `world`, the collision world the caller built from `sc`'s obstacles and vehicle
-/// ([`crate::plan::collision::World::new`]), so that requests sharing them build it once.
+/// proposed joining alone), as `how` says ([`PlanWith`]); the second plan is the proposed
+/// joining when `how.with_proposed` asks for it.
 pub(crate) fn plan_with(
     sc: &Scenario,
     lib: &Library,
     bases: &BasisSource,
-    from: Option<&Memory>,
-    unoptimised: bool,
-    quick: bool,
-    world: Option<&std::sync::Arc<crate::plan::collision::World>>,
+    how: PlanWith,
 ) -> Result<(Plan, Option<Plan>), PlanError> {
+    let PlanWith {
+        warm: from,
+        with_proposed: unoptimised,
+        first_compliant: quick,
+        world,
+    } = how;
     let r = resolve_in(sc, lib, world)?;
     let js = join_settings(sc);
     let basis = bases(&r.entries, sc.dt, &js).map_err(PlanError::Join)?;
@@ -735,7 +750,7 @@ fn verified(e: PlanError, sc: &Scenario, lib: &Library) -> PlanError {
         }
         // As the request itself is planned (not `quick`: the first compliant output of the
         // outer loop is not always where it ends).
-        match plan_with(&trial, lib, &fresh, None, false, false, None) {
+        match plan_with(&trial, lib, &fresh, PlanWith::default()) {
             Ok((p, _)) if p.compliance.as_ref().is_some_and(|c| c.compliant) => Ok(()),
             Err(PlanError::Optimise(Infeasible {
                 limit: l2,
@@ -809,8 +824,11 @@ pub fn plan_optimised(sc: &Scenario, lib: &Library) -> Result<(Plan, Plan), Plan
     let fresh = |e: &[Entry], h: f64, js: &JoinSettings| {
         join::Basis::new(e, h, js, &Integrator::default()).map(std::sync::Arc::new)
     };
-    let (mut plan, unopt) =
-        plan_with(sc, lib, &fresh, None, true, false, None).map_err(|e| verified(e, sc, lib))?;
+    let how = PlanWith {
+        with_proposed: true,
+        ..PlanWith::default()
+    };
+    let (mut plan, unopt) = plan_with(sc, lib, &fresh, how).map_err(|e| verified(e, sc, lib))?;
     plan.memory = None;
     let unopt = unopt.ok_or(PlanError::NoLimits)?;
     Ok((plan, unopt))

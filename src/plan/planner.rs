@@ -48,7 +48,7 @@
 use crate::model::dynamics::Integrator;
 use crate::model::library::Library;
 use crate::plan::join::{self, Basis, Entry, JoinError, JoinSettings, KernelWidth};
-use crate::plan::{self, Plan, PlanError};
+use crate::plan::{self, Plan, PlanError, PlanWith};
 use crate::scenario::{Key, Scenario, SequenceEntry, StartState};
 #[cfg(feature = "parallel")]
 use rayon::prelude::*;
@@ -164,7 +164,7 @@ impl Planner {
     /// [`Planner::replan`] reuses.
     pub fn plan(&self, request: &Scenario) -> Result<Plan, PlanError> {
         let bases = |e: &[Entry], h: f64, js: &JoinSettings| self.basis(e, h, js);
-        Ok(plan::plan_with(request, &self.lib, &bases, None, false, false, None)?.0)
+        Ok(plan::plan_with(request, &self.lib, &bases, PlanWith::default())?.0)
     }
 
     /// Re-plans `previous`'s request from `start` (the vehicle moved on; sequence, targets,
@@ -188,10 +188,15 @@ impl Planner {
     pub fn replan_request(&self, previous: &Plan, request: &Scenario) -> Result<Plan, PlanError> {
         let memory = memory_of(previous)?;
         let bases = |e: &[Entry], h: f64, js: &JoinSettings| self.basis(e, h, js);
-        match plan::plan_with(request, &self.lib, &bases, Some(memory), false, true, None) {
+        let warm = PlanWith {
+            warm: Some(memory),
+            first_compliant: true,
+            ..PlanWith::default()
+        };
+        match plan::plan_with(request, &self.lib, &bases, warm) {
             Ok((p, _)) => Ok(p),
             Err(PlanError::Optimise(_)) => {
-                Ok(plan::plan_with(request, &self.lib, &bases, None, false, false, None)?.0)
+                Ok(plan::plan_with(request, &self.lib, &bases, PlanWith::default())?.0)
             }
             Err(e) => Err(e),
         }
@@ -219,25 +224,27 @@ impl Planner {
         let world = std::sync::Arc::new(
             crate::plan::collision::World::new(request).map_err(PlanError::Scenario)?,
         );
+        let screen = PlanWith {
+            first_compliant: true,
+            world: Some(&world),
+            ..PlanWith::default()
+        };
         let run = |(index, (seq, req)): (usize, (Vec<SequenceEntry>, Result<Scenario, String>))| {
-            let (plan, rejected) = match req {
-                Err(why) => (None, Some(why)),
-                Ok(r) => {
-                    match plan::plan_with(&r, &self.lib, &bases, None, false, true, Some(&world)) {
-                        Err(e) => (None, Some(e.to_string())),
-                        Ok((p, _)) => {
-                            let why = verdict(&p);
-                            (Some(p), why)
-                        }
-                    }
-                }
+            let outcome = match req {
+                Err(why) => Outcome::Failed { why },
+                Ok(r) => match plan::plan_with(&r, &self.lib, &bases, screen) {
+                    Err(e) => Outcome::Failed { why: e.to_string() },
+                    Ok((p, _)) => match verdict(&p) {
+                        Some(why) => Outcome::Rejected { why, plan: p },
+                        None => Outcome::Accepted {
+                            cost: cost(&p, limit),
+                            plan: p,
+                        },
+                    },
+                },
             };
             Ranked {
                 index,
-                cost: match (&plan, &rejected) {
-                    (Some(p), None) => Some(cost(p, limit)),
-                    _ => None,
-                },
                 sequence: seq
                     .iter()
                     .map(|e| Choice {
@@ -246,8 +253,7 @@ impl Planner {
                         target: e.target,
                     })
                     .collect(),
-                rejected,
-                plan,
+                outcome,
             }
         };
         // In parallel with the `parallel` feature (rayon keeps the order); one after the other
@@ -261,29 +267,28 @@ impl Planner {
         #[cfg(not(feature = "parallel"))]
         let mut ranking: Vec<Ranked> = reqs.into_iter().enumerate().map(run).collect();
         // Compliant ones by cost (ties by index), then the rejected ones in candidate order.
-        ranking.sort_by(|a, b| match (a.cost, b.cost) {
+        ranking.sort_by(|a, b| match (a.cost(), b.cost()) {
             (Some(x), Some(y)) => x.total_cmp(&y).then(a.index.cmp(&b.index)),
             (Some(_), None) => std::cmp::Ordering::Less,
             (None, Some(_)) => std::cmp::Ordering::Greater,
             (None, None) => a.index.cmp(&b.index),
         });
-        let best = ranking.first().filter(|r| r.cost.is_some()).map(|_| 0);
+        let best = ranking.first().filter(|r| r.cost().is_some()).map(|_| 0);
         // The winner is optimised on to convergence from its screening plan; it keeps its
         // place (the ranking is of the screening plans).
-        if let Some(w) = ranking.first_mut().filter(|r| r.cost.is_some()) {
-            if let Some(m) = w.plan.as_ref().and_then(|p| p.memory.clone()) {
-                if let Ok((p, _)) = plan::plan_with(
-                    &m.request,
-                    &self.lib,
-                    &bases,
-                    Some(&m),
-                    false,
-                    false,
-                    Some(&world),
-                ) {
+        if let Some(w) = ranking.first_mut().filter(|r| r.cost().is_some()) {
+            if let Some(m) = w.plan().and_then(|p| p.memory.clone()) {
+                let refine = PlanWith {
+                    warm: Some(&m),
+                    world: Some(&world),
+                    ..PlanWith::default()
+                };
+                if let Ok((p, _)) = plan::plan_with(&m.request, &self.lib, &bases, refine) {
                     if verdict(&p).is_none() {
-                        w.cost = Some(cost(&p, limit));
-                        w.plan = Some(p);
+                        w.outcome = Outcome::Accepted {
+                            cost: cost(&p, limit),
+                            plan: p,
+                        };
                     }
                 }
             }
@@ -345,20 +350,62 @@ pub struct Choice {
 }
 
 /// One planned candidate.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
 pub struct Ranked {
     /// Its place among the candidates (0-based, in the order of the `[select]` table, the
     /// last entry's durations varying fastest).
     pub index: usize,
     /// Its sequence.
     pub sequence: Vec<Choice>,
-    /// Its [`cost`] (compliant, collision-free candidates only).
-    pub cost: Option<f64>,
-    /// Why it was rejected.
-    pub rejected: Option<String>,
-    /// Its plan (when planning succeeded).
-    #[serde(skip)]
-    pub plan: Option<Plan>,
+    /// What became of it.
+    pub outcome: Outcome,
+}
+
+/// What became of a candidate of a selection.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum Outcome {
+    /// Planned, compliant and collision-free: ranked by its [`cost`].
+    Accepted {
+        /// Its [`cost`].
+        cost: f64,
+        /// Its plan.
+        plan: Plan,
+    },
+    /// Planned, but the plan exceeds a limit or touches an obstacle.
+    Rejected {
+        /// Which limit or obstacle, where and by how much.
+        why: String,
+        /// The plan.
+        plan: Plan,
+    },
+    /// Not planned: its request is unusable or the planner failed on it.
+    Failed {
+        /// The error.
+        why: String,
+    },
+}
+
+/// In JSON a candidate is `{index, sequence, cost, rejected}` (`cost` of an accepted one,
+/// `rejected` the reason of the others, the missing one `null`); the plan is not written.
+impl Serialize for Ranked {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        #[derive(Serialize)]
+        struct Row<'a> {
+            index: usize,
+            sequence: &'a [Choice],
+            cost: Option<f64>,
+            rejected: Option<&'a str>,
+        }
+        Row {
+            index: self.index,
+            sequence: &self.sequence,
+            cost: self.cost(),
+            rejected: self.rejected(),
+        }
+        .serialize(s)
+    }
 }
 
 /// The result of a selection.
@@ -373,6 +420,30 @@ pub struct Selection {
 }
 
 impl Ranked {
+    /// Its [`cost`] when it is accepted.
+    pub fn cost(&self) -> Option<f64> {
+        match &self.outcome {
+            Outcome::Accepted { cost, .. } => Some(*cost),
+            Outcome::Rejected { .. } | Outcome::Failed { .. } => None,
+        }
+    }
+
+    /// Why it was rejected or failed (`None` when accepted).
+    pub fn rejected(&self) -> Option<&str> {
+        match &self.outcome {
+            Outcome::Accepted { .. } => None,
+            Outcome::Rejected { why, .. } | Outcome::Failed { why } => Some(why),
+        }
+    }
+
+    /// Its plan, when planning it succeeded (accepted or rejected).
+    pub fn plan(&self) -> Option<&Plan> {
+        match &self.outcome {
+            Outcome::Accepted { plan, .. } | Outcome::Rejected { plan, .. } => Some(plan),
+            Outcome::Failed { .. } => None,
+        }
+    }
+
     /// The request of this candidate: `base` (the `sequence = "auto"` request) with its
     /// sequence and no `[select]` table.
     pub fn request(&self, base: &Scenario) -> Scenario {
@@ -390,7 +461,7 @@ impl Ranked {
 impl Selection {
     /// The best candidate's plan.
     pub fn best_plan(&self) -> Option<&Plan> {
-        self.best.and_then(|i| self.ranking[i].plan.as_ref())
+        self.best.and_then(|i| self.ranking[i].plan())
     }
 }
 

@@ -1638,10 +1638,9 @@ fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(),
     let sel = planner.select(&sc)?;
     let run_time = started.elapsed().as_secs_f64();
     let best = sel.best.map(|i| &sel.ranking[i]);
-    let outcome =
-        best.map(|w| plan_status(w.plan.as_ref().expect("a ranked candidate has its plan")));
+    let outcome = best.map(|w| plan_status(w.plan().expect("a ranked candidate has its plan")));
     if let Some(w) = best {
-        let p = w.plan.as_ref().expect("a ranked candidate has its plan");
+        let p = w.plan().expect("a ranked candidate has its plan");
         let mut outputs = vec![];
         if let Some(o) = &a.out {
             outputs.push((o.clone(), samples_text(p, o)?.into_bytes()));
@@ -1670,7 +1669,7 @@ fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(),
             "ranking": sel.ranking,
         });
         if let Some(w) = best {
-            v["best"] = plan_json(w.plan.as_ref().expect("ranked"));
+            v["best"] = plan_json(w.plan().expect("ranked"));
         }
         match &outcome {
             Some(o) => v["outcome"] = o.json(),
@@ -1704,17 +1703,17 @@ fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(),
                 .iter()
                 .map(|c| format!("{} {} s", c.primitive, c.duration))
                 .collect();
-            match (&r.cost, &r.rejected) {
-                (Some(c), _) => println!("{:>4}  {:<10.4}  {}", i + 1, c, seq.join(", ")),
-                (None, why) => println!(
+            match r.cost() {
+                Some(c) => println!("{:>4}  {:<10.4}  {}", i + 1, c, seq.join(", ")),
+                None => println!(
                     "   -  rejected    {}: {}",
                     seq.join(", "),
-                    why.as_deref().unwrap_or("")
+                    r.rejected().unwrap_or("")
                 ),
             }
         }
         if let Some(w) = best {
-            let p = w.plan.as_ref().expect("ranked");
+            let p = w.plan().expect("ranked");
             print_plan_summary(p, &w.request(&sc), "best");
         }
         eprintln!(
