@@ -32,11 +32,34 @@
 //! regenerates a primitive. [`learn`] is SPEC §2: [`learn::demo`] reads and prepares
 //! demonstrations, [`learn`] learns a [`PrimitiveType`] from them and [`learn::ngsim`] turns the
 //! NGSIM segments into demonstration files. [`eval`] measures the representation. A
-//! [`scenario::Scenario`] is planned by [`plan`] ([`sequence`] joins, [`optimise`] keeps the
-//! limits, [`collision`] the obstacles, [`check`] judges); a motion planner embeds
-//! [`planner::Planner`]: plan, re-plan and select among candidate sequences. [`import`] makes
-//! scenarios of recorded traffic (NGSIM replays, CommonRoad files) and [`replay`] judges plans
-//! against the recorded human.
+//! [`Scenario`] is planned by [`plan`] ([`plan::join`] joins, [`plan::optimise`] keeps the
+//! limits, [`plan::collision`] the obstacles, [`plan::check`] judges); a motion planner embeds
+//! [`Planner`]: plan, re-plan and select among candidate sequences. [`import`] makes
+//! scenarios of recorded traffic (NGSIM replays, CommonRoad files) and [`eval::replay`] judges
+//! plans against the recorded human.
+//!
+//! ## Embedding
+//!
+//! The crate root holds what an embedder reaches for: [`Library`], [`PrimitiveType`],
+//! [`Scenario`], [`Planner`], [`Plan`] and [`Error`]. Requests are built with constructors,
+//! not struct literals (the request types are `#[non_exhaustive]`, so new settings can be
+//! added without breaking callers):
+//!
+//! ```
+//! use primo::scenario::{Limits, Obstacle, SequenceEntry, StartState};
+//! use primo::{Library, Planner, Scenario};
+//! # let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("library");
+//! let planner = Planner::new(Library::load(&dir)?);
+//! let mut request = Scenario::new(
+//!     StartState::new([0.0, 0.0], 0.0, 14.0),
+//!     vec![SequenceEntry::new("lane_change_left", 4.0, [58.0, 3.5])],
+//! );
+//! request.limits = Some(Limits::accel(2.0).with_lat(2.5));
+//! request.obstacles.push(Obstacle::circle("cone", [30.0, -4.0], 0.5));
+//! let plan = planner.plan(&request)?;
+//! assert!(plan.compliance.as_ref().is_some_and(|c| c.compliant));
+//! # Ok::<(), primo::Error>(())
+//! ```
 //!
 //! ```
 //! use primo::model::{dynamics::Integrator, regen::{self, Request}};
@@ -63,8 +86,6 @@ pub use model::library::{Library, PrimitiveType};
 pub use plan::planner::Planner;
 pub use plan::Plan;
 pub use scenario::Scenario;
-// `Error` (below) is the crate's error; stage B of issue 13 moves `Scenario`, `Planner` and
-// `Plan` into `scenario/` and `plan/` and re-exports them here from there.
 
 use std::fmt;
 
