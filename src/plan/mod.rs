@@ -156,6 +156,7 @@ pub struct Rounded {
 
 /// A planned trajectory and its figures.
 #[derive(Clone, Debug, PartialEq, Serialize)]
+#[non_exhaustive]
 pub struct Plan {
     /// How it was joined.
     pub join: JoinMode,

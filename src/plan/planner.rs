@@ -410,6 +410,7 @@ impl Serialize for Ranked {
 
 /// The result of a selection.
 #[derive(Clone, Debug, PartialEq, Serialize)]
+#[non_exhaustive]
 pub struct Selection {
     /// The goal's lateral offset, m.
     pub offset: f64,
