@@ -191,7 +191,10 @@ fn both_solvers_solve_the_same_programs() {
                 "{file} {solver:?}"
             );
             let world = World::new(&sc).unwrap();
-            assert!(world.first_contact(&p.poses()).is_none(), "{file}");
+            assert!(
+                world.first_contact(&p.poses()).is_none(),
+                "{file}"
+            );
             let report = p.optimiser.as_ref().unwrap();
             if solver == Solver::Clarabel {
                 assert_eq!(report.direct_solves, 0, "{file}: clarabel only");

@@ -21,12 +21,12 @@
 //! where the exact minimiser reaches it (`a_max = margin * accel`). Nothing is trusted from
 //! either: a plan is returned only when the independent checker passes its output.
 
+use crate::plan::check::norm;
 use crate::model::dynamics::Integrator;
 use crate::model::library::PrimitiveType;
-use crate::plan::check::norm;
-use crate::plan::join::{self, Affine, Basis, Entry, JoinSettings, Joined, Start};
 pub use crate::scenario::settings::{OptimiseSettings, Solver, TimeLimit};
 use crate::scenario::Limits;
+use crate::plan::join::{self, Affine, Basis, Entry, JoinSettings, Joined, Start};
 use clarabel::algebra::{CscMatrix, TriangularMatrixChecks};
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
