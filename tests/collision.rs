@@ -148,6 +148,7 @@ fn collides(o: &Obstacle, t: f64, car: &[P], c: P) -> bool {
                 };
             touches || wrong
         }
+        other => panic!("the reference check has no rule for the shape of {other:?}"),
     }
 }
 

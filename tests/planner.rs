@@ -16,21 +16,11 @@ fn lib() -> Library {
 }
 
 fn start(x: f64, speed: f64) -> StartState {
-    StartState {
-        x,
-        y: 0.0,
-        heading: 0.0,
-        speed,
-    }
+    StartState::new([x, 0.0], 0.0, speed)
 }
 
 fn limits(accel: f64) -> Option<Limits> {
-    Some(Limits {
-        accel,
-        lon: None,
-        lat: Some(2.5),
-        jerk: None,
-    })
+    Some(Limits::accel(accel).with_lat(2.5))
 }
 
 /// A lane change among a truck ahead in the ego lane and cars in the lanes beside.
@@ -38,39 +28,23 @@ fn request() -> Scenario {
     let mut sc = Scenario::new(
         start(0.0, 14.0),
         vec![
-            SequenceEntry {
-                primitive: "lane_change_left".into(),
-                duration: 4.5,
-                target: [63.0, 3.5],
-                s: None,
-            },
-            SequenceEntry {
-                primitive: "lane_keep_high".into(),
-                duration: 3.0,
-                target: [105.0, 3.5],
-                s: None,
-            },
+            SequenceEntry::new("lane_change_left", 4.5, [63.0, 3.5]),
+            SequenceEntry::new("lane_keep_high", 3.0, [105.0, 3.5]),
         ],
     );
     sc.limits = limits(2.5);
-    sc.obstacles.push(Obstacle::Box {
-        id: "truck".into(),
-        center: [0.0, 0.0],
-        size: [12.0, 2.5],
-        heading: 0.0,
-        trajectory: vec![[0.0, 30.0, 0.0, 0.0], [10.0, 110.0, 0.0, 0.0]],
-        hold: true,
-    });
+    sc.obstacles.push(
+        Obstacle::oriented_box("truck", [0.0, 0.0], [12.0, 2.5], 0.0)
+            .with_trajectory(vec![[0.0, 30.0, 0.0, 0.0], [10.0, 110.0, 0.0, 0.0]])
+            .with_hold(true),
+    );
     for k in 0..6 {
         let x0 = -40.0 + 20.0 * k as f64;
-        sc.obstacles.push(Obstacle::Box {
-            id: format!("car{k}"),
-            center: [0.0, 0.0],
-            size: [4.5, 1.8],
-            heading: 0.0,
-            trajectory: vec![[0.0, x0, 7.0, 0.0], [10.0, x0 + 130.0, 7.0, 0.0]],
-            hold: true,
-        });
+        sc.obstacles.push(
+            Obstacle::oriented_box(format!("car{k}"), [0.0, 0.0], [4.5, 1.8], 0.0)
+                .with_trajectory(vec![[0.0, x0, 7.0, 0.0], [10.0, x0 + 130.0, 7.0, 0.0]])
+                .with_hold(true),
+        );
     }
     sc
 }
@@ -162,12 +136,7 @@ fn replans_pass_the_independent_checks_and_repeat_bit_for_bit() {
     // Ten cycles at 10 Hz, each from the previous plan's next sample.
     for cycle in 0..10 {
         let s = p.samples[1];
-        let moved = StartState {
-            x: s.x,
-            y: s.y,
-            heading: s.heading,
-            speed: s.speed,
-        };
+        let moved = StartState::new([s.x, s.y], s.heading, s.speed);
         let q = planner.replan(&p, moved).unwrap();
         let again = planner.replan(&p, moved).unwrap();
         assert_eq!(
@@ -207,18 +176,9 @@ fn bad_requests_are_typed_errors() {
     }
     let p = planner.plan(&request()).unwrap();
     for bad in [
-        StartState {
-            speed: f64::INFINITY,
-            ..start(0.0, 14.0)
-        },
-        StartState {
-            speed: -1.0,
-            ..start(0.0, 14.0)
-        },
-        StartState {
-            heading: f64::NAN,
-            ..start(0.0, 14.0)
-        },
+        StartState::new([0.0, 0.0], 0.0, f64::INFINITY),
+        StartState::new([0.0, 0.0], 0.0, -1.0),
+        StartState::new([0.0, 0.0], f64::NAN, 14.0),
     ] {
         let e = planner.replan(&p, bad).unwrap_err();
         assert!(e.to_string().contains("start."), "{e}");
@@ -236,24 +196,26 @@ fn bad_requests_are_typed_errors() {
 fn selection() -> Scenario {
     let mut sc = request();
     sc.sequence.clear();
-    sc.select = Some(Select {
-        offset: 3.5,
-        distance: Some(105.0),
-        candidates: vec![
-            Candidate {
-                primitives: vec!["lane_change_left".into(), "lane_keep_high".into()],
-                durations: vec![vec![3.0, 4.5, 6.0], vec![3.0, 4.0]],
-            },
-            Candidate {
-                primitives: vec!["lane_change_right".into(), "lane_keep_high".into()],
-                durations: vec![vec![4.0], vec![3.0]],
-            },
-            Candidate {
-                primitives: vec!["lane_keep_high".into(), "lane_keep_high".into()],
-                durations: vec![vec![4.0], vec![3.0]],
-            },
-        ],
-    });
+    sc.select = Some(
+        Select::new(
+            3.5,
+            vec![
+                Candidate::new(
+                    vec!["lane_change_left".into(), "lane_keep_high".into()],
+                    vec![vec![3.0, 4.5, 6.0], vec![3.0, 4.0]],
+                ),
+                Candidate::new(
+                    vec!["lane_change_right".into(), "lane_keep_high".into()],
+                    vec![vec![4.0], vec![3.0]],
+                ),
+                Candidate::new(
+                    vec!["lane_keep_high".into(), "lane_keep_high".into()],
+                    vec![vec![4.0], vec![3.0]],
+                ),
+            ],
+        )
+        .with_distance(105.0),
+    );
     sc
 }
 
@@ -264,17 +226,17 @@ fn selection_ranks_compliant_candidates_and_says_why_others_fail() {
     let sel = planner.select(&sc).unwrap();
     assert_eq!(sel.ranking.len(), 8);
     assert_eq!(sel.best, Some(0));
-    let costs: Vec<f64> = sel.ranking.iter().filter_map(|r| r.cost).collect();
+    let costs: Vec<f64> = sel.ranking.iter().filter_map(|r| r.cost()).collect();
     assert!(costs.len() >= 2, "{:?}", sel.ranking);
     // The ranked ones (after the refined winner) in order of cost; each one's cost is the
     // documented function of its plan's checker figures, and each passes the checks.
     assert!(costs[1..].windows(2).all(|w| w[0] <= w[1]));
-    for r in sel.ranking.iter().filter(|r| r.cost.is_some()) {
-        let p = r.plan.as_ref().unwrap();
+    for r in sel.ranking.iter().filter(|r| r.cost().is_some()) {
+        let p = r.plan().unwrap();
         let d: f64 = p.metrics.delta_d.iter().map(|d| d * d).sum();
         let expect = d + (p.metrics.a_max / 2.5).powi(2);
-        assert!((r.cost.unwrap() - expect).abs() < 1e-12);
-        assert_eq!(planner::cost(p, 2.5), r.cost.unwrap());
+        assert!((r.cost().unwrap() - expect).abs() < 1e-12);
+        assert_eq!(planner::cost(p, 2.5), r.cost().unwrap());
         let one = r.request(&sc);
         assert!(one.select.is_none());
         assert_eq!(one.sequence.len(), r.sequence.len());
@@ -284,16 +246,11 @@ fn selection_ranks_compliant_candidates_and_says_why_others_fail() {
     // The right lane change and the plain lane keeping cannot reach a left offset: rejected
     // before planning, with the reason.
     let right = sel.ranking.iter().find(|r| r.index == 6).unwrap();
-    assert!(right
-        .rejected
-        .as_deref()
-        .unwrap()
-        .contains("moves to the right"));
-    assert!(right.plan.is_none());
+    assert!(right.rejected().unwrap().contains("moves to the right"));
+    assert!(right.plan().is_none());
     let keep = sel.ranking.iter().find(|r| r.index == 7).unwrap();
     assert!(keep
-        .rejected
-        .as_deref()
+        .rejected()
         .unwrap()
         .contains("no primitive moves sideways"));
     // The targets follow the documented rule: the last at the distance along the heading,
@@ -314,8 +271,8 @@ fn selection_ranks_compliant_candidates_and_says_why_others_fail() {
     assert_eq!(seq.ranking.len(), sel.ranking.len());
     for (a, b) in sel.ranking.iter().zip(&seq.ranking) {
         assert_eq!(a.index, b.index);
-        assert_eq!(a.cost.map(f64::to_bits), b.cost.map(f64::to_bits));
-        assert_eq!(a.rejected, b.rejected);
+        assert_eq!(a.cost().map(f64::to_bits), b.cost().map(f64::to_bits));
+        assert_eq!(a.rejected(), b.rejected());
     }
 }
 
@@ -385,17 +342,13 @@ fn the_shipped_selection_scenario() {
     assert_eq!(sel.ranking.len(), 17);
     let best = &sel.ranking[sel.best.unwrap()];
     let one = best.request(&sc);
-    let (ok, free) = independent(&one, best.plan.as_ref().unwrap());
+    let (ok, free) = independent(&one, best.plan().unwrap());
     assert!(ok && free);
     assert!(best
         .sequence
         .iter()
         .any(|c| c.primitive == "lane_change_left"));
-    let rejected: Vec<&str> = sel
-        .ranking
-        .iter()
-        .filter_map(|r| r.rejected.as_deref())
-        .collect();
+    let rejected: Vec<&str> = sel.ranking.iter().filter_map(|r| r.rejected()).collect();
     assert!(rejected
         .iter()
         .any(|w| w.contains("lane_change_right moves to the right")));

@@ -72,6 +72,7 @@ impl Default for JoinSettings {
 
 /// An error of joining.
 #[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
 pub enum JoinError {
     /// The sequence is empty.
     Empty,

@@ -1584,10 +1584,9 @@ fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(),
     let sel = planner.select(&sc)?;
     let run_time = started.elapsed().as_secs_f64();
     let best = sel.best.map(|i| &sel.ranking[i]);
-    let outcome =
-        best.map(|w| plan_status(w.plan.as_ref().expect("a ranked candidate has its plan")));
+    let outcome = best.map(|w| plan_status(w.plan().expect("a ranked candidate has its plan")));
     if let Some(w) = best {
-        let p = w.plan.as_ref().expect("a ranked candidate has its plan");
+        let p = w.plan().expect("a ranked candidate has its plan");
         let mut outputs = vec![];
         if let Some(o) = &a.out {
             outputs.push((o.clone(), samples_text(p, o)?.into_bytes()));
@@ -1616,7 +1615,7 @@ fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(),
             "ranking": sel.ranking,
         });
         if let Some(w) = best {
-            v["best"] = samples::figures_json(w.plan.as_ref().expect("ranked"));
+            v["best"] = samples::figures_json(w.plan().expect("ranked"));
         }
         match &outcome {
             Some(o) => v["outcome"] = o.json(),
@@ -1650,17 +1649,17 @@ fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(),
                 .iter()
                 .map(|c| format!("{} {} s", c.primitive, c.duration))
                 .collect();
-            match (&r.cost, &r.rejected) {
-                (Some(c), _) => println!("{:>4}  {:<10.4}  {}", i + 1, c, seq.join(", ")),
-                (None, why) => println!(
+            match r.cost() {
+                Some(c) => println!("{:>4}  {:<10.4}  {}", i + 1, c, seq.join(", ")),
+                None => println!(
                     "   -  rejected    {}: {}",
                     seq.join(", "),
-                    why.as_deref().unwrap_or("")
+                    r.rejected().unwrap_or("")
                 ),
             }
         }
         if let Some(w) = best {
-            let p = w.plan.as_ref().expect("ranked");
+            let p = w.plan().expect("ranked");
             print_plan_summary(p, &w.request(&sc), "best");
         }
         eprintln!(
@@ -1713,12 +1712,7 @@ fn scenario_table2(
         _ => PathBuf::from("."),
     };
     sc.library = relative(&library, &dir);
-    sc.limits = accel.map(|a| primo::scenario::Limits {
-        accel: a,
-        lon: None,
-        lat: None,
-        jerk: None,
-    });
+    sc.limits = accel.map(primo::scenario::Limits::accel);
     let text = format!(
         "# The paper's Table 2 protocol (SPEC.md §3) for {}, written by\n# `primo scenario table2 --types {} --out {}{}`: mean durations, the first\n# type's mean speed, targets at the ends of the simple chain of mean goals and mean s.\n{}",
         ids.join(" then "),
@@ -1854,10 +1848,7 @@ fn check_cmd(cli: &Cli, a: &CheckArgs) -> Result<(), Failure> {
     let sc = a.scenario.as_ref().map(|p| Scenario::load(p)).transpose()?;
     let v0 = match (a.v0, &sc) {
         (Some(v), _) => v,
-        (None, Some(s)) => [
-            s.start.speed * s.start.heading.cos(),
-            s.start.speed * s.start.heading.sin(),
-        ],
+        (None, Some(s)) => s.start.velocity(),
         (None, None) => {
             return Err(fail(
                 "the checker needs the start velocity: give --scenario FILE or --v0 VX,VY",
@@ -1868,12 +1859,10 @@ fn check_cmd(cli: &Cli, a: &CheckArgs) -> Result<(), Failure> {
     let accel = a.accel.or(base.map(|l| l.accel)).ok_or_else(|| {
         fail("no acceleration limit: give --accel A or a --scenario with [limits]")
     })?;
-    let limits = primo::scenario::Limits {
-        accel,
-        lon: a.lon.or(base.and_then(|l| l.lon)),
-        lat: a.lat.or(base.and_then(|l| l.lat)),
-        jerk: a.jerk.or(base.and_then(|l| l.jerk)),
-    };
+    let mut limits = primo::scenario::Limits::accel(accel);
+    limits.lon = a.lon.or(base.and_then(|l| l.lon));
+    limits.lat = a.lat.or(base.and_then(|l| l.lat));
+    limits.jerk = a.jerk.or(base.and_then(|l| l.jerk));
     for (name, v) in [
         ("--accel", Some(limits.accel)),
         ("--lon", limits.lon),
@@ -1909,13 +1898,8 @@ fn check_cmd(cli: &Cli, a: &CheckArgs) -> Result<(), Failure> {
     // With a scenario that has obstacles: the collision check of the plan's poses too.
     let mut contact = None;
     if let Some(s) = sc.as_ref().filter(|s| !s.obstacles.is_empty()) {
-        let world = primo::plan::collision::World::new(s).map_err(|inv| {
-            fail(format!(
-                "scenario: {}: {}",
-                primo::scenario::key_path(&inv.path),
-                inv.problem
-            ))
-        })?;
+        let world = primo::plan::collision::World::new(s)
+            .map_err(|inv| fail(format!("scenario: {inv}")))?;
         let poses = primo::output::samples::read_poses(&a.plan).map_err(fail)?;
         contact = world.first_contact(&poses);
     }
