@@ -6,9 +6,12 @@
 //! feasible value.
 
 use super::program::{
-    lon_lat_rows, objective, plane_row, priors, Extra, Objective, Priors, Program,
+    lon_lat_rows, objective, plane_row, priors, Extra, Key, Objective, Priors, Program,
 };
-use super::solve::{accel_norms, direct_solve, infeasible_status, solve, status_ok};
+use super::solve::{
+    accel_norms, binding_of_duals, direct_solve, infeasible_status, solve, solve_with_duals,
+    status_ok, Hint,
+};
 use super::{Active, OptimiseError, OptimiseSettings, Optimised, Problem, Report, Warm};
 use crate::plan::check::{norm, Compliance, Violation};
 use crate::plan::collision::Hit;
@@ -198,6 +201,8 @@ struct Outer<'o, 'p, 'a> {
     working: Active,
     /// The last contact found.
     last_hit: Option<Hit>,
+    /// Where the last solve ended, to start the next one's active set.
+    hint: Option<Hint>,
     /// The current linearisation's angles.
     deltas: Vec<f64>,
     /// The current iterate.
@@ -215,13 +220,23 @@ pub(super) fn run<'a>(
 ) -> Result<Optimised, OptimiseError> {
     let st = p.settings;
     let mut outer = Outer::new(p, from);
+    let mut fixed_point = Anderson::default();
     for k in 0..st.max_outer {
         outer.report.outer_iterations = k + 1;
+        let at = outer.deltas.clone();
+        let planes = outer.working.planes.len();
         let lin = outer.linearise();
         outer.screen(&lin);
         let theta = outer.solve_working_set(&lin)?;
         outer.report.cones = outer.working.cones.len();
         let step = outer.regenerate(&lin, &theta)?;
+        // The next linearisation: the angles read off this output, extrapolated from the
+        // last few (the map from linearised to read angles changes when a half-plane is
+        // added, so its history restarts then).
+        if outer.working.planes.len() != planes {
+            fixed_point.clear();
+        }
+        let next = fixed_point.next(&at, &outer.deltas);
         // Converged; or, at the cap, a plan the checker passes (the output is the exact
         // joining of its theta whatever the angles did, so only optimality is at stake).
         if step.check.compliant
@@ -231,8 +246,93 @@ pub(super) fn run<'a>(
             return Ok(outer.finish(step));
         }
         outer.unsettled = outer.what_is_left(step);
+        outer.deltas = next;
     }
     Err(outer.exhausted())
+}
+
+/// The most earlier outer iterations [`Anderson`] extrapolates from.
+const ANDERSON_MEMORY: usize = 2;
+
+/// The largest extrapolation [`Anderson`] takes, relative to the last residual.
+const ANDERSON_MAX_STEP: f64 = 20.0;
+
+/// Anderson acceleration of the fixed point of the angles: an outer iteration linearises at
+/// the angles `x` and reads the angles `g(x)` off its exact output, and the angles settle where
+/// `g(x) = x`. Plain iteration (`x <- g(x)`) converges linearly, at a rate near one half to
+/// two thirds on long sequences; Anderson's method takes the combination of the last few
+/// `g` whose residuals `g - x` cancel best, which converges in a few iterations where `g` is
+/// smooth. It falls back to the plain step when the residual grows or the extrapolation is
+/// out of scale. Only the linearisation point changes: every output is still the exact joining
+/// of its `theta`, and convergence is still judged by the residual `|g(x) - x|`.
+#[derive(Default)]
+struct Anderson {
+    /// The last linearisation angles and the angles read off their outputs, oldest first.
+    history: Vec<(Vec<f64>, Vec<f64>)>,
+}
+
+impl Anderson {
+    /// Forgets the history (the map `g` changed).
+    fn clear(&mut self) {
+        self.history.clear();
+    }
+
+    /// The next linearisation angles after the iteration at `x` read `g`.
+    fn next(&mut self, x: &[f64], g: &[f64]) -> Vec<f64> {
+        let residual = |(x, g): &(Vec<f64>, Vec<f64>)| -> Vec<f64> {
+            g.iter().zip(x).map(|(a, b)| a - b).collect()
+        };
+        let size = |v: &[f64]| v.iter().map(|a| a * a).sum::<f64>().sqrt();
+        if let Some(last) = self.history.last() {
+            if last.0.len() != x.len()
+                || size(&residual(last)) <= size(&residual(&(x.to_vec(), g.to_vec())))
+            {
+                self.history.clear();
+            }
+        }
+        self.history.push((x.to_vec(), g.to_vec()));
+        if self.history.len() > ANDERSON_MEMORY + 1 {
+            self.history.remove(0);
+        }
+        let m = self.history.len() - 1;
+        if m == 0 {
+            return g.to_vec();
+        }
+        let f: Vec<Vec<f64>> = self.history.iter().map(residual).collect();
+        let d = x.len();
+        // Columns: differences of residuals and of read angles between successive iterations.
+        let df: Vec<Vec<f64>> = (0..m)
+            .map(|j| (0..d).map(|i| f[j + 1][i] - f[j][i]).collect())
+            .collect();
+        let dg: Vec<Vec<f64>> = (0..m)
+            .map(|j| {
+                (0..d)
+                    .map(|i| self.history[j + 1].1[i] - self.history[j].1[i])
+                    .collect()
+            })
+            .collect();
+        // gamma minimises |f_last - dF gamma| (normal equations, a touch of ridge).
+        let fl = &f[m];
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(p, q)| p * q).sum::<f64>();
+        let mut a = nalgebra::DMatrix::<f64>::from_fn(m, m, |r, c| dot(&df[r], &df[c]));
+        let trace: f64 = (0..m).map(|r| a[(r, r)]).sum();
+        for r in 0..m {
+            a[(r, r)] += 1e-12 * trace + 1e-300;
+        }
+        let rhs = nalgebra::DVector::<f64>::from_fn(m, |r, _| dot(&df[r], fl));
+        let Some(gamma) = a.cholesky().map(|c| c.solve(&rhs)) else {
+            return g.to_vec();
+        };
+        let out: Vec<f64> = (0..d)
+            .map(|i| g[i] - (0..m).map(|j| gamma[j] * dg[j][i]).sum::<f64>())
+            .collect();
+        let step: Vec<f64> = out.iter().zip(g).map(|(a, b)| a - b).collect();
+        if out.iter().all(|v| v.is_finite()) && size(&step) <= ANDERSON_MAX_STEP * size(fl) {
+            out
+        } else {
+            g.to_vec()
+        }
+    }
 }
 
 impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
@@ -254,6 +354,7 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
             prior: priors(p.entries, st.cov_eps),
             working,
             last_hit: None,
+            hint: None,
             deltas: from.deltas.to_vec(),
             current: from.entries.to_vec(),
             report: Report {
@@ -346,17 +447,24 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
     /// the samples `lon_lat`, every collision half-plane, jerk cones at the samples `jerk`.
     fn extra(&self, lin: &Linearisation, lon_lat: &[usize], jerk: &[usize]) -> Extra {
         let (map, v0, dt, b) = (&lin.map, self.p.start.vel, self.p.dt, self.bounds);
+        let mut linear = vec![];
+        let mut keys = vec![];
+        for &c in lon_lat {
+            for (j, row) in lon_lat_rows(map, v0, dt, c, lin.heads[c], b.lon, b.lat)
+                .into_iter()
+                .enumerate()
+            {
+                linear.push(row);
+                keys.push(Key::LonLat(c, j as u8));
+            }
+        }
+        for (i, &(c, away, reach)) in self.working.planes.iter().enumerate() {
+            linear.push(plane_row(map, c, away, reach));
+            keys.push(Key::Plane(i));
+        }
         Extra {
-            linear: lon_lat
-                .iter()
-                .flat_map(|&c| lon_lat_rows(map, v0, dt, c, lin.heads[c], b.lon, b.lat))
-                .chain(
-                    self.working
-                        .planes
-                        .iter()
-                        .map(|&(c, away, reach)| plane_row(map, c, away, reach)),
-                )
-                .collect(),
+            linear,
+            keys,
             jerk: jerk.to_vec(),
             jerk_bound: b.jerk.unwrap_or(f64::INFINITY),
             ..Extra::default()
@@ -446,16 +554,36 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
         // neither is certified.
         let t_direct = Instant::now();
         let direct = if self.p.settings.solver == Solver::Auto {
-            direct_solve(&prog)
+            direct_solve(&prog, self.hint.as_ref())
         } else {
             None
         };
         let (x, status, time) = match direct {
-            Some(x) => {
+            Some((x, binding)) => {
                 self.report.direct_solves += 1;
+                self.hint = Some(Hint {
+                    theta: x.clone(),
+                    binding,
+                });
                 (x, SolverStatus::Solved, t_direct.elapsed().as_secs_f64())
             }
-            None => solve(&prog, remaining)?,
+            None => {
+                let (x, duals, status, time) = solve_with_duals(&prog, remaining)?;
+                if status_ok(status) && self.p.settings.solver == Solver::Auto {
+                    let keys: Vec<Key> = prog
+                        .constraints(self.bounds.accel)
+                        .into_iter()
+                        .map(|(k, _)| k)
+                        .collect();
+                    if keys.len() == duals.len() {
+                        self.hint = Some(Hint {
+                            binding: binding_of_duals(&keys, &duals),
+                            theta: x[..lin.map.n].to_vec(),
+                        });
+                    }
+                }
+                (x, status, time)
+            }
         };
         self.report.solves += 1;
         self.report.solve_time += time;
@@ -749,6 +877,7 @@ fn smallest_limit(
     let jerk_on = free == Free::Jerk || b.jerk.is_some();
     let extra = Extra {
         linear,
+        keys: vec![],
         jerk: if jerk_on {
             (0..judged.saturating_sub(1)).collect()
         } else {
@@ -793,4 +922,61 @@ fn smallest_limit(
         .max_by(|a, b| a.1.total_cmp(&b.1))
         .unwrap_or((0, 0.0));
     Ok(Some((v.max(y[map.n]) / st.margin, c as f64 * dt)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Anderson;
+
+    /// The read-off map of a linear contraction `g(x) = A x + b` (the first angle fixed, as
+    /// the start heading is), whose fixed point is `(I - A)^-1 b` in closed form.
+    fn g(x: &[f64]) -> Vec<f64> {
+        vec![
+            0.3,
+            0.7 * x[1] + 0.2 * x[2] + 0.05,
+            -0.1 * x[1] + 0.85 * x[2] - 0.02,
+        ]
+    }
+
+    /// Anderson's method reaches the fixed point of a linear contraction in a few iterations,
+    /// where plain iteration (rate 0.8: the spectral radius of A) needs about a hundred for
+    /// the same accuracy.
+    #[test]
+    fn anderson_finds_the_fixed_point_of_a_linear_contraction() {
+        // (I - A) x = b for the free part: [[0.3, -0.2], [0.1, 0.15]] x = [0.05, -0.02].
+        let det = 0.3 * 0.15 + 0.2 * 0.1;
+        let star = [
+            0.3,
+            (0.15 * 0.05 + 0.2 * -0.02) / det,
+            (0.3 * -0.02 - 0.1 * 0.05) / det,
+        ];
+        let dist = |x: &[f64]| (1..3).map(|i| (x[i] - star[i]).abs()).fold(0.0, f64::max);
+        let mut acc = Anderson::default();
+        let mut x = vec![0.3, 1.0, -1.0];
+        let mut iterations = 0;
+        while dist(&x) > 1e-10 && iterations < 100 {
+            let gx = g(&x);
+            x = acc.next(&x, &gx);
+            iterations += 1;
+        }
+        assert!(dist(&x) <= 1e-10, "{x:?} vs {star:?}");
+        assert!(iterations <= 6, "{iterations} iterations");
+        // Plain iteration for comparison.
+        let mut y = vec![0.3, 1.0, -1.0];
+        let mut plain = 0;
+        while dist(&y) > 1e-10 {
+            y = g(&y);
+            plain += 1;
+        }
+        assert!(plain > 50, "{plain}");
+    }
+
+    /// A step whose residual grows restarts the history: the next point is the plain step.
+    #[test]
+    fn a_growing_residual_falls_back_to_the_plain_step() {
+        let mut acc = Anderson::default();
+        let _ = acc.next(&[0.0, 0.0], &[0.0, 0.1]);
+        let next = acc.next(&[0.0, 0.1], &[0.0, 0.5]);
+        assert_eq!(next, vec![0.0, 0.5]);
+    }
 }

@@ -182,11 +182,34 @@ pub(super) fn objective(
     Objective { h, g, lo, hi }
 }
 
+/// The name of one constraint, the same in every program of one optimisation (the programs of
+/// successive solves and outer iterations differ in their rows, not in what each one means), so
+/// that the constraints binding at one solution start the next solve's working set.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Key {
+    /// The trust box's upper bound on a column.
+    Hi(usize),
+    /// The trust box's lower bound on a column.
+    Lo(usize),
+    /// The `j`-th longitudinal/lateral row of sample `c` (`lon +`, `lon -`, `lat +`, `lat -`).
+    LonLat(usize, u8),
+    /// The collision half-plane of this index in the working set.
+    Plane(usize),
+    /// A linear row without a name of its own (its index).
+    Row(usize),
+    /// The jerk cone of sample `c`.
+    Jerk(usize),
+    /// The acceleration cone of sample `c`.
+    Cone(usize),
+}
+
 /// Constraints beyond the box and the acceleration cones.
 #[derive(Default)]
 pub(super) struct Extra {
     /// `r . theta <= rhs`.
     pub(super) linear: Vec<(Vec<f64>, f64)>,
+    /// The [`Key`] of each row of `linear` (empty: [`Key::Row`] of its index).
+    pub(super) keys: Vec<Key>,
     /// Samples with a jerk cone.
     pub(super) jerk: Vec<usize>,
     /// The jerk bound, m/s^3.
@@ -303,50 +326,66 @@ pub(super) struct Program<'p> {
 }
 
 impl Program<'_> {
-    /// Every constraint of the program with the cones' bound `bound`, in [`Con`] form.
-    pub(super) fn constraints(&self, bound: f64) -> Vec<Con> {
+    /// Every constraint of the program with the cones' bound `bound`, in [`Con`] form, with
+    /// its [`Key`].
+    pub(super) fn constraints(&self, bound: f64) -> Vec<(Key, Con)> {
         let (map, v0, dt, extra, obj) = (self.map, self.v0, self.dt, self.extra, self.obj);
         let n = map.n;
         let mut out = vec![];
         for &col in self.boxed {
             let unit = |v: f64| (0..n).map(|k| if k == col { v } else { 0.0 }).collect();
             if obj.hi[col].is_finite() {
-                out.push(Con::Row {
-                    r: unit(1.0),
-                    rhs: obj.hi[col],
-                });
+                out.push((
+                    Key::Hi(col),
+                    Con::Row {
+                        r: unit(1.0),
+                        rhs: obj.hi[col],
+                    },
+                ));
             }
             if obj.lo[col].is_finite() {
-                out.push(Con::Row {
-                    r: unit(-1.0),
-                    rhs: -obj.lo[col],
-                });
+                out.push((
+                    Key::Lo(col),
+                    Con::Row {
+                        r: unit(-1.0),
+                        rhs: -obj.lo[col],
+                    },
+                ));
             }
         }
-        for (r, rhs) in &extra.linear {
-            out.push(Con::Row {
-                r: r.clone(),
-                rhs: *rhs,
-            });
+        for (i, (r, rhs)) in extra.linear.iter().enumerate() {
+            out.push((
+                extra.keys.get(i).copied().unwrap_or(Key::Row(i)),
+                Con::Row {
+                    r: r.clone(),
+                    rhs: *rhs,
+                },
+            ));
         }
         for &c in &extra.jerk {
             let (a0, gx, gy) = accel_rows(map, v0, dt, c);
             let (a1, hx, hy) = accel_rows(map, v0, dt, c + 1);
-            out.push(Con::Cone {
-                a0: [(a1[0] - a0[0]) / dt, (a1[1] - a0[1]) / dt],
-                gx: hx.iter().zip(&gx).map(|(p, q)| (p - q) / dt).collect(),
-                gy: hy.iter().zip(&gy).map(|(p, q)| (p - q) / dt).collect(),
-                b: extra.jerk_bound,
-            });
+            out.push((
+                Key::Jerk(c),
+                Con::Cone {
+                    a0: [(a1[0] - a0[0]) / dt, (a1[1] - a0[1]) / dt],
+                    gx: hx.iter().zip(&gx).map(|(p, q)| (p - q) / dt).collect(),
+                    gy: hy.iter().zip(&gy).map(|(p, q)| (p - q) / dt).collect(),
+                    b: extra.jerk_bound,
+                },
+            ));
         }
         for &c in self.samples {
             let (a0, gx, gy) = accel_rows(map, v0, dt, c);
-            out.push(Con::Cone {
-                a0,
-                gx,
-                gy,
-                b: bound,
-            });
+            out.push((
+                Key::Cone(c),
+                Con::Cone {
+                    a0,
+                    gx,
+                    gy,
+                    b: bound,
+                },
+            ));
         }
         out
     }

@@ -3,7 +3,7 @@
 //! ([`direct_solve`]), else clarabel's interior-point method ([`solve`]), which also decides
 //! every infeasibility.
 
-use super::program::{accel_rows, cone_at, dot, Con, Objective, Program};
+use super::program::{accel_rows, cone_at, dot, Con, Key, Objective, Program};
 use super::OptimiseError;
 use crate::plan::check::norm;
 use crate::plan::join::Affine;
@@ -34,7 +34,11 @@ const MET_TOL: f64 = 1e-12;
 const NEGATIVE_MULTIPLIER: f64 = 1e-9;
 
 /// The most working-set changes of one active-set solve before clarabel takes the program.
-const MAX_WORKING_SET_CHANGES: usize = 16;
+const MAX_WORKING_SET_CHANGES: usize = 40;
+
+/// The regularisation of the multipliers' block, relative to the objective's largest diagonal
+/// entry, when the working constraints depend on each other.
+const DEPENDENT_REGULARISATION: f64 = 1e-10;
 
 /// Newton steps of one equality-constrained solve before it gives up (it converges
 /// quadratically from the previous working set's point, in a handful).
@@ -52,6 +56,16 @@ pub(super) fn solve(
     prog: &Program,
     time_limit: TimeLimit,
 ) -> Result<(Vec<f64>, SolverStatus, f64), OptimiseError> {
+    solve_with_duals(prog, time_limit).map(|(x, _, status, time)| (x, status, time))
+}
+
+/// [`solve`], with the constraints' dual values: one per constraint of
+/// [`Program::constraints`] (in its order; a cone's is its dual's first component), for a
+/// program without `tau`.
+pub(super) fn solve_with_duals(
+    prog: &Program,
+    time_limit: TimeLimit,
+) -> Result<(Vec<f64>, Vec<f64>, SolverStatus, f64), OptimiseError> {
     let (map, obj, v0, dt, extra) = (prog.map, prog.obj, prog.v0, prog.dt, prog.extra);
     let bound = prog.bound;
     let n = map.n;
@@ -199,7 +213,10 @@ pub(super) fn solve(
     })?;
     solver.solve();
     let sol = &solver.solution;
-    Ok((sol.x.clone(), sol.status, sol.solve_time))
+    // The rows are the constraints' in order: `n_box` rows of one value each, then 3-row cones.
+    let mut duals: Vec<f64> = sol.z.iter().take(n_box).copied().collect();
+    duals.extend(sol.z[n_box.min(sol.z.len())..].iter().step_by(3).copied());
+    Ok((sol.x.clone(), duals, sol.status, sol.solve_time))
 }
 
 /// The minimiser of the objective `theta^T H theta + 2 g^T theta` without constraints,
@@ -246,34 +263,112 @@ fn meets(prog: &Program, bound: f64, theta: &[f64]) -> bool {
 /// primal active-set method (each working set's equality-constrained problem solved by
 /// Newton's method) that meets the KKT conditions: stationarity, every constraint met, the
 /// working set's binding and its multipliers non-negative. The program is convex, so such a
-/// point is its minimiser. None: not certified (clarabel decides, including infeasibility), or
-/// a program that minimises `tau`.
-pub(super) fn direct_solve(prog: &Program) -> Option<Vec<f64>> {
+/// point is its minimiser, whatever the working set started from. `hint` is where the last
+/// solve of the same optimisation ended, its point and the constraints binding there: a
+/// re-solve with a few more constraints, or at slightly moved angles, starts its working set
+/// with them and needs a change or two (without a hint, or when the hint's working set has no
+/// solution, it starts from the unconstrained minimiser's most violated constraint). The
+/// point and the constraints binding at it; None: not certified within
+/// [`MAX_WORKING_SET_CHANGES`] (clarabel decides, including infeasibility), or a program that
+/// minimises `tau`.
+pub(super) fn direct_solve(prog: &Program, hint: Option<&Hint>) -> Option<(Vec<f64>, Vec<Key>)> {
     let (obj, extra) = (prog.obj, prog.extra);
     let bound = prog.bound?;
     let n = prog.map.n;
     let x0 = minimiser(obj, n)?;
     if meets(prog, bound, &x0) {
-        return Some(x0);
+        return Some((x0, vec![]));
     }
-    let cons = prog.constraints(bound);
     if !extra.jerk_bound.is_finite() && !extra.jerk.is_empty() {
         return None;
     }
-    let most_violated = |x: &[f64], skip: &[usize]| -> Option<(usize, f64)> {
-        cons.iter()
-            .enumerate()
-            .filter(|(i, _)| !skip.contains(i))
-            .map(|(i, c)| (i, c.excess(x)))
-            .filter(|&(_, e)| e > MET_TOL)
-            .max_by(|a, b| a.1.total_cmp(&b.1))
-    };
-    let mut working: Vec<usize> = vec![most_violated(&x0, &[])?.0];
-    let mut x = x0;
-    // A few working-set changes certify the programs of a warm or lightly constrained start;
-    // beyond that clarabel is faster than dense Newton solves of a growing working set.
-    for _ in 0..(2 * cons.len() + 4).min(MAX_WORKING_SET_CHANGES) {
-        let (y, lambda) = equality_solve(obj, n, &cons, &working, &x)?;
+    let keyed = prog.constraints(bound);
+    let (keys, cons): (Vec<Key>, Vec<Con>) = keyed.into_iter().unzip();
+    if let Some(h) = hint.filter(|h| !h.binding.is_empty() && h.theta.len() == n) {
+        let working: Vec<usize> = h
+            .binding
+            .iter()
+            .filter_map(|k| keys.iter().position(|q| q == k))
+            .collect();
+        if !working.is_empty() {
+            if let Some(x) = active_set(obj, n, &cons, working, &h.theta) {
+                return Some(binding_keys(&cons, &keys, x));
+            }
+        }
+    }
+    let first = most_violated(&cons, &x0, &[])?.0;
+    let x = active_set(obj, n, &cons, vec![first], &x0)?;
+    Some(binding_keys(&cons, &keys, x))
+}
+
+/// Where a solve ended: its point and the constraints binding there ([`direct_solve`]'s hint).
+#[derive(Clone, Debug, Default)]
+pub(super) struct Hint {
+    /// The point.
+    pub(super) theta: Vec<f64>,
+    /// The constraints binding at it.
+    pub(super) binding: Vec<Key>,
+}
+
+/// A constraint binds at a point when its relative excess is above this (the working set of an
+/// active-set solve binds to Newton's tolerance; an interior point's binding constraints come
+/// within its tolerance).
+const BINDING_TOL: f64 = 1e-6;
+
+/// The point `x` with the keys of the constraints binding at it.
+fn binding_keys(cons: &[Con], keys: &[Key], x: Vec<f64>) -> (Vec<f64>, Vec<Key>) {
+    let binding = binding_of(cons, keys, &x);
+    (x, binding)
+}
+
+/// The keys of the constraints whose dual value is above [`BINDING_DUAL`] of the largest (an
+/// interior point's binding constraints; `duals` as [`solve_with_duals`] returns them).
+pub(super) fn binding_of_duals(keys: &[Key], duals: &[f64]) -> Vec<Key> {
+    let top = duals.iter().fold(0.0f64, |m, v| m.max(*v));
+    keys.iter()
+        .zip(duals)
+        .filter(|(_, &z)| top > 0.0 && z > BINDING_DUAL * top)
+        .map(|(k, _)| *k)
+        .collect()
+}
+
+/// A dual value above this fraction of the largest marks a binding constraint.
+const BINDING_DUAL: f64 = 1e-3;
+
+/// The keys of the constraints of `cons` that bind at `x` ([`BINDING_TOL`]).
+pub(super) fn binding_of(cons: &[Con], keys: &[Key], x: &[f64]) -> Vec<Key> {
+    cons.iter()
+        .zip(keys)
+        .filter(|(c, _)| c.excess(x) > -BINDING_TOL)
+        .map(|(_, k)| *k)
+        .collect()
+}
+
+/// The constraint `x` violates most (not in `skip`), with its excess.
+fn most_violated(cons: &[Con], x: &[f64], skip: &[usize]) -> Option<(usize, f64)> {
+    cons.iter()
+        .enumerate()
+        .filter(|(i, _)| !skip.contains(i))
+        .map(|(i, c)| (i, c.excess(x)))
+        .filter(|&(_, e)| e > MET_TOL)
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+}
+
+/// The active-set iteration from the working set `working` and the point `x`: each working
+/// set's equality-constrained problem solved, its most negative multiplier dropped, else the
+/// most violated constraint added, until none is violated and every multiplier is
+/// non-negative (the KKT conditions: the point is the minimiser). None: a working set without
+/// a solution, or more than [`MAX_WORKING_SET_CHANGES`] changes.
+fn active_set(
+    obj: &Objective,
+    n: usize,
+    cons: &[Con],
+    mut working: Vec<usize>,
+    x: &[f64],
+) -> Option<Vec<f64>> {
+    let mut x = x.to_vec();
+    for _ in 0..=MAX_WORKING_SET_CHANGES {
+        let (y, lambda) = equality_solve(obj, n, cons, &working, &x)?;
         // A negative multiplier: that constraint does not bind; drop the most negative.
         let scale = lambda.iter().fold(1.0f64, |m, l| m.max(l.abs()));
         if let Some((k, _)) = lambda
@@ -284,12 +379,9 @@ pub(super) fn direct_solve(prog: &Program) -> Option<Vec<f64>> {
         {
             working.remove(k);
             x = y;
-            if working.is_empty() {
-                return None;
-            }
             continue;
         }
-        match most_violated(&y, &working) {
+        match most_violated(cons, &y, &working) {
             Some((i, _)) => {
                 working.push(i);
                 x = y;
@@ -297,7 +389,7 @@ pub(super) fn direct_solve(prog: &Program) -> Option<Vec<f64>> {
             None => {
                 // Certified: the working set binds (Newton's tolerance), every other
                 // constraint is met, the multipliers are non-negative.
-                return meets_relaxed(&cons, &y).then_some(y);
+                return meets_relaxed(cons, &y).then_some(y);
             }
         }
     }
@@ -365,7 +457,21 @@ fn equality_solve(
                 }
             }
         }
-        let step = jac.lu().solve(&(-&f))?;
+        // Working constraints that depend on each other (three limits on one sample's
+        // two-dimensional acceleration, neighbouring jerk cones) make the Jacobian singular:
+        // then a small regularisation of the multipliers' block picks one of the multiplier
+        // vectors (the residual is the exact one, so the point still meets the equations).
+        let reg =
+            DEPENDENT_REGULARISATION * (0..n).fold(1e-300f64, |m, a| m.max(jac[(a, a)].abs()));
+        let step = match jac.clone().lu().solve(&(-&f)) {
+            Some(s) if s.iter().all(|v| v.is_finite()) => s,
+            _ => {
+                for k in 0..m {
+                    jac[(n + k, n + k)] = -reg;
+                }
+                jac.lu().solve(&(-&f))?
+            }
+        };
         if !step.iter().all(|v| v.is_finite()) {
             return None;
         }
@@ -546,9 +652,30 @@ mod tests {
             .count();
         assert!(broken >= 2, "{broken}");
         let prog = program(&map, &obj, dt, &samples, bound, &extra, &[]);
-        let x = direct_solve(&prog).unwrap();
-        let (y, status, _) = solve(&prog, TimeLimit::Off).unwrap();
+        let (x, binding) = direct_solve(&prog, None).unwrap();
+        let (y, duals, status, _) = solve_with_duals(&prog, TimeLimit::Off).unwrap();
         assert!(status_ok(status), "{status:?}");
+        // The constraints binding at the active-set solution are those with clarabel's
+        // dual values, and a solve started from them (as a re-solve is) is the same point.
+        let keys: Vec<Key> = prog
+            .constraints(bound)
+            .into_iter()
+            .map(|(k, _)| k)
+            .collect();
+        assert_eq!(duals.len(), keys.len());
+        let mut by_duals = binding_of_duals(&keys, &duals);
+        let mut sorted = binding.clone();
+        by_duals.sort_by_key(|k| format!("{k:?}"));
+        sorted.sort_by_key(|k| format!("{k:?}"));
+        assert_eq!(by_duals, sorted);
+        let hint = Hint {
+            theta: y.clone(),
+            binding,
+        };
+        let (z, _) = direct_solve(&prog, Some(&hint)).unwrap();
+        for (a, b) in x.iter().zip(&z) {
+            assert!((a - b).abs() < 1e-9 * (1.0 + b.abs()), "{x:?} vs {z:?}");
+        }
         let f = |z: &[f64]| {
             (0..n)
                 .map(|a| {
