@@ -28,7 +28,7 @@
 //! are reported beside it), the count of each outcome and, for the slowest 1 % of the cold plans,
 //! which path they took (outer iterations, solves, cones, collision planes, direct solves).
 //!
-//! Options: `--requests N` (default 10000), `--only I,J,...` (only those requests), `--json` (the summary as one JSON document on
+//! Options: `--requests N` (default 10000), `--only I,J,A-B,...` (only those requests), `--json` (the summary as one JSON document on
 //! stdout), `--csv FILE` (one row per request: index, outcome, times, optimiser figures),
 //! `--request I` (plan only request I, cold, once: what `--callgrind` runs), `--callgrind`
 //! (runs valgrind's callgrind on the slowest 1 % and reports their instruction counts; needs
@@ -417,13 +417,26 @@ fn main() {
     let indices: Vec<u64> = match arg::<String>(&args, "--only") {
         Some(list) => list
             .split(',')
-            .map(|v| v.trim().parse().expect("--only takes request indices"))
+            .flat_map(|v| {
+                let index = |w: &str| -> u64 {
+                    w.trim()
+                        .parse()
+                        .expect("--only takes request indices and ranges A-B")
+                };
+                match v.split_once('-') {
+                    Some((a, b)) => (index(a)..=index(b)).collect::<Vec<u64>>(),
+                    None => vec![index(v)],
+                }
+            })
             .collect(),
         None => (0..n).collect(),
     };
     let n = indices.len();
     let mut rows = Vec::with_capacity(n);
-    for i in indices {
+    for (done, i) in indices.into_iter().enumerate() {
+        if done > 0 && done % 500 == 0 {
+            eprintln!("{done} of {n} requests planned");
+        }
         let (sc, meta) = request(i, &types);
         let planner = Planner::new(lib.clone());
         let (r, cold, cold_wall) = timed(&planner, &sc);

@@ -23,8 +23,10 @@ use std::time::Instant;
 
 /// A sample whose acceleration (or longitudinal, lateral part or jerk) is above this fraction
 /// of its bound at the current iterate starts in the program: the solve moves the plan little,
-/// so samples well below rarely bind, and each one screened in saves a re-solve.
-const SCREEN_FRACTION: f64 = 0.7;
+/// so samples well below rarely bind, and each one screened in saves a re-solve; each one that
+/// does not bind costs clarabel rows (its work grows with them: 0.7 screened in 2-4 times the
+/// rows that bind on limit-saturated plans; 0.9 cut request 187's instructions by a fifth).
+const SCREEN_FRACTION: f64 = 0.9;
 
 /// A solution breaks an acceleration cone when it exceeds the bound by more than this
 /// (relative): round-off of a binding cone must not add it again.
@@ -399,8 +401,20 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
         }
     }
 
-    /// Starts the working set with the samples near or over a limit at the current iterate.
+    /// Starts the working set of a new linearisation: of the constraints so far, those that
+    /// bound the last solution (collision half-planes and trust-box bounds stay), and the
+    /// samples near or over a limit at the current iterate. Constraints that stopped binding
+    /// are dropped so that programs do not grow with every outer iteration; any that the
+    /// next solution breaks is added again.
     fn screen(&mut self, lin: &Linearisation) {
+        if let Some(h) = &self.hint {
+            let binds = |k: Key| h.binding.contains(&k);
+            self.working.cones.retain(|&c| binds(Key::Cone(c)));
+            self.working.jerk.retain(|&c| binds(Key::Jerk(c)));
+            self.working
+                .lon_lat
+                .retain(|&c| (0..4).any(|j| binds(Key::LonLat(c, j))));
+        }
         let bound = self.bounds.accel;
         let norms0 = accel_norms(&lin.map, &lin.theta, self.p.start.vel, self.p.dt);
         let near = norms0
@@ -726,6 +740,7 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
             jerk: given(self.bounds.jerk),
         };
         let planes = self.extra(lin, &[], &[]).linear;
+        let w = &self.working;
         smallest_limit(
             lin,
             self.p.start.vel,
@@ -734,6 +749,7 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
             b,
             free,
             self.p.settings,
+            [&w.cones, &w.lon_lat, &w.jerk],
         )
     }
 
@@ -835,11 +851,20 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
     }
 }
 
+/// The most rounds of [`smallest_limit`]'s lazy constraints (each one solve).
+const SMALLEST_ROUNDS: usize = 12;
+
 /// The smallest value of the limit `free` for which the program at these angles and headings
 /// (`lin`) is feasible, over every judged sample, with the other limits of `b` (margin-scaled)
-/// and the collision rows `planes`, and the time where it binds: one program that minimises
-/// the limit as a variable `tau`. The value is the limit a scenario states (`tau / margin`, so
-/// the planner aims at `tau`). None: infeasible whatever its value, or the solver failed.
+/// and the collision rows `planes`, and the time where it binds: a program that minimises the
+/// limit as a variable `tau`. Its constraints are added lazily, as the outer loop's are: it
+/// starts with the samples `start` (acceleration cones, longitudinal/lateral rows, jerk cones)
+/// and re-solves with every sample its solution breaks until none is, so the value is the one
+/// over every sample (a program with fewer constraints has a smaller or equal optimum; once
+/// its solution breaks none, it is the whole program's). The value is the limit a scenario
+/// states (`tau / margin`, so the planner aims at `tau`). None: infeasible whatever its value
+/// (already with a subset of the constraints), or the solver failed.
+#[allow(clippy::too_many_arguments)]
 fn smallest_limit(
     lin: &Linearisation,
     v0: [f64; 2],
@@ -848,80 +873,137 @@ fn smallest_limit(
     b: Bounds,
     free: Free,
     st: &OptimiseSettings,
+    start: [&[usize]; 3],
 ) -> Result<Option<(f64, f64)>, OptimiseError> {
     let (map, heads) = (&lin.map, &lin.heads);
     let judged = map.t.len() - 1;
-    let all: Vec<usize> = (0..judged).collect();
     let (lon, lat) = match free {
         Free::Lon => (None, b.lat),
         Free::Lat => (b.lon, None),
         _ => (b.lon, b.lat),
     };
-    let linear: Vec<(Vec<f64>, f64)> = all
-        .iter()
-        .flat_map(|&c| lon_lat_rows(map, v0, dt, c, heads[c], lon, lat))
-        .chain(planes.iter().cloned())
-        .collect();
-    // `|d . a_c| <= tau` as rows `r . theta - tau <= rhs`: the rows of a zero bound.
-    let tau_rows: Vec<(Vec<f64>, f64)> = match free {
-        Free::Lon => all
-            .iter()
-            .flat_map(|&c| lon_lat_rows(map, v0, dt, c, heads[c], Some(0.0), None))
-            .collect(),
-        Free::Lat => all
-            .iter()
-            .flat_map(|&c| lon_lat_rows(map, v0, dt, c, heads[c], None, Some(0.0)))
-            .collect(),
-        _ => vec![],
-    };
     let jerk_on = free == Free::Jerk || b.jerk.is_some();
-    let extra = Extra {
-        linear,
-        keys: vec![],
-        jerk: if jerk_on {
-            (0..judged.saturating_sub(1)).collect()
-        } else {
-            vec![]
-        },
-        jerk_bound: b.jerk.unwrap_or(f64::INFINITY),
-        tau_rows,
-        jerk_tau: free == Free::Jerk,
+    let mut cones: Vec<usize> = start[0].iter().copied().filter(|&c| c < judged).collect();
+    let mut rows: Vec<usize> = start[1].iter().copied().filter(|&c| c < judged).collect();
+    let mut jerks: Vec<usize> = if jerk_on {
+        start[2]
+            .iter()
+            .copied()
+            .filter(|&c| c + 1 < judged)
+            .collect()
+    } else {
+        vec![]
     };
+    let lon_lat_on = lon.is_some() || lat.is_some() || matches!(free, Free::Lon | Free::Lat);
     let cols: Vec<usize> = (0..map.n).collect();
-    let prog = Program {
-        map,
-        obj: &lin.obj,
-        v0,
-        dt,
-        samples: &all,
-        bound: (free != Free::Accel).then_some(b.accel),
-        extra: &extra,
-        boxed: &cols,
-    };
-    let (y, status, _) = solve(&prog, st.time_limit)?;
-    if !status_ok(status) {
-        return Ok(None);
-    }
-    // The free limit's largest value at the solution, and where.
-    let acc = crate::plan::check::accelerations(&map.positions(&y[..map.n]), dt, v0).a;
-    let value = |c: usize| -> f64 {
-        let a = acc[c];
-        let u = heads[c];
-        match free {
-            Free::Lon => (u[0] * a[0] + u[1] * a[1]).abs(),
-            Free::Lat => (-u[1] * a[0] + u[0] * a[1]).abs(),
-            Free::Jerk if c + 1 < acc.len() => {
-                norm(acc[c + 1][0] - a[0], acc[c + 1][1] - a[1]) / dt
-            }
-            Free::Jerk => 0.0,
-            Free::Accel => norm(a[0], a[1]),
+    for _ in 0..SMALLEST_ROUNDS {
+        let linear: Vec<(Vec<f64>, f64)> = rows
+            .iter()
+            .flat_map(|&c| lon_lat_rows(map, v0, dt, c, heads[c], lon, lat))
+            .chain(planes.iter().cloned())
+            .collect();
+        // `|d . a_c| <= tau` as rows `r . theta - tau <= rhs`: the rows of a zero bound.
+        let tau_rows: Vec<(Vec<f64>, f64)> = match free {
+            Free::Lon => rows
+                .iter()
+                .flat_map(|&c| lon_lat_rows(map, v0, dt, c, heads[c], Some(0.0), None))
+                .collect(),
+            Free::Lat => rows
+                .iter()
+                .flat_map(|&c| lon_lat_rows(map, v0, dt, c, heads[c], None, Some(0.0)))
+                .collect(),
+            _ => vec![],
+        };
+        let extra = Extra {
+            linear,
+            keys: vec![],
+            jerk: jerks.clone(),
+            jerk_bound: b.jerk.unwrap_or(f64::INFINITY),
+            tau_rows,
+            jerk_tau: free == Free::Jerk,
+        };
+        let prog = Program {
+            map,
+            obj: &lin.obj,
+            v0,
+            dt,
+            samples: &cones,
+            bound: (free != Free::Accel).then_some(b.accel),
+            extra: &extra,
+            boxed: &cols,
+        };
+        let (y, status, _) = solve(&prog, st.time_limit)?;
+        if !status_ok(status) {
+            return Ok(None);
         }
-    };
-    let (c, v) = (0..acc.len().min(judged))
-        .map(|c| (c, value(c)))
-        .max_by(|a, b| a.1.total_cmp(&b.1))
-        .unwrap_or((0, 0.0));
-    Ok(Some((v.max(y[map.n]) / st.margin, c as f64 * dt)))
+        let tau = y[map.n];
+        let acc = crate::plan::check::accelerations(&map.positions(&y[..map.n]), dt, v0).a;
+        let over = |v: f64, bound: f64| v > bound * (1.0 + CONE_TOL) + 1e-12;
+        // The free limit's value at a sample, and whether the sample breaks a constraint the
+        // program does not have yet.
+        let lon_of = |c: usize| {
+            let (a, u) = (acc[c], heads[c]);
+            (u[0] * a[0] + u[1] * a[1]).abs()
+        };
+        let lat_of = |c: usize| {
+            let (a, u) = (acc[c], heads[c]);
+            (-u[1] * a[0] + u[0] * a[1]).abs()
+        };
+        let jerk_of = |c: usize| {
+            if c + 1 < acc.len() {
+                norm(acc[c + 1][0] - acc[c][0], acc[c + 1][1] - acc[c][1]) / dt
+            } else {
+                0.0
+            }
+        };
+        let accel_bound = if free == Free::Accel { tau } else { b.accel };
+        let n_judged = acc.len().min(judged);
+        let mut added = add_new(
+            &mut cones,
+            (0..n_judged).filter(|&c| over(norm(acc[c][0], acc[c][1]), accel_bound)),
+        );
+        if lon_lat_on {
+            let lon_b = if free == Free::Lon { Some(tau) } else { lon };
+            let lat_b = if free == Free::Lat { Some(tau) } else { lat };
+            added |= add_new(
+                &mut rows,
+                (0..n_judged).filter(|&c| {
+                    lon_b.is_some_and(|v| over(lon_of(c), v))
+                        || lat_b.is_some_and(|v| over(lat_of(c), v))
+                }),
+            );
+        }
+        if jerk_on {
+            let jb = if free == Free::Jerk {
+                tau
+            } else {
+                b.jerk.unwrap_or(f64::INFINITY)
+            };
+            added |= add_new(
+                &mut jerks,
+                (0..n_judged.saturating_sub(1)).filter(|&c| over(jerk_of(c), jb)),
+            );
+        }
+        if added {
+            cones.sort_unstable();
+            continue;
+        }
+        // The free limit's largest value at the solution, and where.
+        let value = |c: usize| -> f64 {
+            match free {
+                Free::Lon => lon_of(c),
+                Free::Lat => lat_of(c),
+                Free::Jerk => jerk_of(c),
+                Free::Accel => norm(acc[c][0], acc[c][1]),
+            }
+        };
+        let (c, v) = (0..n_judged)
+            .map(|c| (c, value(c)))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap_or((0, 0.0));
+        return Ok(Some((v.max(tau) / st.margin, c as f64 * dt)));
+    }
+    Ok(None)
 }
 
 #[cfg(test)]

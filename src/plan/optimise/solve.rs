@@ -22,6 +22,11 @@ pub const CLARABEL_MAX_ITER: u32 = 200;
 /// and the checker has the final word, so 1e-7 is ample and saves iterations.
 const CLARABEL_TOL: f64 = 1e-7;
 
+/// clarabel's iterative refinement of each KKT solve stops at this residual (its default,
+/// 1e-13 relative, spends a third of a solve's instructions refining far below the 1e-7 the
+/// program is solved to).
+const REFINE_TOL: f64 = 1e-10;
+
 /// The objective's weight in a program that minimises `tau`: a tiny pull towards the objective
 /// so that `theta` is determined, too small to move the smallest limit.
 const TAU_PULL: f64 = 2e-6;
@@ -34,7 +39,7 @@ const MET_TOL: f64 = 1e-12;
 const NEGATIVE_MULTIPLIER: f64 = 1e-9;
 
 /// The most working-set changes of one active-set solve before clarabel takes the program.
-const MAX_WORKING_SET_CHANGES: usize = 40;
+const MAX_WORKING_SET_CHANGES: usize = 24;
 
 /// The regularisation of the multipliers' block, relative to the objective's largest diagonal
 /// entry, when the working constraints depend on each other.
@@ -202,6 +207,8 @@ pub(super) fn solve_with_duals(
         .tol_gap_abs(CLARABEL_TOL)
         .tol_gap_rel(CLARABEL_TOL)
         .tol_feas(CLARABEL_TOL)
+        .iterative_refinement_reltol(REFINE_TOL)
+        .iterative_refinement_abstol(REFINE_TOL)
         .build()
         .map_err(|e| OptimiseError::Solver {
             status: format!("settings: {e:?}"),
