@@ -223,13 +223,27 @@ pub(super) fn run<'a>(
     let st = p.settings;
     let mut outer = Outer::new(p, from);
     let mut fixed_point = Anderson::default();
+    // The angles read off the last output, when the linearisation is an extrapolation of them.
+    let mut read: Option<Vec<f64>> = None;
     for k in 0..st.max_outer {
         outer.report.outer_iterations = k + 1;
         let at = outer.deltas.clone();
         let planes = outer.working.planes.len();
         let lin = outer.linearise();
         outer.screen(&lin);
-        let theta = outer.solve_working_set(&lin)?;
+        let theta = match outer.solve_working_set(&lin) {
+            Ok(theta) => theta,
+            // Infeasible at extrapolated angles says nothing of the request: go on from the
+            // angles the last output has, where every earlier program was feasible.
+            Err(OptimiseError::Infeasible { .. } | OptimiseError::Collision { .. })
+                if read.is_some() =>
+            {
+                outer.deltas = read.take().unwrap_or(at);
+                fixed_point.clear();
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
         outer.report.cones = outer.working.cones.len();
         let step = outer.regenerate(&lin, &theta)?;
         // The next linearisation: the angles read off this output, extrapolated from the
@@ -248,6 +262,7 @@ pub(super) fn run<'a>(
             return Ok(outer.finish(step));
         }
         outer.unsettled = outer.what_is_left(step);
+        read = (next != outer.deltas).then(|| outer.deltas.clone());
         outer.deltas = next;
     }
     Err(outer.exhausted())
