@@ -367,11 +367,41 @@ fn commonroad_import_matches_the_file() {
                 .unsupported
                 .iter()
                 .any(|u| u.starts_with("intersection x")));
-        } else {
-            assert!(src
-                .unsupported
-                .iter()
-                .any(|u| u.starts_with("planningProblem/goalState/velocity")));
+        }
+        // The goal states, every part of them (read here from the text).
+        assert!(
+            !src.unsupported.iter().any(|u| u.contains("goalState")),
+            "{name}: {:?}",
+            src.unsupported
+        );
+        let goals: Vec<&str> = pp.split("<goalState>").skip(1).collect();
+        assert_eq!(sc.goal.len(), goals.len(), "{name}");
+        for (g, text) in sc.goal.iter().zip(&goals) {
+            let text = &text[..text.find("</goalState>").unwrap()];
+            let interval = |tag: &str| -> Option<[f64; 2]> {
+                let s = &text[text.find(&format!("<{tag}>"))?..];
+                let num = |t: &str| -> f64 {
+                    let v = &s[s.find(&format!("<{t}>")).unwrap() + t.len() + 2..];
+                    v[..v.find('<').unwrap()].trim().parse().unwrap()
+                };
+                Some([num("intervalStart"), num("intervalEnd")])
+            };
+            assert_eq!(g.velocity, interval("velocity"), "{name}");
+            assert_eq!(g.orientation, interval("orientation"), "{name}");
+            let steps = interval("time").unwrap();
+            let t0 = src.initial_time_step.unwrap() as f64;
+            let time = g.time.unwrap();
+            for k in 0..2 {
+                assert!((time[k] - (steps[k] - t0) * sc.dt).abs() < 1e-9, "{name}");
+            }
+            // A lanelet goal: the lanelet's outline, its left bound then its right bound
+            // reversed.
+            let refs = text.matches("<lanelet ref=").count();
+            assert_eq!(g.lanelets.len(), refs, "{name}");
+            assert_eq!(
+                g.position.len(),
+                refs.max(text.matches("<rectangle>").count())
+            );
         }
         // It plans, collision-free.
         let (p, _) = plan::plan_optimised(&sc, &lib).unwrap();
@@ -399,7 +429,7 @@ fn commonroad_user_sequence_and_solution() {
     assert_eq!(root_el.tag_name().name(), "CommonRoadSolution");
     assert_eq!(
         root_el.attribute("benchmark_id"),
-        Some("PM2:SM1:USA_US101-3_3_T-1:2018b")
+        Some("PM2:JB1:USA_US101-3_3_T-1:2018b")
     );
     let traj = root_el
         .children()

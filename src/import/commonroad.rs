@@ -27,7 +27,8 @@ use super::road::{self, Lanelet};
 use super::{read_text, ImportError};
 use crate::model::library::Library;
 use crate::scenario::{
-    Limits, Obstacle, Scenario, SequenceEntry, Source, SourceKind, StartState, Vehicle,
+    GoalState, Limits, Obstacle, Region, Scenario, SequenceEntry, Source, SourceKind, StartState,
+    Vehicle,
 };
 use roxmltree::Node;
 use std::collections::BTreeMap;
@@ -166,6 +167,103 @@ impl Reader {
             .filter(|c| c.tag_name().name() == "point")
             .map(|c| self.point(c, &format!("{at}/point")))
             .collect()
+    }
+
+    /// An `<exact>` value as `[v, v]`, or `[<intervalStart>, <intervalEnd>]`.
+    fn interval(&self, n: Node, at: &str) -> Result<[f64; 2], ImportError> {
+        if let Some(e) = child(n, "exact") {
+            let v = self.number(e, &format!("{at}/exact"))?;
+            return Ok([v, v]);
+        }
+        Ok([
+            self.field(n, "intervalStart", at)?,
+            self.field(n, "intervalEnd", at)?,
+        ])
+    }
+
+    /// Goal state `k` of the planning problem: every part, times as s after the initial time
+    /// step `t0` (steps of `dt`), lanelets as their outlines.
+    fn goal_state(
+        &mut self,
+        g: Node,
+        k: usize,
+        t0: f64,
+        dt: f64,
+        lanelets: &[Lanelet],
+    ) -> Result<GoalState, ImportError> {
+        let at = format!("planningProblem/goalState[{k}]");
+        let mut out = GoalState::new();
+        if let Some(n) = child(g, "time") {
+            let steps = self.interval(n, &format!("{at}/time"))?;
+            let s = |step: f64| ((step - t0) * dt * 1e9).round() / 1e9;
+            out.time = Some([s(steps[0]), s(steps[1])]);
+        }
+        if let Some(n) = child(g, "velocity") {
+            out.velocity = Some(self.interval(n, &format!("{at}/velocity"))?);
+        }
+        if let Some(n) = child(g, "orientation") {
+            out.orientation = Some(self.interval(n, &format!("{at}/orientation"))?);
+        }
+        if let Some(pos) = child(g, "position") {
+            let pat = format!("{at}/position");
+            for c in children(pos) {
+                let sat = format!("{pat}/{}", c.tag_name().name());
+                let centre = |r: &Self| -> Result<[f64; 2], ImportError> {
+                    match child(c, "center") {
+                        Some(p) => r.point(p, &format!("{sat}/center")),
+                        None => Ok([0.0, 0.0]),
+                    }
+                };
+                match c.tag_name().name() {
+                    "rectangle" => out.position.push(Region::Box {
+                        center: centre(self)?,
+                        size: [
+                            self.field(c, "length", &sat)?,
+                            self.field(c, "width", &sat)?,
+                        ],
+                        heading: match child(c, "orientation") {
+                            Some(o) => self.number(o, &format!("{sat}/orientation"))?,
+                            None => 0.0,
+                        },
+                    }),
+                    "circle" => out.position.push(Region::Circle {
+                        center: centre(self)?,
+                        radius: self.field(c, "radius", &sat)?,
+                    }),
+                    "polygon" => out.position.push(Region::Polygon {
+                        points: self.points(c, &sat)?,
+                    }),
+                    "lanelet" => {
+                        let id: i64 = c
+                            .attribute("ref")
+                            .and_then(|v| v.parse().ok())
+                            .ok_or_else(|| self.error(&sat, "no integer ref"))?;
+                        let l = lanelets.iter().find(|l| l.id == id).ok_or_else(|| {
+                            self.error(&sat, format!("goal lanelet {id} is not in the file"))
+                        })?;
+                        let mut points = l.left.clone();
+                        points.extend(l.right.iter().rev());
+                        out.position.push(Region::Polygon { points });
+                        out.lanelets.push(id);
+                    }
+                    "point" => {
+                        // A point has no area: a plan meets it only by chance, and CommonRoad's
+                        // `Position` of a point is not a goal shape it checks.
+                        return Err(self.error(
+                            &sat,
+                            "a goal position given as a bare point (no area); expected a rectangle, circle, polygon or lanelet",
+                        ));
+                    }
+                    other => {
+                        return Err(self.error(
+                            &pat,
+                            format!("<{other}>: expected a rectangle, circle, polygon or lanelet"),
+                        ))
+                    }
+                }
+            }
+        }
+        Ok(out)
     }
 
     /// A state: position, orientation, time step.
@@ -437,20 +535,12 @@ pub fn import(
     let g = *goals
         .first()
         .ok_or_else(|| r.error("planningProblem", "no <goalState>"))?;
-    if goals.len() > 1 {
-        r.note("planningProblem/goalState (more than one: the first is used)".into());
-    }
-    r.note_unknown(
-        g,
-        "planningProblem/goalState",
-        &["position", "time", "velocity", "orientation"],
-    );
-    for part in ["velocity", "orientation"] {
-        if child(g, part).is_some() {
-            r.note(format!(
-                "planningProblem/goalState/{part} (the plan is not constrained to it)"
-            ));
-        }
+    for g in &goals {
+        r.note_unknown(
+            *g,
+            "planningProblem/goalState",
+            &["position", "time", "velocity", "orientation"],
+        );
     }
     let gt = child(g, "time").ok_or_else(|| r.error("planningProblem/goalState", "no <time>"))?;
     let steps = [
@@ -559,6 +649,12 @@ pub fn import(
             other => r.note(other.to_string()),
         }
     }
+
+    let goal_states = goals
+        .iter()
+        .enumerate()
+        .map(|(k, g)| r.goal_state(*g, k, t0, dt, &lanelets))
+        .collect::<Result<Vec<_>, _>>()?;
 
     // The final target and the sequence.
     let dir = [heading.cos(), heading.sin()];
@@ -679,6 +775,7 @@ pub fn import(
     sc.vehicle = Vehicle::new(EGO_SIZE[0], EGO_SIZE[1]);
     sc.limits = Some(Limits::accel(EGO_ACCEL));
     sc.obstacles = obstacles;
+    sc.goal = goal_states;
     sc.source = Some(Source {
         kind: SourceKind::Commonroad,
         name: benchmark,

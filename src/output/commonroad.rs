@@ -5,8 +5,11 @@ use crate::plan::Plan;
 use crate::scenario::{Scenario, SourceKind};
 use std::fmt;
 
-/// The vehicle type and cost function in the solution's benchmark id (`PM2:SM1:...`).
-pub const SOLUTION_VEHICLE_COST: &str = "PM2:SM1";
+/// The vehicle model, vehicle type and cost function in the solution's benchmark id
+/// (`PM2:JB1:...`): the point-mass model (PM) of vehicle 2 (the BMW 320i), and the cost function
+/// JB1, one of the three (JB1, WX1, MW1) that commonroad-io accepts for the point-mass model;
+/// JB1 weighs acceleration and jerk, which is what primo's plans are shaped by.
+pub const SOLUTION_VEHICLE_COST: &str = "PM2:JB1";
 
 /// Why a plan cannot be written as a CommonRoad solution (the message says what to change).
 #[derive(Clone, Debug, PartialEq)]

@@ -66,6 +66,7 @@ pub fn figures_json(p: &Plan) -> serde_json::Value {
         "duration": p.samples.last().map(|s| s.t).unwrap_or(0.0),
         "rounded": p.rounded,
         "collision": p.collision,
+        "goal": p.goal,
     })
 }
 

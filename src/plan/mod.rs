@@ -4,6 +4,7 @@
 
 pub mod check;
 pub mod collision;
+pub mod goal;
 pub mod join;
 pub mod optimise;
 pub mod planner;
@@ -185,6 +186,10 @@ pub struct Plan {
     /// How far the plan's end point may be from the final target, m (the request's
     /// `[planner] target_tolerance`; [`Plan::missed_targets`]).
     pub target_tolerance: f64,
+    /// The judgement against the request's goal region (None: the request has no `[[goal]]`);
+    /// when given, it is the plan's verdict and the targets are guidance
+    /// ([`Plan::missed_targets`]).
+    pub goal: Option<goal::GoalReport>,
     /// What a re-plan of this plan's request reuses ([`crate::plan::planner::Planner::replan`]);
     /// plans of the planner carry it.
     #[serde(skip)]
@@ -223,8 +228,12 @@ impl Plan {
     /// from it than [`Plan::target_tolerance`] (the checker's [`Metrics::end_distance`]). A
     /// plan with a miss is not a success. Intermediate targets do not count (docs/scenario.md,
     /// "Target verdicts": the joining blends through them, so their end distances are
-    /// reported, not judged).
+    /// reported, not judged). A request with a goal region judges the goal instead
+    /// ([`Plan::goal`]): its targets are guidance, and none is missed.
     pub fn missed_targets(&self) -> Vec<TargetMiss> {
+        if self.goal.is_some() {
+            return vec![];
+        }
         let Some(k) = self.targets.len().checked_sub(1) else {
             return vec![];
         };
@@ -458,10 +467,12 @@ fn finish_kinematics(sc: &Scenario, r: &Resolved, joined: &Joined, mode: JoinMod
         .limits
         .as_ref()
         .map(|l| compliance(&pts, sc.dt, r.start.vel, l));
+    let samples = samples(joined, sc.dt, sc.start.heading);
     Plan {
         join: mode,
         dt: sc.dt,
-        samples: samples(joined, sc.dt, sc.start.heading),
+        goal: goal::judge(&sc.goal, &samples),
+        samples,
         t0: joined.t0.clone(),
         deltas: joined.deltas.clone(),
         iterations: joined.iterations,

@@ -310,7 +310,8 @@ fn memory_of(p: &Plan) -> Result<&Arc<plan::Memory>, PlanError> {
     })
 }
 
-/// Why a planned candidate is not acceptable (None: compliant and collision-free).
+/// Why a planned candidate is not acceptable (None: compliant, collision-free and, for a
+/// request with a goal region, meeting it).
 fn verdict(p: &Plan) -> Option<String> {
     if let Some(c) = &p.compliance {
         if let Some(v) = c.violations.first() {
@@ -320,12 +321,13 @@ fn verdict(p: &Plan) -> Option<String> {
             ));
         }
     }
-    p.collision.as_ref().map(|h| {
-        format!(
+    if let Some(h) = &p.collision {
+        return Some(format!(
             "touches obstacle {:?} at {:.1} s by {:.3} m",
             h.obstacle, h.t, h.depth
-        )
-    })
+        ));
+    }
+    p.goal.as_ref().filter(|g| !g.met).map(|g| g.to_string())
 }
 
 /// The selection cost of a plan, from the independent checker's figures: the squared

@@ -4,8 +4,10 @@
 //! expected. The same types are built in code by library users; [`Scenario::validate`] checks
 //! them either way. `docs/scenario.md` is the annotated reference.
 
+pub mod goal;
 pub mod settings;
 
+pub use goal::{GoalState, Region};
 use serde::{Deserialize, Serialize};
 pub use settings::{KernelWidth, OptimiseSettings, Solver, TimeLimit};
 use std::fmt;
@@ -92,6 +94,10 @@ pub struct Scenario {
     /// [`crate::plan::planner::Planner::select`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub select: Option<Select>,
+    /// The goal region (`[[goal]]`, alternatives of which a plan must meet one; [`goal`]):
+    /// when given, the plan's verdict is the goal's and the targets are intermediate guidance.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub goal: Vec<GoalState>,
 }
 
 /// The data source of an imported scenario.
@@ -909,6 +915,7 @@ impl Scenario {
             obstacles: vec![],
             source: None,
             select: None,
+            goal: vec![],
         }
     }
 
@@ -1052,6 +1059,9 @@ impl Scenario {
             })?;
         for (i, o) in self.obstacles.iter().enumerate() {
             validate_obstacle(i, o)?;
+        }
+        for (i, g) in self.goal.iter().enumerate() {
+            g.validate(i)?;
         }
         if let Some(src) = &self.source {
             validate_trajectory(

@@ -1323,6 +1323,9 @@ fn print_plan_summary(p: &Plan, sc: &Scenario, label: &str) {
     for m in p.missed_targets() {
         println!("  target: {m}");
     }
+    if let Some(g) = &p.goal {
+        println!("  goal: {g}");
+    }
     println!(
         "  a_max {:.3} m/s^2 at {:.1} s; within 1 s of the joins {:.3} m/s^2 (per join: {})",
         p.metrics.a_max,
@@ -1410,8 +1413,8 @@ impl Outcome {
 }
 
 /// The verdict on a returned plan, in one place: every limit it breaks (the checker's
-/// violations), the obstacle it touches and the final target it misses
-/// (`Plan::missed_targets()`).
+/// violations), the obstacle it touches, and the final target it misses
+/// (`Plan::missed_targets()`) or, for a request with a `[[goal]]`, the goal it misses.
 fn plan_status(p: &Plan) -> Outcome {
     let mut problems = vec![];
     for v in p.compliance.iter().flat_map(|c| &c.violations) {
@@ -1431,6 +1434,9 @@ fn plan_status(p: &Plan) -> Outcome {
             "misses its final target sequence[{}].target by {:.3} m, more than planner.target_tolerance = {} m",
             m.index, m.distance, m.tolerance
         ));
+    }
+    if let Some(g) = p.goal.as_ref().filter(|g| !g.met) {
+        problems.push(g.to_string());
     }
     Outcome { problems }
 }
