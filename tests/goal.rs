@@ -239,3 +239,70 @@ fn with_a_goal_the_verdict_is_the_goals_and_the_targets_are_guidance() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A sample meets every part of `g` (computed here from the sample alone).
+fn meets_by_hand(g: &GoalState, s: &primo::plan::Sample) -> bool {
+    let in_time = g
+        .time
+        .is_none_or(|[a, b]| s.t >= a - 1e-9 && s.t <= b + 1e-9);
+    let speed = s.vx.hypot(s.vy);
+    let in_speed = g.velocity.is_none_or(|[a, b]| speed >= a && speed <= b);
+    let dir = s.vy.atan2(s.vx);
+    let in_dir = g.orientation.is_none_or(|[a, b]| {
+        (-1..=1).any(|k| {
+            let d = dir + TAU * k as f64;
+            d >= a && d <= b
+        })
+    });
+    let in_region = g.position.iter().all(|r| match r {
+        Region::Circle { center, radius } => (s.x - center[0]).hypot(s.y - center[1]) <= *radius,
+        _ => unreachable!("circles only here"),
+    });
+    in_time && in_speed && in_dir && in_region
+}
+
+#[test]
+fn the_optimiser_steers_the_end_state_into_the_goal() {
+    use primo::scenario::{Limits, SequenceEntry, StartState};
+    let lib = lib();
+    // Lane keeping at 15 m/s for 4 s towards a target 60 m ahead: the plan keeps its speed.
+    let mut sc = Scenario::new(
+        StartState::new([0.0, 0.0], 0.0, 15.0),
+        vec![SequenceEntry::new("lane_keep_high", 4.0, [60.0, 0.0])],
+    );
+    sc.limits = Some(Limits::accel(4.0));
+    let free = plan::plan(&sc, &lib, JoinMode::Optimised).unwrap();
+    let end = *free.samples.last().unwrap();
+    let end_speed = end.vx.hypot(end.vy);
+    assert!(end_speed > 13.0, "{end_speed}");
+    // Goals the free plan misses, each met once the optimiser is given it: a slower end
+    // (braking within the limit), a direction turned 0.05-0.15 rad left, an end in a circle
+    // 1 m to the left of the free plan's end.
+    let at_end = |g: GoalState| g.with_time(3.95, 4.05);
+    for goal in [
+        at_end(GoalState::new().with_velocity(10.0, 11.0)),
+        at_end(GoalState::new().with_orientation(0.05, 0.15)),
+        at_end(GoalState::new().with_region(Region::Circle {
+            center: [end.x, end.y + 1.0],
+            radius: 0.3,
+        })),
+    ] {
+        assert!(
+            !free.samples.iter().any(|s| meets_by_hand(&goal, s)),
+            "the free plan must miss {goal:?}"
+        );
+        sc.goal = vec![goal.clone()];
+        let p = plan::plan(&sc, &lib, JoinMode::Optimised).unwrap();
+        let by_hand = p.samples.iter().any(|s| meets_by_hand(&goal, s));
+        assert!(by_hand, "{goal:?}: {}", p.goal.as_ref().unwrap());
+        assert!(p.goal.as_ref().unwrap().met);
+        assert!(p.compliance.as_ref().unwrap().compliant, "{goal:?}");
+    }
+    // A goal no plan within the limit meets (5 m/s at 4 s from 15 m/s needs 2.5 m/s^2 on
+    // average and more at the ends, here with a 1 m/s^2 limit): the plan without it, judged.
+    sc.limits = Some(Limits::accel(1.0));
+    sc.goal = vec![at_end(GoalState::new().with_velocity(4.0, 5.0))];
+    let p = plan::plan(&sc, &lib, JoinMode::Optimised).unwrap();
+    assert!(!p.goal.as_ref().unwrap().met);
+    assert!(p.compliance.as_ref().unwrap().compliant);
+}

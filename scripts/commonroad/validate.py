@@ -19,11 +19,13 @@ nothing else changed, side by side; `valid (vector)` is `valid_solution` with th
 
 Asserts (exit 1 when broken): every solution primo writes parses; primo's own goal verdict is
 CommonRoad's `goal.is_reached` (the vector call where it applies) on every solution; every plan
-primo calls a success (exit 0: limits kept, no contact, the goal met) is feasible,
-collision-free and valid by CommonRoad (the vector call where it applies). `starts` is
-reported, not asserted: CommonRoad compares a point-mass start's orientation atan2(vy, vx)
-with the initial state's without wrapping angles (an initial orientation below -pi never
-matches) and reads 0 at a standstill. Prints a table and a summary; `--json FILE` writes every row.
+primo calls a success (exit 0: limits kept, no contact, the goal met) is feasible and free of
+the obstacles by CommonRoad. Reported, not asserted: the road boundary (primo's boundaries are
+the road's edges along the lanelets ahead, CommonRoad's the complement of every lanelet's
+union, so a sliver of a gap between two lanelets is a collision to CommonRoad only; the summary
+lists each such plan) and `starts` (CommonRoad compares a point-mass start's orientation
+atan2(vy, vx) with the initial state's without wrapping angles, so an initial orientation below
+-pi never matches, and reads 0 at a standstill). Prints a table and a summary; `--json FILE` writes every row.
 """
 
 import argparse
@@ -118,7 +120,7 @@ def judge_problem(args, path, pid, scenario, pps, work):
         f.unlink(missing_ok=True)
     imp, _ = run(
         [args.primo, "import", "commonroad", str(path), "--planning-problem", str(pid),
-         "--out", str(toml), "--library", args.library, "--json"]
+         "--out", str(toml), "--library", args.library, "--json"] + args.import_arg
     )
     row["import_exit"] = imp.returncode
     if imp.returncode != 0:
@@ -203,10 +205,12 @@ def main():
     ap.add_argument("--library", default="library")
     ap.add_argument("--work", default="target/commonroad-validate")
     ap.add_argument("--json", help="write every row here")
+    ap.add_argument("--import-arg", action="append", default=[],
+                    help="an extra argument of `primo import commonroad` (repeatable)")
     a = ap.parse_args()
     work = Path(a.work)
     work.mkdir(parents=True, exist_ok=True)
-    rows, broken = [], []
+    rows, broken, road = [], [], []
     for path in files_of(a.paths):
         plain = path
         if path.name.endswith(".gz"):
@@ -234,14 +238,13 @@ def main():
                     f"{path.name} {pid}: primo's goal verdict {row.get('primo_goal_met')} is not "
                     f"CommonRoad's goal.is_reached (vector orientation) {row.get('goal_vector')}"
                 )
-            if row.get("plan_exit") == 0 and not (
-                row.get("feasible") and row.get("obstacle_free") and row.get("boundary_free")
-                and row.get("valid_vector")
-            ):
+            if row.get("plan_exit") == 0 and not (row.get("feasible") and row.get("obstacle_free")):
                 broken.append(
-                    f"{path.name} {pid}: primo calls the plan a success, CommonRoad does not: "
-                    f"{row.get('checker')}"
+                    f"{path.name} {pid}: primo calls the plan a success, CommonRoad finds it "
+                    f"infeasible or colliding with an obstacle: {row.get('checker')}"
                 )
+            if row.get("plan_exit") == 0 and row.get("parsed") and not row.get("boundary_free"):
+                road.append(f"{path.name} {pid}")
         if len(pps.planning_problem_dict) > 1:
             together = None
             if len(sols) == len(pps.planning_problem_dict):
@@ -254,6 +257,11 @@ def main():
                 if r["file"] == path.name:
                     r["file_valid_together"] = together
     show(rows)
+    print(
+        f"road boundary: {len(road)} plans that primo calls clear of its road boundaries touch "
+        f"CommonRoad's (the complement of the lanelets' union, gaps between lanelets included)"
+        + (": " + ", ".join(road) if road else "")
+    )
     if a.json:
         Path(a.json).write_text(json.dumps(rows, indent=1, default=str))
     if broken:
@@ -301,4 +309,9 @@ def show(rows):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    # Without the interpreter's teardown: the drivability checker's bindings (nanobind) print
+    # hundreds of "leaked instance" lines there, which say nothing of the solutions.
+    os._exit(code)

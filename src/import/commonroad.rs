@@ -5,7 +5,10 @@
 //! `adjacentLeft` / `adjacentRight` with `drivingDir="same"`), static obstacles fixed shapes,
 //! dynamic obstacles moving shapes with their state lists (2018b `<obstacle>` with `<role>`,
 //! 2020a `<staticObstacle>` / `<dynamicObstacle>`; rectangles, circles, convex polygons), the
-//! planning problem's initial state the start and its goal region the final target. Every
+//! planning problem's initial state the start, every goal state an alternative of the
+//! scenario's `[[goal]]` (lanelet goals as the lanelets' outlines; times as s after the initial
+//! time step) and the first goal's region the final target. Road boundaries are the edges of
+//! the road ahead ([`road::road_ahead`]). Every
 //! element the import does not interpret is listed by path and count in
 //! [`Source::unsupported`] (and printed by `primo import`), never dropped silently.
 //!
@@ -41,9 +44,18 @@ pub const LANE_CHANGE_OFFSET: f64 = 1.75;
 /// The ego vehicle's footprint: CommonRoad's vehicle type 2 (BMW 320i), length and width, m.
 pub const EGO_SIZE: [f64; 2] = [4.508, 1.610];
 
-/// The acceleration limit of an imported scenario: CommonRoad's `a_max` of its vehicle
-/// parameters (all three vehicle types), m/s^2, which its point-mass model checks.
+/// CommonRoad's `a_max` of its vehicle parameters (all three vehicle types), m/s^2: the hard
+/// limit its point-mass model checks a solution against.
 pub const EGO_ACCEL: f64 = 11.5;
+
+/// The acceleration limit an imported scenario's plans keep, m/s^2: about half the vehicle's
+/// [`EGO_ACCEL`]. CommonRoad's point-mass check reconstructs one constant input per time step
+/// and needs it to reproduce the next state within 0.02 m and 0.02 m/s, which a plan near the
+/// vehicle's limit fails between samples (measured on the benchmark: a plan peaking at
+/// 11.27 m/s^2 of 11.5). Lower, comfort-level values (3-5 m/s^2, ISO 15622's range) leave
+/// plans that start beside a road boundary unable to clear it: the shipped USA_Peach-4_8 turn
+/// from standstill needs 6. `primo import commonroad --accel` overrides it.
+pub const IMPORT_ACCEL: f64 = 6.0;
 
 /// Parses `type:duration,...` (durations in seconds).
 pub fn parse_sequence(s: &str) -> Result<Vec<(String, f64)>, String> {
@@ -767,13 +779,13 @@ pub fn import(
     }
 
     let start_poses = [[p0[0], p0[1], heading]];
-    let roads = road::road_of(&lanelets, &start_poses, &goal.lanelets);
+    let roads = road::road_ahead(&lanelets, &start_poses, &goal.lanelets);
     obstacles.extend(road::boundaries(&lanelets, &roads));
 
     let mut sc = Scenario::new(StartState::new([p0[0], p0[1]], heading, speed), entries);
     sc.dt = dt;
     sc.vehicle = Vehicle::new(EGO_SIZE[0], EGO_SIZE[1]);
-    sc.limits = Some(Limits::accel(EGO_ACCEL));
+    sc.limits = Some(Limits::accel(IMPORT_ACCEL));
     sc.obstacles = obstacles;
     sc.goal = goal_states;
     sc.source = Some(Source {

@@ -235,6 +235,46 @@ pub fn road_of(lanelets: &[Lanelet], poses: &[[f64; 3]], extra: &[i64]) -> Vec<u
     (0..lanelets.len()).filter(|i| used[*i]).collect()
 }
 
+/// [`road_of`], and then every lanelet ahead: the successors of the road and their
+/// same-direction neighbours, until nothing is added (a CommonRoad planning problem may be
+/// planned anywhere its vehicle can get to, and CommonRoad's own road boundary is the outline
+/// of the whole lanelet network; two rounds of successors, as [`road_of`] takes, end the road
+/// within a few lanelets of the start).
+pub fn road_ahead(lanelets: &[Lanelet], poses: &[[f64; 3]], extra: &[i64]) -> Vec<usize> {
+    let index = |id: i64| lanelets.iter().position(|l| l.id == id);
+    let mut used = vec![false; lanelets.len()];
+    for i in road_of(lanelets, poses, extra) {
+        used[i] = true;
+    }
+    loop {
+        let mut grew = false;
+        for i in 0..lanelets.len() {
+            if !used[i] {
+                continue;
+            }
+            let l = &lanelets[i];
+            for id in l
+                .successors
+                .iter()
+                .copied()
+                .chain(l.left_same)
+                .chain(l.right_same)
+            {
+                if let Some(k) = index(id) {
+                    if !used[k] {
+                        used[k] = true;
+                        grew = true;
+                    }
+                }
+            }
+        }
+        if !grew {
+            break;
+        }
+    }
+    (0..lanelets.len()).filter(|i| used[*i]).collect()
+}
+
 /// Spacing of the probes along a bound, m.
 pub const PROBE_STEP: f64 = 1.0;
 

@@ -101,6 +101,32 @@ fn pose_at(traj: &[[f64; 4]], hold: bool, t: f64) -> Option<[f64; 3]> {
     ])
 }
 
+/// A polygon's vertices counter-clockwise (as parry's convex polygons take them) without
+/// repeated consecutive vertices (a closing copy of the first, as CommonRoad files write
+/// polygons, among them).
+fn counter_clockwise(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    let mut out: Vec<[f64; 2]> = vec![];
+    for p in points {
+        if out.last() != Some(p) {
+            out.push(*p);
+        }
+    }
+    while out.len() > 1 && out.first() == out.last() {
+        out.pop();
+    }
+    let n = out.len();
+    let area2: f64 = (0..n)
+        .map(|i| {
+            let (a, b) = (out[i], out[(i + 1) % n]);
+            a[0] * b[1] - b[0] * a[1]
+        })
+        .sum();
+    if area2 < 0.0 {
+        out.reverse();
+    }
+    out
+}
+
 impl World {
     /// Builds the obstacles of a scenario (validated: see [`Scenario::validate`]).
     pub fn new(sc: &Scenario) -> Result<World, Invalid> {
@@ -124,12 +150,13 @@ impl World {
                     )
                 }
                 Obstacle::Polygon { points, .. } => {
-                    let poly =
-                        ConvexPolygon::from_convex_polyline(points.iter().map(|p| v(*p)).collect())
-                            .ok_or(Invalid {
-                                path: path("points"),
-                                problem: format!("obstacle {:?}: degenerate polygon", o.id()),
-                            })?;
+                    let poly = ConvexPolygon::from_convex_polyline(
+                        counter_clockwise(points).iter().map(|p| v(*p)).collect(),
+                    )
+                    .ok_or(Invalid {
+                        path: path("points"),
+                        problem: format!("obstacle {:?}: degenerate polygon", o.id()),
+                    })?;
                     let n = points.len() as f64;
                     let c = [
                         points.iter().map(|p| p[0]).sum::<f64>() / n,

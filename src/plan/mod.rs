@@ -643,25 +643,44 @@ pub(crate) fn plan_with(
         None
     };
     let targets: Vec<[f64; 2]> = r.entries.iter().map(|e| e.goal).collect();
-    let opt = crate::plan::optimise::optimise_with(
-        &crate::plan::optimise::Problem {
-            basis: &basis,
-            start: &r.start,
-            entries: &r.entries,
-            targets: &targets,
-            limits,
-            dt: sc.dt,
-            join: &js,
-            settings: &sc.optimiser,
-            world: (!r.world.is_empty()).then_some(&r.world),
-        },
-        &crate::plan::optimise::Warm {
-            entries: &init_entries,
-            deltas: &init_deltas,
-            active,
-            first_compliant: quick,
-        },
-    )
+    // The goal region's convex sufficient conditions, at the last sample in its time interval.
+    let end_goal = targets
+        .last()
+        .and_then(|&t| goal::end_goal(&sc.goal, t, basis.samples(), sc.dt));
+    let optimise = |goal: Option<&crate::plan::optimise::EndGoal>| {
+        crate::plan::optimise::optimise_with(
+            &crate::plan::optimise::Problem {
+                basis: &basis,
+                start: &r.start,
+                entries: &r.entries,
+                targets: &targets,
+                limits,
+                dt: sc.dt,
+                join: &js,
+                settings: &sc.optimiser,
+                world: (!r.world.is_empty()).then_some(&r.world),
+                goal,
+            },
+            &crate::plan::optimise::Warm {
+                entries: &init_entries,
+                deltas: &init_deltas,
+                active,
+                first_compliant: quick,
+            },
+        )
+    };
+    let opt = match optimise(end_goal.as_ref()) {
+        // No plan of this sequence meets the goal's conditions within the limits: the best
+        // plan without them, whose verdict says how far it misses the goal, or why there is
+        // no plan at all (the limits or an obstacle, not the goal).
+        Err(e)
+            if end_goal.is_some()
+                && !matches!(e, crate::plan::optimise::OptimiseError::TimeLimit { .. }) =>
+        {
+            optimise(None)
+        }
+        other => other,
+    }
     .map_err(|e| PlanError::Optimise(with_likely_causes(e, sc)))?;
     // The optimiser returns only an output whose exact poses touch no obstacle (it checked
     // these very samples), so the collision verdict is not computed twice.

@@ -168,6 +168,10 @@ enum ImportCmd {
         /// The planning problem (default: the file's first).
         #[arg(long)]
         planning_problem: Option<u64>,
+        /// The acceleration limit the plans keep, m/s^2 (default 6.0, about half CommonRoad's
+        /// vehicle limit 11.5, which is the most it takes).
+        #[arg(long)]
+        accel: Option<f64>,
     },
 }
 
@@ -662,8 +666,17 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
             out,
             sequence,
             planning_problem,
+            accel,
         }) => {
             check_output(out)?;
+            if let Some(a) = accel {
+                let hard = primo::import::commonroad::EGO_ACCEL;
+                if !(a.is_finite() && *a > 0.0 && *a <= hard) {
+                    return Err(fail(format!(
+                        "--accel {a}: expected an acceleration limit in (0, {hard}] m/s^2 (CommonRoad's vehicle limit is {hard})"
+                    )));
+                }
+            }
             let started = std::time::Instant::now();
             let seq = sequence
                 .as_deref()
@@ -671,8 +684,11 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
                 .transpose()
                 .map_err(fail)?;
             let lib = Library::load(&cli.library_dir())?;
-            let sc =
+            let mut sc =
                 primo::import::commonroad::import(file, seq.as_deref(), *planning_problem, &lib)?;
+            if let (Some(a), Some(l)) = (accel, sc.limits.as_mut()) {
+                l.accel = *a;
+            }
             write_imported(&cli, &sc, out, started)
         }
     }

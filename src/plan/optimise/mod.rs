@@ -274,6 +274,27 @@ pub struct Problem<'p, 'a> {
     pub settings: &'p OptimiseSettings,
     /// The obstacles to avoid, if any.
     pub world: Option<&'p World>,
+    /// Constraints from the request's goal region, if any ([`EndGoal`]).
+    pub goal: Option<&'p EndGoal>,
+}
+
+/// Linear constraints on the plan's state at one sample, from a goal region
+/// ([`crate::plan::goal::end_goal`]): convex sufficient conditions for the goal's parts (a
+/// convex piece of the position region, the velocity in a wedge around the goal's direction
+/// with its component along it within the speed interval), each with a margin inside, so that
+/// the exact output (whose angles differ slightly from the linearisation's) still meets the
+/// goal. The verdict is judged exactly on the output, never by these rows.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct EndGoal {
+    /// The sample they hold at.
+    pub sample: usize,
+    /// Half-planes `n . p <= d` on its position, m.
+    pub position: Vec<([f64; 2], f64)>,
+    /// Half-planes `n . v <= d` on its velocity, m/s.
+    pub velocity: Vec<([f64; 2], f64)>,
+    /// A lower bound on the velocity's component along its direction at each linearisation
+    /// (a lower speed bound where the goal gives no direction), m/s.
+    pub along_min: Option<f64>,
 }
 
 /// Optimises a sequence under the limits of `problem` (SPEC.md §4) from the first iterate

@@ -6,7 +6,7 @@
 //! feasible value.
 
 use super::program::{
-    lon_lat_rows, objective, plane_row, priors, Extra, Key, Objective, Priors, Program,
+    dot, lon_lat_rows, objective, plane_row, priors, Extra, Key, Objective, Priors, Program,
 };
 use super::solve::{
     accel_norms, binding_of_duals, direct_solve, infeasible_status, solve, solve_with_duals,
@@ -160,6 +160,41 @@ fn headings(map: &Affine, theta: &[f64], v0: [f64; 2]) -> Vec<[f64; 2]> {
             }
         })
         .collect()
+}
+
+/// The goal region's rows ([`super::EndGoal`]) at the affine map `map`: `n . p_c <= d` as
+/// `(n . M_c) theta <= d - n . p0_c`, the velocity rows likewise on the velocity map, and the
+/// lower bound along the direction of the velocity at the iterate `theta`.
+fn goal_rows(map: &Affine, g: &super::EndGoal, theta: &[f64]) -> Vec<(Vec<f64>, f64)> {
+    let (n, c) = (map.n, g.sample.min(map.t.len() - 1));
+    let row = |m: [&[f64]; 2], p0: [f64; 2], nrm: [f64; 2], d: f64| -> (Vec<f64>, f64) {
+        let r: Vec<f64> = (0..n)
+            .map(|col| nrm[0] * m[0][c * n + col] + nrm[1] * m[1][c * n + col])
+            .collect();
+        (r, d - nrm[0] * p0[0] - nrm[1] * p0[1])
+    };
+    let (pos, vel) = ([&map.mx[..], &map.my[..]], [&map.mvx[..], &map.mvy[..]]);
+    let mut out: Vec<(Vec<f64>, f64)> = g
+        .position
+        .iter()
+        .map(|&(nrm, d)| row(pos, map.p0[c], nrm, d))
+        .collect();
+    out.extend(
+        g.velocity
+            .iter()
+            .map(|&(nrm, d)| row(vel, map.v0[c], nrm, d)),
+    );
+    if let Some(vmin) = g.along_min {
+        let v = [
+            map.v0[c][0] + dot(&map.mvx[c * n..(c + 1) * n], theta),
+            map.v0[c][1] + dot(&map.mvy[c * n..(c + 1) * n], theta),
+        ];
+        let l = norm(v[0], v[1]);
+        if l > 0.0 {
+            out.push(row(vel, map.v0[c], [-v[0] / l, -v[1] / l], -vmin));
+        }
+    }
+    out
 }
 
 /// The entries with the `s` and goals of `theta`.
@@ -490,6 +525,12 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
         for (i, &(c, away, reach)) in self.working.planes.iter().enumerate() {
             linear.push(plane_row(map, c, away, reach));
             keys.push(Key::Plane(i));
+        }
+        if let Some(g) = self.p.goal {
+            for (i, row) in goal_rows(map, g, &lin.theta).into_iter().enumerate() {
+                linear.push(row);
+                keys.push(Key::Goal(i));
+            }
         }
         Extra {
             linear,

@@ -201,6 +201,8 @@ pub(super) enum Key {
     Jerk(usize),
     /// The acceleration cone of sample `c`.
     Cone(usize),
+    /// The `i`-th row of the goal region's constraints ([`super::EndGoal`]).
+    Goal(usize),
 }
 
 /// Constraints beyond the box and the acceleration cones.
