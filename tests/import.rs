@@ -595,3 +595,75 @@ fn import_errors_say_what_to_fix() {
     assert!(err.contains("not imported from CommonRoad"), "{err}");
     assert!(!out.exists());
 }
+
+#[test]
+fn eval_commonroad_judges_every_planning_problem_as_plan_does() {
+    let dir = std::env::temp_dir().join(format!("primo-eval-cr-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let data = root().join("data/commonroad");
+    let lib_dir = root().join("library");
+    let (code, out, err) = primo(&[
+        "eval",
+        "commonroad",
+        data.to_str().unwrap(),
+        "--library",
+        lib_dir.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let doc: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let rows = doc["problems"].as_array().unwrap();
+    // One row per planning problem of each shipped file.
+    let files: Vec<PathBuf> = std::fs::read_dir(&data)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    let expected: usize = files
+        .iter()
+        .map(|f| commonroad::problem_ids(f).unwrap().len())
+        .sum();
+    assert_eq!(rows.len(), expected);
+    assert_eq!(doc["summary"]["problems"], expected);
+    let mut successes = 0;
+    for r in rows {
+        // The same problem through `primo import commonroad` and `primo plan`: exit 0 exactly
+        // where the evaluation says success.
+        let file = data.join(r["file"].as_str().unwrap());
+        let toml = dir.join(format!("{}.toml", r["problem"]));
+        let (c, _, e) = primo(&[
+            "import",
+            "commonroad",
+            file.to_str().unwrap(),
+            "--planning-problem",
+            &r["problem"].to_string(),
+            "--out",
+            toml.to_str().unwrap(),
+            "--library",
+            lib_dir.to_str().unwrap(),
+        ]);
+        assert_eq!(c, 0, "{e}");
+        let (c, _, _) = primo(&[
+            "plan",
+            toml.to_str().unwrap(),
+            "--library",
+            lib_dir.to_str().unwrap(),
+        ]);
+        let success = r["outcome"]["success"] == true;
+        successes += usize::from(success);
+        assert_eq!(c == 0, success, "{r}");
+        if r["outcome"]["outcome"] == "planned" {
+            assert!(r["outcome"]["goal"]["alternatives"].is_array(), "{r}");
+        }
+        assert!(
+            r["outcome"].get("plan_time_s").is_none(),
+            "timings apart: {r}"
+        );
+    }
+    assert_eq!(doc["summary"]["success"], successes);
+    assert_eq!(
+        doc["timing"]["problems"].as_array().unwrap().len(),
+        expected
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -443,6 +443,29 @@ struct Goal {
     lanelets: Vec<i64>,
 }
 
+/// The ids of the planning problems in the CommonRoad file `file`, in the file's order.
+pub fn problem_ids(file: &Path) -> Result<Vec<u64>, ImportError> {
+    let name = file.display().to_string();
+    let text = read_text(file)?;
+    let doc = roxmltree::Document::parse(&text).map_err(|e| ImportError::Format {
+        file: name.clone(),
+        at: None,
+        problem: format!("not XML: {e}"),
+    })?;
+    children(doc.root_element())
+        .filter(|c| c.tag_name().name() == "planningProblem")
+        .map(|p| {
+            p.attribute("id")
+                .and_then(|v| v.parse().ok())
+                .ok_or_else(|| ImportError::Format {
+                    file: name.clone(),
+                    at: Some("planningProblem".into()),
+                    problem: "no integer id".into(),
+                })
+        })
+        .collect()
+}
+
 /// Imports the CommonRoad file `file` (XML, gzipped when its name ends in `.gz`) with its
 /// planning problem `problem` (default: the first), the sequence `sequence` (`(type,
 /// duration)`; default: proposed), checking the types against `lib`.
@@ -780,7 +803,17 @@ pub fn import(
 
     let start_poses = [[p0[0], p0[1], heading]];
     let roads = road::road_ahead(&lanelets, &start_poses, &goal.lanelets);
-    obstacles.extend(road::boundaries(&lanelets, &roads));
+    let (edges, crossed) = road::clear_of_start(
+        road::boundaries(&lanelets, &roads),
+        [p0[0], p0[1], heading],
+        EGO_SIZE,
+    );
+    for id in crossed {
+        r.note(format!(
+            "road boundary {id:?} (the start footprint already crosses it: left out)"
+        ));
+    }
+    obstacles.extend(edges);
 
     let mut sc = Scenario::new(StartState::new([p0[0], p0[1]], heading, speed), entries);
     sc.dt = dt;

@@ -358,3 +358,119 @@ pub fn boundaries(lanelets: &[Lanelet], road: &[usize]) -> Vec<Obstacle> {
     }
     out
 }
+
+/// The boundaries of `boundaries` that a vehicle of `size` (length, width) at the pose
+/// `(x, y, heading)` does not already cross, and the ids of those it does: a lanelet bound
+/// that the start footprint touches, or that its centre is beyond within the boundary's
+/// depth, is not an edge this vehicle can keep to (it is a line between lanes the map does not
+/// join, or the vehicle starts off the mapped road), so a planning problem from that start
+/// leaves it out, and says so.
+pub fn clear_of_start(
+    boundaries: Vec<Obstacle>,
+    pose: [f64; 3],
+    size: [f64; 2],
+) -> (Vec<Obstacle>, Vec<String>) {
+    let (c, s) = (pose[2].cos(), pose[2].sin());
+    let (hl, hw) = (size[0] / 2.0, size[1] / 2.0);
+    let corners: Vec<[f64; 2]> = [(hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)]
+        .iter()
+        .map(|&(a, b)| [pose[0] + c * a - s * b, pose[1] + s * a + c * b])
+        .collect();
+    let inside = |p: [f64; 2]| {
+        let d = [p[0] - pose[0], p[1] - pose[1]];
+        (c * d[0] + s * d[1]).abs() <= hl && (-s * d[0] + c * d[1]).abs() <= hw
+    };
+    let crosses = |a: [f64; 2], b: [f64; 2]| {
+        inside(a)
+            || inside(b)
+            || (0..4).any(|i| segments_cross(a, b, corners[i], corners[(i + 1) % 4]))
+    };
+    let mut kept = vec![];
+    let mut dropped = vec![];
+    for o in boundaries {
+        let hit = match &o {
+            Obstacle::Polyline {
+                points,
+                free_side,
+                depth,
+                trajectory,
+                ..
+            } if trajectory.is_empty() => points.windows(2).any(|w| {
+                let (a, b) = (w[0], w[1]);
+                let e = [b[0] - a[0], b[1] - a[1]];
+                let l2 = e[0] * e[0] + e[1] * e[1];
+                if l2 == 0.0 {
+                    return inside(a);
+                }
+                let t = ((pose[0] - a[0]) * e[0] + (pose[1] - a[1]) * e[1]) / l2;
+                // Signed distance of the centre to the left of the segment.
+                let left = (e[0] * (pose[1] - a[1]) - e[1] * (pose[0] - a[0])) / l2.sqrt();
+                let beyond = match free_side {
+                    Side::Left => -left,
+                    Side::Right => left,
+                };
+                crosses(a, b)
+                    || ((0.0..=1.0).contains(&t)
+                        && beyond >= 0.0
+                        && beyond <= depth.unwrap_or(f64::INFINITY))
+            }),
+            _ => false,
+        };
+        if hit {
+            dropped.push(o.id().to_string());
+        } else {
+            kept.push(o);
+        }
+    }
+    (kept, dropped)
+}
+
+/// Whether two segments cross at a point inside both.
+fn segments_cross(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> bool {
+    let cross = |o: [f64; 2], p: [f64; 2], q: [f64; 2]| {
+        (p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0])
+    };
+    cross(c, d, a) * cross(c, d, b) < 0.0 && cross(a, b, c) * cross(a, b, d) < 0.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn boundaries_the_start_already_crosses_are_left_out() {
+        // The vehicle (4 x 2 m) at the origin heading +x; free sides face the road (y = 0).
+        let line = |id: &str, y: f64, free: Side| {
+            Obstacle::polyline(id, vec![[-20.0, y], [20.0, y]], free, Some(3.5))
+        };
+        let (kept, dropped) = clear_of_start(
+            vec![
+                // 0.5 m left of the centre: the footprint (half width 1 m) touches it.
+                line("through", 0.5, Side::Right),
+                // 3 m to the left, free side towards the vehicle: clear.
+                line("left kerb", 3.0, Side::Right),
+                // 3 m to the right with its free side away from the vehicle: the centre is
+                // beyond it within the depth (3.5 m), as if it had started across the kerb.
+                line("behind", -3.0, Side::Right),
+                // The same line with the free side towards the vehicle: clear.
+                line("right kerb", -3.0, Side::Left),
+            ],
+            [0.0, 0.0, 0.0],
+            [4.0, 2.0],
+        );
+        assert_eq!(dropped, vec!["through".to_string(), "behind".to_string()]);
+        let ids: Vec<&str> = kept.iter().map(|o| o.id()).collect();
+        assert_eq!(ids, vec!["left kerb", "right kerb"]);
+        // Turned a quarter turn, the 4 m length reaches 2 m across: now the kerb at 3 m is
+        // clear and one at 1.9 m is touched.
+        let (_, dropped) = clear_of_start(
+            vec![
+                line("at 1.9", 1.9, Side::Right),
+                line("left kerb", 3.0, Side::Right),
+            ],
+            [0.0, 0.0, std::f64::consts::FRAC_PI_2],
+            [4.0, 2.0],
+        );
+        assert_eq!(dropped, vec!["at 1.9".to_string()]);
+    }
+}

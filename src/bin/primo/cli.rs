@@ -386,6 +386,14 @@ enum EvalCmd {
         #[arg(required = true)]
         scenarios: Vec<PathBuf>,
     },
+    /// CommonRoad files: every planning problem imported and planned at the import's limit,
+    /// judged by primo's checker (plan or why not, goal parts, peaks, planning time) with the
+    /// success rate. CommonRoad's own verdict: scripts/commonroad/check.sh.
+    Commonroad {
+        /// CommonRoad files, or folders of them (*.xml, *.xml.gz).
+        #[arg(required = true)]
+        paths: Vec<PathBuf>,
+    },
 }
 
 fn list(s: &str) -> Result<Vec<f64>, String> {
@@ -649,6 +657,7 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
             accel,
         }) => eval_joining(&cli, scenarios, *paper_gate, *kernel_width, *accel),
         Command::Eval(EvalCmd::Replay { scenarios }) => eval_replay(&cli, scenarios),
+        Command::Eval(EvalCmd::Commonroad { paths }) => eval_commonroad(&cli, paths),
         Command::Import(ImportCmd::Ngsim {
             scenario,
             ego,
@@ -752,6 +761,116 @@ fn write_imported(
         }
         eprintln!("imported in {:.2} ms", run_time * 1e3);
     }
+    Ok(())
+}
+
+fn eval_commonroad(cli: &Cli, paths: &[PathBuf]) -> Result<(), Failure> {
+    use primo::eval::commonroad::{self, Outcome};
+    let files = commonroad::files_of(paths).map_err(fail)?;
+    let lib = Library::load(&cli.library_dir())?;
+    let mut rows = vec![];
+    for f in &files {
+        eprintln!("planning {}", f.display());
+        rows.extend(commonroad::evaluate_file(f, &lib));
+    }
+    let sum = commonroad::summary(&rows);
+    if cli.json {
+        let timing: Vec<serde_json::Value> = rows
+            .iter()
+            .map(|r| {
+                let t = match &r.outcome {
+                    Outcome::Planned(p) => Some(p.plan_time_s),
+                    Outcome::NoPlan { plan_time_s, .. } => Some(*plan_time_s),
+                    Outcome::NotImported { .. } => None,
+                };
+                json!({"file": r.file, "problem": r.problem, "plan_time_s": t})
+            })
+            .collect();
+        // Timings apart, so that the rest is the same on every run.
+        let mut problems = serde_json::to_value(&rows).unwrap_or_default();
+        if let Some(list) = problems.as_array_mut() {
+            for v in list {
+                if let Some(o) = v.get_mut("outcome").and_then(|o| o.as_object_mut()) {
+                    o.remove("plan_time_s");
+                }
+                if let Some(o) = v.as_object_mut() {
+                    o.remove("plan_time_s");
+                }
+            }
+        }
+        let mut summary = serde_json::to_value(&sum).unwrap_or_default();
+        let mut times = json!({"problems": timing});
+        if let Some(o) = summary.as_object_mut() {
+            for k in ["plan_time_median_s", "plan_time_max_s"] {
+                if let Some(v) = o.remove(k) {
+                    times[k] = v;
+                }
+            }
+        }
+        println!(
+            "{}",
+            json!({"problems": problems, "summary": summary, "timing": times})
+        );
+        return Ok(());
+    }
+    println!(
+        "{:<32} {:>7} {:<9} {:>5} {:>6} {:>6} {:>6} {:>8}  goal or why",
+        "file", "problem", "outcome", "limit", "a_max", "lon", "lat", "plan ms"
+    );
+    for r in &rows {
+        match &r.outcome {
+            Outcome::NotImported { error } => println!(
+                "{:<32} {:>7} {:<9} {:>5} {:>6} {:>6} {:>6} {:>8}  {error}",
+                r.file, r.problem, "no import", "", "", "", "", ""
+            ),
+            Outcome::NoPlan { error, plan_time_s } => println!(
+                "{:<32} {:>7} {:<9} {:>5} {:>6} {:>6} {:>6} {:>8.1}  {error}",
+                r.file,
+                r.problem,
+                "no plan",
+                "",
+                "",
+                "",
+                "",
+                plan_time_s * 1e3
+            ),
+            Outcome::Planned(p) => {
+                let mut why = match &p.goal {
+                    Some(g) => g.to_string(),
+                    None => "no goal".into(),
+                };
+                if !p.compliant {
+                    why.push_str("; breaks the limit");
+                }
+                if !p.collision_free {
+                    why.push_str("; touches an obstacle");
+                }
+                println!(
+                    "{:<32} {:>7} {:<9} {:>5.1} {:>6.2} {:>6.2} {:>6.2} {:>8.1}  {why}",
+                    r.file,
+                    r.problem,
+                    if p.success { "success" } else { "missed" },
+                    p.limit,
+                    p.a_max,
+                    p.a_lon_max,
+                    p.a_lat_max,
+                    p.plan_time_s * 1e3
+                )
+            }
+        }
+    }
+    println!(
+        "{} planning problems in {} files: {} imported, {} planned, {} meet their goal, {} successes ({:.1} %); planning time median {:.1} ms, max {:.1} ms",
+        sum.problems,
+        files.len(),
+        sum.imported,
+        sum.planned,
+        sum.goal_met,
+        sum.success,
+        100.0 * sum.rate,
+        sum.plan_time_median_s * 1e3,
+        sum.plan_time_max_s * 1e3
+    );
     Ok(())
 }
 
