@@ -26,6 +26,23 @@ fn lib() -> Library {
     Library::load(&root().join("library")).unwrap()
 }
 
+/// An imported CommonRoad request planned as `primo plan` plans it: one proposal optimised,
+/// several selected among (the best plan, or the closest to the goal), with the candidate's
+/// request (its sequence).
+fn plan_import(sc: &Scenario, lib: &Library) -> (primo::plan::Plan, Scenario) {
+    match &sc.select {
+        None => (plan::plan_optimised(sc, lib).unwrap().0, sc.clone()),
+        Some(_) => {
+            let sel = primo::plan::planner::Planner::new(lib.clone())
+                .select(sc)
+                .unwrap();
+            let i = sel.best.or(sel.closest).expect("a plan comes back");
+            let r = &sel.ranking[i];
+            (r.plan().unwrap().clone(), r.request(sc))
+        }
+    }
+}
+
 fn shipped_replays() -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(root().join("scenarios/ngsim"))
         .unwrap()
@@ -404,7 +421,7 @@ fn commonroad_import_matches_the_file() {
             );
         }
         // It plans, collision-free.
-        let (p, _) = plan::plan_optimised(&sc, &lib).unwrap();
+        let (p, _) = plan_import(&sc, &lib);
         assert!(p.collision.is_none(), "{name}");
         assert!(p.compliance.unwrap().compliant);
     }
@@ -417,12 +434,17 @@ fn commonroad_user_sequence_and_solution() {
     let seq = commonroad::parse_sequence("lane_keep_high:1.5,lane_keep_high:1.55").unwrap();
     let sc = commonroad::import(&file, Some(&seq), None, &lib).unwrap();
     assert_eq!(sc.sequence.len(), 2);
-    let proposed = commonroad::import(&file, None, None, &lib).unwrap();
+    let imported = commonroad::import(&file, None, None, &lib).unwrap();
+    // The proposals seen from the start and along the route: the one seen from the start is
+    // the last candidate; its last target, like a user sequence's, is the goal's.
+    let candidates = &imported.select.as_ref().expect("two proposals").candidates;
+    let from_start = candidates.last().unwrap().targets.as_ref().unwrap();
     assert_eq!(
-        sc.sequence[1].target, proposed.sequence[0].target,
+        sc.sequence[1].target,
+        *from_start.last().unwrap(),
         "the last target is the goal's"
     );
-    let (p, _) = plan::plan_optimised(&proposed, &lib).unwrap();
+    let (p, proposed) = plan_import(&imported, &lib);
     let xml = primo::output::commonroad::solution(&proposed, &p, 0.001).unwrap();
     let doc = roxmltree::Document::parse(&xml).unwrap();
     let root_el = doc.root_element();
@@ -557,7 +579,7 @@ fn import_errors_say_what_to_fix() {
     }
     // A solution needs a CommonRoad scenario and its time step.
     let sc = commonroad::import(&file, None, None, &lib).unwrap();
-    let (p, _) = plan::plan_optimised(&sc, &lib).unwrap();
+    let (p, sc) = plan_import(&sc, &lib);
     let mut other = sc.clone();
     other.source = None;
     assert!(primo::output::commonroad::solution(&other, &p, 0.0)
@@ -666,4 +688,85 @@ fn eval_commonroad_judges_every_planning_problem_as_plan_does() {
         expected
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A set-based prediction (`occupancySet`): every occupancy is an obstacle of its own over
+/// its time interval (an exact step: half a step either side), a non-convex polygon by its
+/// convex hull (worked out by hand here), and the set is not listed as not imported.
+#[test]
+fn commonroad_occupancy_sets_are_obstacles_over_their_times() {
+    let dir = std::env::temp_dir().join(format!("primo-occupancy-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let point = |x: f64, y: f64| format!("<point><x>{x}</x><y>{y}</y></point>");
+    let l_shape: String = [
+        (40.0, -1.0),
+        (45.0, -1.0),
+        (45.0, 0.0),
+        (41.0, 0.0),
+        (41.0, 2.0),
+        (40.0, 2.0),
+    ]
+    .iter()
+    .map(|&(x, y)| point(x, y))
+    .collect();
+    let text = format!(
+        r#"<commonRoad commonRoadVersion="2020a" benchmarkID="X" timeStepSize="0.1">
+<dynamicObstacle id="7"><type>car</type>
+<shape><rectangle><length>4</length><width>2</width></rectangle></shape>
+<initialState><position>{p0}</position><orientation><exact>0</exact></orientation><time><exact>0</exact></time></initialState>
+<occupancySet>
+<occupancy><shape><polygon>{l_shape}</polygon></shape><time><intervalStart>0</intervalStart><intervalEnd>10</intervalEnd></time></occupancy>
+<occupancy><shape><rectangle><length>4</length><width>2</width><orientation>0</orientation><center>{c}</center></rectangle></shape><time><exact>15</exact></time></occupancy>
+</occupancySet></dynamicObstacle>
+<planningProblem id="1"><initialState><position>{p0}</position><orientation><exact>0</exact></orientation><time><exact>0</exact></time><velocity><exact>10</exact></velocity><yawRate><exact>0</exact></yawRate><slipAngle><exact>0</exact></slipAngle></initialState>
+<goalState><time><intervalStart>20</intervalStart><intervalEnd>30</intervalEnd></time></goalState></planningProblem>
+</commonRoad>"#,
+        p0 = point(100.0, 50.0),
+        c = "<x>60</x><y>0</y>",
+    );
+    let file = dir.join("occupancy.xml");
+    std::fs::write(&file, text).unwrap();
+    let sc = commonroad::import(&file, None, None, &lib()).unwrap();
+    let find = |id: &str| {
+        sc.obstacles
+            .iter()
+            .find(|o| o.id() == id)
+            .unwrap_or_else(|| panic!("{id}"))
+    };
+    match find("car 7 occupancy 0") {
+        Obstacle::Polygon {
+            points, trajectory, ..
+        } => {
+            let hull = [
+                [40.0, -1.0],
+                [45.0, -1.0],
+                [45.0, 0.0],
+                [41.0, 2.0],
+                [40.0, 2.0],
+            ];
+            assert_eq!(points.len(), hull.len(), "{points:?}");
+            for h in hull {
+                assert!(points.contains(&h), "{points:?}");
+            }
+            assert_eq!(trajectory.first().unwrap()[0], 0.0);
+            assert!((trajectory.last().unwrap()[0] - 1.0).abs() < 1e-9);
+        }
+        other => panic!("{other:?}"),
+    }
+    match find("car 7 occupancy 1") {
+        Obstacle::Box {
+            center, trajectory, ..
+        } => {
+            assert_eq!(*center, [60.0, 0.0]);
+            assert!((trajectory[0][0] - 1.45).abs() < 1e-9);
+            assert!((trajectory[1][0] - 1.55).abs() < 1e-9);
+        }
+        other => panic!("{other:?}"),
+    }
+    let unsupported = &sc.source.as_ref().unwrap().unsupported;
+    assert!(
+        !unsupported.iter().any(|u| u.contains("occupancySet")),
+        "{unsupported:?}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
 }

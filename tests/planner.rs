@@ -392,3 +392,73 @@ fn primo_plan_prints_the_ranking_of_an_auto_scenario() {
     assert!(err.contains("no candidate is compliant"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A candidate with its own targets keeps them (the selection's offset rule does not apply to
+/// it); with a goal region the best plan meets it, and when none does, the closest one (least
+/// miss, computed here from the plans' own samples) is the plan to return.
+#[test]
+fn candidates_with_their_own_targets_and_the_closest_plan() {
+    use primo::scenario::{GoalState, Region};
+    let mut sc = Scenario::new(start(0.0, 14.0), vec![]);
+    sc.limits = limits(3.0);
+    let keep = Candidate::new(vec!["lane_keep_high".into()], vec![vec![4.0]])
+        .with_targets(vec![[56.0, 0.0]]);
+    let change = Candidate::new(vec!["lane_change_left".into()], vec![vec![4.0]])
+        .with_targets(vec![[56.0, 3.5]]);
+    // Offset 0 would reject a lane change without its own targets ("moves sideways").
+    sc.select = Some(Select::new(0.0, vec![keep, change]));
+    // The goal: the left lane's end, within 1 m.
+    sc.goal = vec![GoalState::new().with_region(Region::Circle {
+        center: [56.0, 3.5],
+        radius: 1.0,
+    })];
+    let planner = Planner::new(lib());
+    let sel = planner.select(&sc).unwrap();
+    for r in &sel.ranking {
+        let given = if r.index == 0 {
+            [56.0, 0.0]
+        } else {
+            [56.0, 3.5]
+        };
+        assert_eq!(r.sequence[0].target, given, "candidate {}", r.index);
+        assert!(r.plan().is_some(), "{:?}", r.rejected());
+    }
+    assert_eq!(sel.best, Some(0));
+    assert_eq!(sel.closest, None);
+    // Every accepted plan ends in the circle (the optimiser steers its end state there), by
+    // its own samples.
+    for r in sel.ranking.iter().filter(|r| r.cost().is_some()) {
+        let p = r.plan().unwrap();
+        let (ok, free) = independent(&r.request(&sc), p);
+        assert!(ok && free);
+        let end = p.samples.last().unwrap();
+        assert!((end.x - 56.0).hypot(end.y - 3.5) <= 1.0 + 1e-9);
+    }
+
+    // A goal no candidate reaches: no best; the closest is the one whose end is nearest.
+    sc.goal = vec![GoalState::new().with_region(Region::Circle {
+        center: [150.0, 30.0],
+        radius: 1.0,
+    })];
+    let sel = planner.select(&sc).unwrap();
+    assert_eq!(sel.best, None);
+    assert_eq!(sel.closest, Some(0));
+    let misses: Vec<f64> = sel
+        .ranking
+        .iter()
+        .map(|r| {
+            let e = r.plan().unwrap().samples.last().unwrap();
+            (e.x - 150.0).hypot(e.y - 30.0) - 1.0
+        })
+        .collect();
+    assert!(misses[0] <= misses[1], "{misses:?}");
+    assert!((sel.ranking[0].goal_miss().unwrap() - misses[0]).abs() < 1e-9);
+    // Bad targets are typed errors naming the field.
+    let mut bad = sc.clone();
+    bad.select.as_mut().unwrap().candidates[0].targets = Some(vec![]);
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(e.contains("select.candidates[0].targets"), "{e}");
+    bad.select.as_mut().unwrap().candidates[0].targets = Some(vec![[f64::NAN, 0.0]]);
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(e.contains("select.candidates[0].targets[0][0]"), "{e}");
+}

@@ -140,6 +140,10 @@ def judge_problem(args, path, pid, scenario, pps, work):
     if pl.returncode not in (0, 1):
         row["why"] = "plan: " + (pl.stderr.strip().splitlines() or ["?"])[-1][:200]
         return row, None
+    # A selection (an import with several proposals) reports the returned plan under "plan".
+    if "ranking" in out:
+        row["candidates"] = len(out["ranking"])
+        out = {**out, **(out.get("plan") or {})}
     goal = out.get("goal") or {}
     row["primo_goal_met"] = goal.get("met")
     row["primo_problems"] = (out.get("outcome") or {}).get("problems", [])

@@ -38,6 +38,8 @@ pub enum Outcome {
         error: String,
         /// The planning time, s.
         plan_time_s: f64,
+        /// The candidate sequences planned.
+        candidates: usize,
     },
     /// A plan came back.
     Planned(Box<Planned>),
@@ -64,6 +66,8 @@ pub struct Planned {
     pub a_lat_max: f64,
     /// The planning time (the optimised plan alone, after the import), s.
     pub plan_time_s: f64,
+    /// The candidate sequences planned (the import's proposals).
+    pub candidates: usize,
 }
 
 /// The CommonRoad files among `paths` (files as given; folders: their `.xml` and `.xml.gz`
@@ -141,15 +145,39 @@ fn evaluate_problem(file: &Path, id: u64, lib: &Library) -> Outcome {
             }
         }
     };
+    let candidates = sc.select.as_ref().map_or(1, |s| s.candidates.len());
+    let planner = crate::plan::planner::Planner::new(lib.clone());
     let started = Instant::now();
-    let result = crate::plan::plan_optimised(&sc, lib);
+    // An import with several proposals is a selection (`primo plan`'s: the best plan, or the
+    // closest to the goal); one proposal is planned as it is.
+    let result = match &sc.select {
+        None => crate::plan::plan_optimised(&sc, lib)
+            .map(|(p, _)| p)
+            .map_err(|e| e.to_string()),
+        Some(_) => match planner.select(&sc) {
+            Err(e) => Err(e.to_string()),
+            Ok(sel) => match sel.best.or(sel.closest) {
+                Some(i) => Ok(sel.ranking[i].plan().expect("ranked").clone()),
+                None => Err(format!(
+                    "no candidate of {}: {}",
+                    sel.ranking.len(),
+                    sel.ranking
+                        .iter()
+                        .map(|r| r.rejected().unwrap_or("?"))
+                        .collect::<Vec<_>>()
+                        .join("; ")
+                )),
+            },
+        },
+    };
     let plan_time_s = started.elapsed().as_secs_f64();
     match result {
-        Err(e) => Outcome::NoPlan {
-            error: e.to_string(),
+        Err(error) => Outcome::NoPlan {
+            error,
             plan_time_s,
+            candidates,
         },
-        Ok((p, _)) => {
+        Ok(p) => {
             let compliant = p.compliance.as_ref().is_some_and(|c| c.compliant);
             let collision_free = p.collision.is_none();
             let goal_met = p.goal.as_ref().is_none_or(|g| g.met);
@@ -163,6 +191,7 @@ fn evaluate_problem(file: &Path, id: u64, lib: &Library) -> Outcome {
                 a_lon_max: p.metrics.a_lon_max,
                 a_lat_max: p.metrics.a_lat_max,
                 plan_time_s,
+                candidates,
             }))
         }
     }

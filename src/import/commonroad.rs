@@ -4,7 +4,9 @@
 //! Import: lanelets become road boundaries ([`super::road`]: same-direction neighbours from
 //! `adjacentLeft` / `adjacentRight` with `drivingDir="same"`), static obstacles fixed shapes,
 //! dynamic obstacles moving shapes with their state lists (2018b `<obstacle>` with `<role>`,
-//! 2020a `<staticObstacle>` / `<dynamicObstacle>`; rectangles, circles, convex polygons), the
+//! 2020a `<staticObstacle>` / `<dynamicObstacle>`; rectangles, circles, convex polygons; a
+//! set-based prediction's `<occupancySet>` as one obstacle per occupancy over its time
+//! interval, a non-convex occupancy polygon by its convex hull), the
 //! planning problem's initial state the start, every goal state an alternative of the
 //! scenario's `[[goal]]` (lanelet goals as the lanelets' outlines; times as s after the initial
 //! time step) and the first goal's region the final target. Road boundaries are the edges of
@@ -16,22 +18,29 @@
 //! problem's initial time step, and the scenario's `dt` is the file's step size, so that plan
 //! sample `k` is time step `initial + k` of the solution.
 //!
-//! The final target: the goal region's centre for a shape; for a goal given as lanelets, the
-//! point of their centre lines nearest to where the start speed along the start heading would
-//! carry the vehicle by the middle of the goal's time interval. The sequence is the user's
-//! (`type:duration,...`), or proposed from the goal seen from the start: a turn where the goal
-//! lanelet's direction differs from the start heading by 45 degrees or more, a lane change where
-//! the goal lies [`LANE_CHANGE_OFFSET`] or more to a side, lane keeping otherwise (the library's
-//! speed class by the start speed). Intermediate targets of a user sequence follow the chain of
-//! the types' mean goals (along-track part scaled to the duration and start speed), shifted
-//! linearly in time so that the chain ends at the final target.
+//! The sequence: the user's (`type:duration,...`), or the import's proposals, written as the
+//! candidates of a `sequence = "auto"` selection (one proposal: a plain `[[sequence]]`):
+//! - along the route ([`road::route`]: successors and same-direction neighbours from the start
+//!   lanelet to a goal lanelet) with targets on its reference line (the centre lines), split
+//!   into pieces of at most [`PIECE_DURATION`] and as one piece per lane change
+//!   ([`proposal_on_route`]);
+//! - seen from the start: the final target the goal region's centre for a shape; for a goal
+//!   given as lanelets, the point of their centre lines nearest to where the start speed along
+//!   the start heading would carry the vehicle by the middle of the goal's time interval; a
+//!   turn where the goal lanelet's direction differs from the start heading by 45 degrees or
+//!   more, a lane change where the goal lies [`LANE_CHANGE_OFFSET`] or more to a side, lane
+//!   keeping otherwise (the library's speed class by the start speed).
+//!
+//! Intermediate targets of a user sequence follow the chain of the types' mean goals
+//! (along-track part scaled to the duration and start speed), shifted linearly in time so
+//! that the chain ends at the final target.
 
 use super::road::{self, Lanelet};
 use super::{read_text, ImportError};
 use crate::model::library::Library;
 use crate::scenario::{
-    GoalState, Limits, Obstacle, Region, Scenario, SequenceEntry, Source, SourceKind, StartState,
-    Vehicle,
+    Candidate, GoalState, Limits, Obstacle, Region, Scenario, Select, SequenceEntry, Source,
+    SourceKind, StartState, Vehicle,
 };
 use roxmltree::Node;
 use std::collections::BTreeMap;
@@ -389,6 +398,61 @@ impl Reader {
             }
         })
     }
+
+    /// An occupancy's shape (scenario frame): a rectangle, circle or polygon, a non-convex
+    /// polygon by its convex hull.
+    fn occupancy_shape(
+        &mut self,
+        n: Node,
+        id: &str,
+        at: &str,
+    ) -> Result<Option<Obstacle>, ImportError> {
+        if let Some(p) = child(n, "shape")
+            .and_then(|s| children(s).next())
+            .filter(|s| s.tag_name().name() == "polygon")
+        {
+            let points = self.points(p, &format!("{at}/shape/polygon"))?;
+            let hull = convex_hull(&points);
+            if hull.len() < 3 {
+                return Err(self.error(at, "an occupancy polygon without area"));
+            }
+            return Ok(Some(Obstacle::polygon(id, hull)));
+        }
+        self.shape(n, id, at)
+    }
+}
+
+/// The convex hull of `p`, counter-clockwise (Andrew's monotone chain; collinear points left
+/// out).
+fn convex_hull(p: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    let mut pts = p.to_vec();
+    pts.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    pts.dedup();
+    if pts.len() < 3 {
+        return pts;
+    }
+    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+    };
+    let mut hull: Vec<[f64; 2]> = vec![];
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &[f64; 2]>> = if pass == 0 {
+            Box::new(pts.iter())
+        } else {
+            Box::new(pts.iter().rev())
+        };
+        for &q in iter {
+            while hull.len() >= start + 2
+                && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(q);
+        }
+        hull.pop();
+    }
+    hull
 }
 
 /// Moves a shape given in its own frame to the pose `(p, heading)` (static obstacles).
@@ -626,7 +690,17 @@ pub fn import(
                         child(n, "role").and_then(|c| c.text()).map(str::trim) == Some("dynamic")
                     }
                     "dynamicObstacle" => {
-                        r.note_unknown(n, tag, &["type", "shape", "initialState", "trajectory"]);
+                        r.note_unknown(
+                            n,
+                            tag,
+                            &[
+                                "type",
+                                "shape",
+                                "initialState",
+                                "trajectory",
+                                "occupancySet",
+                            ],
+                        );
                         true
                     }
                     _ => {
@@ -668,8 +742,33 @@ pub fn import(
                         let (p, h, t) = r.state(s, &format!("{at}/trajectory/state[{k}]"))?;
                         traj.push([(t - t0) * dt, p[0], p[1], h]);
                     }
-                } else if child(n, "occupancySet").is_some() {
-                    r.note(format!("{tag}/occupancySet (no state list: the obstacle stays at its initial state)"));
+                } else if let Some(set) = child(n, "occupancySet") {
+                    // A set-based prediction: each occupancy is an obstacle of its own, in the
+                    // scenario frame, that exists over its time interval (an exact step: the
+                    // half step either side); a non-convex polygon by its convex hull (it holds
+                    // the occupancy: a plan clear of it is clear of the occupancy).
+                    for (k, o) in children(set)
+                        .filter(|c| c.tag_name().name() == "occupancy")
+                        .enumerate()
+                    {
+                        let oat = format!("{at}/occupancySet/occupancy[{k}]");
+                        let Some(shape) =
+                            r.occupancy_shape(o, &format!("{id} occupancy {k}"), &oat)?
+                        else {
+                            continue;
+                        };
+                        let time = child(o, "time").ok_or_else(|| r.error(&oat, "no <time>"))?;
+                        let [a, b] = r.interval(time, &format!("{oat}/time"))?;
+                        let (a, b) = if a == b { (a - 0.5, b + 0.5) } else { (a, b) };
+                        let s = |step: f64| (((step - t0) * dt).max(0.0) * 1e9).round() / 1e9;
+                        if s(b) <= s(a) {
+                            continue;
+                        }
+                        let mut shape = shape;
+                        *shape.trajectory_mut() =
+                            vec![[s(a), 0.0, 0.0, 0.0], [s(b), 0.0, 0.0, 0.0]];
+                        obstacles.push(shape);
+                    }
                 }
                 traj.sort_by(|a, b| a[0].total_cmp(&b[0]));
                 traj.dedup_by(|a, b| a[0] == b[0]);
@@ -704,102 +803,137 @@ pub fn import(
             goal.steps[0], goal.steps[1]
         )));
     }
-    let ahead = [
-        p0[0] + speed * total * dir[0],
-        p0[1] + speed * total * dir[1],
-    ];
-    let goal_lanelets: Vec<&Lanelet> = lanelets
-        .iter()
-        .filter(|l| goal.lanelets.contains(&l.id))
-        .collect();
-    if goal_lanelets.len() < goal.lanelets.len() {
-        return Err(r.error(
-            "planningProblem/goalState/position",
-            format!("a goal lanelet of {:?} is not in the file", goal.lanelets),
-        ));
+    // Without a user sequence, the proposals along the route (pieces of at most
+    // PIECE_DURATION, and one piece per lane change) are candidates beside the proposal seen
+    // from the start.
+    // A goal time interval of LATE_END or more is also tried ending at LATE_FRACTION of it.
+    let t_late = ((goal.steps[0] + LATE_FRACTION * (goal.steps[1] - goal.steps[0]) - t0) * dt / dt)
+        .round()
+        * dt;
+    let mut ends = vec![t_goal];
+    if (goal.steps[1] - goal.steps[0]) * dt >= LATE_END && t_late > t_goal + dt {
+        ends.push(t_late);
     }
-    let (target, goal_dir) = match goal.centre {
-        Some(c) => (c, None),
-        None if goal_lanelets.is_empty() => (ahead, None),
-        None => {
-            let mut best = (f64::INFINITY, ahead, 0.0);
-            for l in &goal_lanelets {
-                let q = nearest_on(&l.centre(), ahead);
-                let d = (q[0] - ahead[0]).hypot(q[1] - ahead[1]);
-                if d < best.0 {
-                    best = (d, q, l.direction_at(q));
-                }
-            }
-            (best.1, Some(best.2))
-        }
+    let routed: Vec<Vec<SequenceEntry>> = match sequence {
+        Some(_) => vec![],
+        None => ends
+            .iter()
+            .flat_map(|&t_end| [(t_end, PIECE_DURATION), (t_end, f64::INFINITY)])
+            .filter_map(|(t_end, piece)| {
+                proposal_on_route(
+                    &lanelets,
+                    &goal,
+                    goal_states.first(),
+                    [p0[0], p0[1], heading],
+                    speed,
+                    t_end,
+                    dt,
+                    piece,
+                    lib,
+                )
+            })
+            .collect(),
     };
-    let rel = [target[0] - p0[0], target[1] - p0[1]];
-    let local = [
-        rel[0] * dir[0] + rel[1] * dir[1],
-        -rel[0] * dir[1] + rel[1] * dir[0],
-    ];
-    let plan_seq: Vec<(String, f64)> = match sequence {
-        Some(s) => s.to_vec(),
-        None => {
-            let turn = goal_dir.map(|d| {
-                let x = d - heading;
-                x.sin().atan2(x.cos())
-            });
-            let ty = match turn {
-                Some(a) if a >= std::f64::consts::FRAC_PI_4 => "turn_left".to_string(),
-                Some(a) if a <= -std::f64::consts::FRAC_PI_4 => "turn_right".to_string(),
-                _ if local[1] >= LANE_CHANGE_OFFSET => "lane_change_left".into(),
-                _ if local[1] <= -LANE_CHANGE_OFFSET => "lane_change_right".into(),
-                _ => {
-                    let class = if speed < super::ngsim::LANE_KEEP_SPLIT {
-                        "lane_keep_low"
-                    } else {
-                        "lane_keep_high"
-                    };
-                    if lib.get(class).is_ok() {
-                        class.into()
-                    } else {
-                        "lane_keep".into()
+    let entries = {
+        let ahead = [
+            p0[0] + speed * total * dir[0],
+            p0[1] + speed * total * dir[1],
+        ];
+        let goal_lanelets: Vec<&Lanelet> = lanelets
+            .iter()
+            .filter(|l| goal.lanelets.contains(&l.id))
+            .collect();
+        if goal_lanelets.len() < goal.lanelets.len() {
+            return Err(r.error(
+                "planningProblem/goalState/position",
+                format!("a goal lanelet of {:?} is not in the file", goal.lanelets),
+            ));
+        }
+        let (target, goal_dir) = match goal.centre {
+            Some(c) => (c, None),
+            None if goal_lanelets.is_empty() => (ahead, None),
+            None => {
+                let mut best = (f64::INFINITY, ahead, 0.0);
+                for l in &goal_lanelets {
+                    let q = nearest_on(&l.centre(), ahead);
+                    let d = (q[0] - ahead[0]).hypot(q[1] - ahead[1]);
+                    if d < best.0 {
+                        best = (d, q, l.direction_at(q));
                     }
                 }
-            };
-            vec![(ty, t_goal)]
-        }
-    };
-    let mut entries = vec![];
-    // The chain of mean goals, then shifted so that it ends at the target.
-    let mut pos = p0;
-    let mut h = heading;
-    let mut chain = vec![];
-    for (ty_id, d) in &plan_seq {
-        let ty = lib
-            .get(ty_id)
-            .map_err(|e| ImportError::Unusable(format!("--sequence: {e}")))?;
-        let nominal_speed = ty.nominal.v0[0].hypot(ty.nominal.v0[1]).max(0.1);
-        let along = ty.nominal.goal[0] * d / ty.nominal.duration * (speed.max(0.1) / nominal_speed);
-        let across = ty.nominal.goal[1];
-        let (c, s) = (h.cos(), h.sin());
-        pos = [
-            pos[0] + c * along - s * across,
-            pos[1] + s * along + c * across,
+                (best.1, Some(best.2))
+            }
+        };
+        let rel = [target[0] - p0[0], target[1] - p0[1]];
+        let local = [
+            rel[0] * dir[0] + rel[1] * dir[1],
+            -rel[0] * dir[1] + rel[1] * dir[0],
         ];
-        h += end_course_change(ty);
-        chain.push(pos);
-    }
-    let miss = [target[0] - pos[0], target[1] - pos[1]];
-    let mut elapsed = 0.0;
-    for ((ty_id, d), q) in plan_seq.iter().zip(&chain) {
-        elapsed += d;
-        let w = elapsed / total;
-        entries.push(SequenceEntry::new(
-            ty_id.clone(),
-            *d,
-            [q[0] + w * miss[0], q[1] + w * miss[1]],
-        ));
-    }
-    if let Some(last) = entries.last_mut() {
-        last.target = target;
-    }
+        let plan_seq: Vec<(String, f64)> = match sequence {
+            Some(s) => s.to_vec(),
+            None => {
+                let turn = goal_dir.map(|d| {
+                    let x = d - heading;
+                    x.sin().atan2(x.cos())
+                });
+                let ty = match turn {
+                    Some(a) if a >= std::f64::consts::FRAC_PI_4 => "turn_left".to_string(),
+                    Some(a) if a <= -std::f64::consts::FRAC_PI_4 => "turn_right".to_string(),
+                    _ if local[1] >= LANE_CHANGE_OFFSET => "lane_change_left".into(),
+                    _ if local[1] <= -LANE_CHANGE_OFFSET => "lane_change_right".into(),
+                    _ => {
+                        let class = if speed < super::ngsim::LANE_KEEP_SPLIT {
+                            "lane_keep_low"
+                        } else {
+                            "lane_keep_high"
+                        };
+                        if lib.get(class).is_ok() {
+                            class.into()
+                        } else {
+                            "lane_keep".into()
+                        }
+                    }
+                };
+                vec![(ty, t_goal)]
+            }
+        };
+        let mut entries = vec![];
+        // The chain of mean goals, then shifted so that it ends at the target.
+        let mut pos = p0;
+        let mut h = heading;
+        let mut chain = vec![];
+        for (ty_id, d) in &plan_seq {
+            let ty = lib
+                .get(ty_id)
+                .map_err(|e| ImportError::Unusable(format!("--sequence: {e}")))?;
+            let nominal_speed = ty.nominal.v0[0].hypot(ty.nominal.v0[1]).max(0.1);
+            let along =
+                ty.nominal.goal[0] * d / ty.nominal.duration * (speed.max(0.1) / nominal_speed);
+            let across = ty.nominal.goal[1];
+            let (c, s) = (h.cos(), h.sin());
+            pos = [
+                pos[0] + c * along - s * across,
+                pos[1] + s * along + c * across,
+            ];
+            h += end_course_change(ty);
+            chain.push(pos);
+        }
+        let miss = [target[0] - pos[0], target[1] - pos[1]];
+        let mut elapsed = 0.0;
+        for ((ty_id, d), q) in plan_seq.iter().zip(&chain) {
+            elapsed += d;
+            let w = elapsed / total;
+            entries.push(SequenceEntry::new(
+                ty_id.clone(),
+                *d,
+                [q[0] + w * miss[0], q[1] + w * miss[1]],
+            ));
+        }
+        if let Some(last) = entries.last_mut() {
+            last.target = target;
+        }
+        entries
+    };
 
     let start_poses = [[p0[0], p0[1], heading]];
     let roads = road::road_ahead(&lanelets, &start_poses, &goal.lanelets);
@@ -815,7 +949,34 @@ pub fn import(
     }
     obstacles.extend(edges);
 
-    let mut sc = Scenario::new(StartState::new([p0[0], p0[1]], heading, speed), entries);
+    // The candidates: the routed proposals, then the one seen from the start, each once.
+    let mut proposals: Vec<Vec<SequenceEntry>> = vec![];
+    for p in routed.into_iter().chain(std::iter::once(entries)) {
+        if !proposals.contains(&p) {
+            proposals.push(p);
+        }
+    }
+    let start = StartState::new([p0[0], p0[1]], heading, speed);
+    let mut sc = if proposals.len() == 1 {
+        Scenario::new(start, proposals.remove(0))
+    } else {
+        let (c, s) = (heading.cos(), heading.sin());
+        let end = proposals[0].last().map_or(p0, |e| e.target);
+        let offset = -(end[0] - p0[0]) * s + (end[1] - p0[1]) * c;
+        let candidates = proposals
+            .iter()
+            .map(|p| {
+                Candidate::new(
+                    p.iter().map(|e| e.primitive.clone()).collect(),
+                    p.iter().map(|e| vec![e.duration]).collect(),
+                )
+                .with_targets(p.iter().map(|e| e.target).collect())
+            })
+            .collect();
+        let mut sc = Scenario::new(start, vec![]);
+        sc.select = Some(Select::new(offset, candidates));
+        sc
+    };
     sc.dt = dt;
     sc.vehicle = Vehicle::new(EGO_SIZE[0], EGO_SIZE[1]);
     sc.limits = Some(Limits::accel(IMPORT_ACCEL));
@@ -864,4 +1025,153 @@ fn end_course_change(ty: &crate::model::library::PrimitiveType) -> f64 {
         }
         Err(_) => 0.0,
     }
+}
+
+/// The longest primitive of a proposal on a route, s: a longer time to the goal is split into
+/// up to [`MAX_PIECES`] primitives, each with its target on the route's reference line, so that
+/// the plan follows a curving lane instead of a chord.
+pub const PIECE_DURATION: f64 = 4.0;
+
+/// A goal time interval at least this long, s, is also tried with proposals along the route
+/// that end at [`LATE_FRACTION`] of it (beside its middle): a turn or a far goal may need the
+/// time.
+pub const LATE_END: f64 = 1.0;
+
+/// Where in a long goal time interval the later proposals end (0 its start, 1 its end).
+pub const LATE_FRACTION: f64 = 0.8;
+
+/// The most primitives a proposal on a route has.
+pub const MAX_PIECES: usize = 3;
+
+/// The sequence proposed along the route ([`road::route`]) from the start to the first goal
+/// state's lanelets (a goal shape: the lanelets holding its centre; no position: the start
+/// lane ahead), or None where no route is found. The time to the goal `t_goal` is split into
+/// pieces of at most `max_piece` (at most [`MAX_PIECES`], at least one per lane change); the travel follows a constant acceleration from the start speed to the goal's
+/// speed (the start speed clamped into its velocity interval); each piece ends on the route's
+/// line at the arc length travelled by then, scaled so that the last ends at the goal (a goal
+/// lanelet: where the travel ends, kept 2 m inside its stretch of the line; a shape: its
+/// centre). A piece holding a lane change is a lane change to that side, one whose line turns
+/// by 45 degrees or more a turn, lane keeping otherwise (the speed class by its start speed).
+#[allow(clippy::too_many_arguments)]
+fn proposal_on_route(
+    lanelets: &[Lanelet],
+    goal: &Goal,
+    first: Option<&GoalState>,
+    start: [f64; 3],
+    speed: f64,
+    t_goal: f64,
+    dt: f64,
+    max_piece: f64,
+    lib: &Library,
+) -> Option<Vec<SequenceEntry>> {
+    let v_end = match first.and_then(|g| g.velocity) {
+        Some([lo, hi]) if lo <= hi => speed.clamp(lo, hi),
+        _ => speed,
+    };
+    let natural = (speed + v_end) / 2.0 * t_goal;
+    let ids: Vec<i64> = match goal.centre {
+        Some(c) => lanelets
+            .iter()
+            .filter(|l| l.contains(c))
+            .map(|l| l.id)
+            .collect(),
+        None => goal.lanelets.clone(),
+    };
+    if goal.centre.is_some() && ids.is_empty() {
+        return None;
+    }
+    let route = road::route(lanelets, start, &ids, natural + 10.0)?;
+    let length = route.length();
+    let s_end = match goal.centre {
+        Some(c) => route.arc_of(c),
+        None if ids.is_empty() => natural,
+        None => {
+            let [a, b] = route.last;
+            let m = ((b - a) / 4.0).min(2.0);
+            natural.clamp(a + m, (b - m).max(a + m))
+        }
+    };
+    if !(s_end.is_finite() && s_end > 0.0) {
+        return None;
+    }
+    // A point at arc length s: on the line, or straight on beyond its end.
+    let along = |s: f64| -> [f64; 2] {
+        if s <= length {
+            return route.point_at(s);
+        }
+        let (e, h) = (route.point_at(length), route.heading_at(length));
+        [e[0] + (s - length) * h.cos(), e[1] + (s - length) * h.sin()]
+    };
+    let heading_at = |s: f64| route.heading_at(s.min(length));
+    let count = ((t_goal / max_piece).ceil() as usize)
+        .max(route.changes.len())
+        .clamp(1, MAX_PIECES);
+    let step = |t: f64| (t / dt).round() * dt;
+    let mut durations = vec![step(t_goal / count as f64); count];
+    let rest = t_goal - durations[..count - 1].iter().sum::<f64>();
+    durations[count - 1] = step(rest).max(dt);
+    if durations
+        .iter()
+        .any(|d| *d < dt / 2.0 || *d > crate::scenario::MAX_DURATION)
+    {
+        return None;
+    }
+    let total: f64 = durations.iter().sum();
+    let travel = |t: f64| speed * t + (v_end - speed) * t * t / (2.0 * total);
+    let scale = if travel(total) > 1e-9 {
+        s_end / travel(total)
+    } else {
+        0.0
+    };
+    let arc_at = |t: f64| {
+        if scale > 0.0 {
+            travel(t) * scale
+        } else {
+            s_end * t / total
+        }
+    };
+    let keep = |v: f64| {
+        let class = if v < super::ngsim::LANE_KEEP_SPLIT {
+            "lane_keep_low"
+        } else {
+            "lane_keep_high"
+        };
+        if lib.get(class).is_ok() {
+            class
+        } else {
+            "lane_keep"
+        }
+    };
+    let mut changes = route.changes.clone();
+    let mut entries = vec![];
+    let mut t = 0.0;
+    for (k, d) in durations.iter().enumerate() {
+        let (sa, sb) = (arc_at(t), arc_at(t + d));
+        let v = speed + (v_end - speed) * t / total;
+        t += d;
+        let last = k + 1 == count;
+        let change = changes
+            .iter()
+            .position(|(c, _)| *c <= sb || last)
+            .map(|i| changes.remove(i).1);
+        let turn = {
+            let x = heading_at(sb) - heading_at(sa);
+            x.sin().atan2(x.cos())
+        };
+        let ty = match change {
+            Some(side) if side > 0 => "lane_change_left",
+            Some(_) => "lane_change_right",
+            None if turn >= std::f64::consts::FRAC_PI_4 => "turn_left",
+            None if turn <= -std::f64::consts::FRAC_PI_4 => "turn_right",
+            None => keep(v),
+        };
+        // A library without the type proposes lane keeping there.
+        let ty = if lib.get(ty).is_ok() { ty } else { keep(v) };
+        let target = match (last, goal.centre) {
+            (true, Some(c)) => c,
+            _ => along(sb),
+        };
+        entries.push(SequenceEntry::new(ty.to_string(), *d, target));
+    }
+    Some(entries)
 }

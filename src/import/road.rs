@@ -433,9 +433,372 @@ fn segments_cross(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> bool {
     cross(c, d, a) * cross(c, d, b) < 0.0 && cross(a, b, c) * cross(a, b, d) < 0.0
 }
 
+/// What a lane change costs a route, in metres of travel: a route takes the fewest lane
+/// changes, then the shortest way.
+pub const LANE_CHANGE_COST: f64 = 1000.0;
+
+/// A route over the lanelet network from a start pose to a goal: the lanelets driven, in
+/// order, and the reference line through them (their centre lines; at a lane change the line
+/// goes on along the neighbour's centre line from the middle of the stretch driven beside it).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Route {
+    /// The lanelets driven, by id.
+    pub lanelets: Vec<i64>,
+    /// The reference line's points.
+    pub points: Vec<[f64; 2]>,
+    /// Arc length of each point along the line, m, from the start's projection; a lane change
+    /// is a step between two points of the same arc length (it adds no travel).
+    pub arc: Vec<f64>,
+    /// The lane changes: arc length where each happens and its side (+1 left, -1 right).
+    pub changes: Vec<(f64, i32)>,
+    /// The arc interval of the line within the last lanelet (a goal lanelet), m.
+    pub last: [f64; 2],
+}
+
+impl Route {
+    /// The line's length, m.
+    pub fn length(&self) -> f64 {
+        self.arc.last().copied().unwrap_or(0.0)
+    }
+
+    /// The point of the line at arc length `s` (clamped to the line).
+    pub fn point_at(&self, s: f64) -> [f64; 2] {
+        let k = self.segment_at(s);
+        let (a, b) = (self.points[k], self.points[k + 1]);
+        let (sa, sb) = (self.arc[k], self.arc[k + 1]);
+        let w = if sb > sa {
+            ((s - sa) / (sb - sa)).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        [a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1])]
+    }
+
+    /// The line's direction at arc length `s`, rad.
+    pub fn heading_at(&self, s: f64) -> f64 {
+        let k = self.segment_at(s);
+        let (a, b) = (self.points[k], self.points[k + 1]);
+        (b[1] - a[1]).atan2(b[0] - a[0])
+    }
+
+    /// The arc length of the point of the line nearest to `p`, m.
+    pub fn arc_of(&self, p: [f64; 2]) -> f64 {
+        let mut best = (f64::INFINITY, 0.0);
+        for k in 0..self.points.len() - 1 {
+            if self.arc[k + 1] <= self.arc[k] {
+                continue;
+            }
+            let (a, b) = (self.points[k], self.points[k + 1]);
+            let (q, w) = project(a, b, p);
+            let d = (q[0] - p[0]).hypot(q[1] - p[1]);
+            if d < best.0 {
+                best = (d, self.arc[k] + w * (self.arc[k + 1] - self.arc[k]));
+            }
+        }
+        best.1
+    }
+
+    /// The index of the travelling segment (positive length) that holds arc length `s`.
+    fn segment_at(&self, s: f64) -> usize {
+        let n = self.points.len() - 1;
+        (0..n)
+            .filter(|&k| self.arc[k + 1] > self.arc[k])
+            .find(|&k| s <= self.arc[k + 1])
+            .or_else(|| (0..n).rev().find(|&k| self.arc[k + 1] > self.arc[k]))
+            .unwrap_or(0)
+    }
+}
+
+/// The projection of `p` on the segment `a b` and its fraction along it.
+fn project(a: [f64; 2], b: [f64; 2], p: [f64; 2]) -> ([f64; 2], f64) {
+    let e = [b[0] - a[0], b[1] - a[1]];
+    let l2 = e[0] * e[0] + e[1] * e[1];
+    let w = if l2 > 0.0 {
+        (((p[0] - a[0]) * e[0] + (p[1] - a[1]) * e[1]) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    ([a[0] + w * e[0], a[1] + w * e[1]], w)
+}
+
+/// A polyline's arc lengths at its points.
+fn arcs(p: &[[f64; 2]]) -> Vec<f64> {
+    let mut out = vec![0.0];
+    for w in p.windows(2) {
+        let l = out[out.len() - 1] + (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]);
+        out.push(l);
+    }
+    out
+}
+
+/// The fraction of a polyline's length at which `p` projects onto it.
+fn fraction_of(line: &[[f64; 2]], p: [f64; 2]) -> f64 {
+    let a = arcs(line);
+    let total = a[a.len() - 1];
+    if total <= 0.0 {
+        return 0.0;
+    }
+    let mut best = (f64::INFINITY, 0.0);
+    for k in 0..line.len() - 1 {
+        let (q, w) = project(line[k], line[k + 1], p);
+        let d = (q[0] - p[0]).hypot(q[1] - p[1]);
+        if d < best.0 {
+            best = (d, (a[k] + w * (a[k + 1] - a[k])) / total);
+        }
+    }
+    best.1
+}
+
+/// The part of a polyline between two fractions of its length.
+fn piece(line: &[[f64; 2]], from: f64, to: f64) -> Vec<[f64; 2]> {
+    let a = arcs(line);
+    let total = a[a.len() - 1];
+    let at = |f: f64| -> [f64; 2] {
+        let s = f * total;
+        let k = (0..line.len() - 1)
+            .find(|&k| s <= a[k + 1])
+            .unwrap_or(line.len() - 2);
+        let l = a[k + 1] - a[k];
+        let w = if l > 0.0 {
+            ((s - a[k]) / l).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        [
+            line[k][0] + w * (line[k + 1][0] - line[k][0]),
+            line[k][1] + w * (line[k + 1][1] - line[k][1]),
+        ]
+    };
+    let mut out = vec![at(from)];
+    for k in 1..line.len() - 1 {
+        let f = if total > 0.0 { a[k] / total } else { 0.0 };
+        if f > from && f < to {
+            out.push(line[k]);
+        }
+    }
+    out.push(at(to));
+    out
+}
+
+/// The route from the pose `(x, y, heading)` to any lanelet of `goal` (ids): Dijkstra over
+/// successors (costing the lanelet's length) and same-direction neighbours (costing
+/// [`LANE_CHANGE_COST`]), from every lanelet the start lies on heading its way (within
+/// [`ON_LANELET`]). With `goal` empty, the straightest chain of successors from the start
+/// lanelet, at least `reach` m long where the map goes that far. None when the start is on no
+/// lanelet or no goal lanelet can be reached.
+pub fn route(lanelets: &[Lanelet], start: [f64; 3], goal: &[i64], reach: f64) -> Option<Route> {
+    let index = |id: i64| lanelets.iter().position(|l| l.id == id);
+    let p0 = [start[0], start[1]];
+    let starts: Vec<usize> = (0..lanelets.len())
+        .filter(|&i| {
+            let l = &lanelets[i];
+            l.left.len() >= 2 && l.right.len() >= 2 && l.contains(p0) && {
+                let d = l.direction_at(p0) - start[2];
+                d.sin().atan2(d.cos()).abs() <= ON_LANELET
+            }
+        })
+        .collect();
+    if starts.is_empty() {
+        return None;
+    }
+    let centres: Vec<Vec<[f64; 2]>> = lanelets.iter().map(|l| l.centre()).collect();
+    let length = |i: usize| arcs(&centres[i]).last().copied().unwrap_or(0.0);
+    // Steps into each lanelet: (previous lanelet, side of the change: 0 successor).
+    let mut path: Vec<(usize, i32)> = vec![];
+    if goal.is_empty() {
+        let mut at = starts[0];
+        path.push((at, 0));
+        let mut s = (1.0 - fraction_of(&centres[at], p0)) * length(at);
+        while s < reach && path.len() < 64 {
+            let h_end = {
+                let c = &centres[at];
+                let n = c.len();
+                (c[n - 1][1] - c[n - 2][1]).atan2(c[n - 1][0] - c[n - 2][0])
+            };
+            let next = lanelets[at]
+                .successors
+                .iter()
+                .filter_map(|&id| index(id))
+                .filter(|k| !path.iter().any(|(q, _)| q == k))
+                .min_by(|&a, &b| {
+                    let turn = |k: usize| {
+                        let c = &centres[k];
+                        let d = (c[1][1] - c[0][1]).atan2(c[1][0] - c[0][0]) - h_end;
+                        d.sin().atan2(d.cos()).abs()
+                    };
+                    turn(a).total_cmp(&turn(b))
+                });
+            let Some(k) = next else { break };
+            path.push((k, 0));
+            s += length(k);
+            at = k;
+        }
+    } else {
+        let n = lanelets.len();
+        let mut cost = vec![f64::INFINITY; n];
+        let mut from: Vec<Option<(usize, i32)>> = vec![None; n];
+        let mut done = vec![false; n];
+        for &i in &starts {
+            cost[i] = 0.0;
+        }
+        let mut reached = None;
+        while let Some(u) = (0..n)
+            .filter(|&i| !done[i] && cost[i].is_finite())
+            .min_by(|&a, &b| cost[a].total_cmp(&cost[b]))
+        {
+            done[u] = true;
+            if goal.contains(&lanelets[u].id) {
+                reached = Some(u);
+                break;
+            }
+            let l = &lanelets[u];
+            let steps = l
+                .successors
+                .iter()
+                .map(|&id| (id, 0, length(u)))
+                .chain(l.left_same.map(|id| (id, 1, LANE_CHANGE_COST)))
+                .chain(l.right_same.map(|id| (id, -1, LANE_CHANGE_COST)));
+            for (id, side, c) in steps {
+                if let Some(k) = index(id) {
+                    if !done[k] && cost[u] + c < cost[k] {
+                        cost[k] = cost[u] + c;
+                        from[k] = Some((u, side));
+                    }
+                }
+            }
+        }
+        let mut at = reached?;
+        let mut back = vec![];
+        loop {
+            match from[at] {
+                Some((u, side)) => {
+                    back.push((at, side));
+                    at = u;
+                }
+                None => {
+                    back.push((at, 0));
+                    break;
+                }
+            }
+        }
+        back.reverse();
+        path = back;
+    }
+    // The reference line: each lanelet's centre from where it is entered to where it is left.
+    let mut spans: Vec<(usize, f64, f64)> = vec![];
+    let f0 = fraction_of(&centres[path[0].0], p0);
+    spans.push((path[0].0, f0, 1.0));
+    let mut sides = vec![];
+    for &(k, side) in &path[1..] {
+        let last = spans.len() - 1;
+        if side == 0 {
+            spans.push((k, 0.0, 1.0));
+        } else {
+            let (_, from, _) = spans[last];
+            let mid = (from + 1.0) / 2.0;
+            spans[last].2 = mid;
+            spans.push((k, mid, 1.0));
+        }
+        sides.push(side);
+    }
+    let mut points: Vec<[f64; 2]> = vec![];
+    let mut arc: Vec<f64> = vec![];
+    let mut changes = vec![];
+    let mut last = [0.0, 0.0];
+    for (j, &(k, from, to)) in spans.iter().enumerate() {
+        let part = piece(&centres[k], from, to);
+        let s_in = arc.last().copied().unwrap_or(0.0);
+        if j > 0 && sides[j - 1] != 0 {
+            changes.push((s_in, sides[j - 1]));
+        }
+        for (m, q) in part.iter().enumerate() {
+            match points.last() {
+                None => arc.push(0.0),
+                // A successor's first point repeats the last one; a lane change's first point
+                // is the step across, which adds no travel.
+                Some(_) if m == 0 => {
+                    if j > 0 && sides[j - 1] == 0 {
+                        continue;
+                    }
+                    arc.push(s_in);
+                }
+                Some(p) => {
+                    let s = arc[arc.len() - 1] + (q[0] - p[0]).hypot(q[1] - p[1]);
+                    arc.push(s);
+                }
+            }
+            points.push(*q);
+        }
+        last = [s_in, arc.last().copied().unwrap_or(s_in)];
+    }
+    if points.len() < 2 || arc[arc.len() - 1] <= 0.0 {
+        return None;
+    }
+    Some(Route {
+        lanelets: path.iter().map(|&(k, _)| lanelets[k].id).collect(),
+        points,
+        arc,
+        changes,
+        last,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A straight lanelet from x0 to x1 between y = lo (right bound) and y = hi (left bound).
+    fn straight(id: i64, x0: f64, x1: f64, lo: f64, hi: f64) -> Lanelet {
+        Lanelet {
+            id,
+            left: vec![[x0, hi], [x1, hi]],
+            right: vec![[x0, lo], [x1, lo]],
+            left_same: None,
+            right_same: None,
+            successors: vec![],
+            predecessors: vec![],
+        }
+    }
+
+    #[test]
+    fn a_route_changes_lane_halfway_along_the_stretch_beside() {
+        // Right lane 1 then 4; left lane 2 then 3; 1 and 2 are neighbours, 4 and 3 are not.
+        let mut a = straight(1, 0.0, 100.0, -1.75, 1.75);
+        let mut b = straight(2, 0.0, 100.0, 1.75, 5.25);
+        let c = straight(3, 100.0, 200.0, 1.75, 5.25);
+        let d = straight(4, 100.0, 200.0, -1.75, 1.75);
+        a.left_same = Some(2);
+        a.successors = vec![4];
+        b.right_same = Some(1);
+        b.successors = vec![3];
+        let net = vec![a, b, c, d];
+        let r = route(&net, [10.0, 0.0, 0.0], &[3], 0.0).unwrap();
+        assert_eq!(r.lanelets, vec![1, 2, 3]);
+        // From x = 10 the stretch beside the left lane ends at 100: the change is at x = 55.
+        assert_eq!(r.changes.len(), 1);
+        assert!((r.changes[0].0 - 45.0).abs() < 1e-9 && r.changes[0].1 == 1);
+        assert!((r.length() - 190.0).abs() < 1e-9, "{}", r.length());
+        let close = |p: [f64; 2], q: [f64; 2]| (p[0] - q[0]).hypot(p[1] - q[1]) < 1e-9;
+        assert!(close(r.point_at(20.0), [30.0, 0.0]));
+        assert!(close(r.point_at(100.0), [110.0, 3.5]));
+        assert!(r.heading_at(100.0).abs() < 1e-12);
+        assert!((r.arc_of([150.0, 3.6]) - 140.0).abs() < 1e-9);
+        assert!((r.last[0] - 90.0).abs() < 1e-9 && (r.last[1] - 190.0).abs() < 1e-9);
+        // No goal: the lane ahead (successors only).
+        let ahead = route(&net, [10.0, 0.0, 0.0], &[], 150.0).unwrap();
+        assert_eq!(ahead.lanelets, vec![1, 4]);
+        assert!(ahead.changes.is_empty());
+        // From the left lane to the right one ahead: back across, then its successor.
+        let back = route(&net, [10.0, 3.5, 0.0], &[4], 0.0).unwrap();
+        assert_eq!(back.lanelets, vec![2, 1, 4]);
+        assert_eq!(back.changes.len(), 1);
+        assert_eq!(back.changes[0].1, -1);
+        // Unreachable (nothing leads back from 4), and off every lanelet: none.
+        assert!(route(&net, [150.0, 0.0, 0.0], &[2], 0.0).is_none());
+        assert!(route(&net, [10.0, 30.0, 0.0], &[3], 0.0).is_none());
+        // Heading the wrong way: not on the lanelet.
+        assert!(route(&net, [10.0, 0.0, 3.0], &[3], 0.0).is_none());
+    }
 
     #[test]
     fn boundaries_the_start_already_crosses_are_left_out() {

@@ -266,17 +266,32 @@ impl Planner {
         };
         #[cfg(not(feature = "parallel"))]
         let mut ranking: Vec<Ranked> = reqs.into_iter().enumerate().map(run).collect();
-        // Compliant ones by cost (ties by index), then the rejected ones in candidate order.
-        ranking.sort_by(|a, b| match (a.cost(), b.cost()) {
-            (Some(x), Some(y)) => x.total_cmp(&y).then(a.index.cmp(&b.index)),
-            (Some(_), None) => std::cmp::Ordering::Less,
-            (None, Some(_)) => std::cmp::Ordering::Greater,
-            (None, None) => a.index.cmp(&b.index),
+        // Compliant ones by cost (ties by index), then those that miss only the goal by how
+        // far they miss it, then the others in candidate order.
+        let key = |r: &Ranked| match (r.cost(), r.goal_miss()) {
+            (Some(c), _) => (0, c),
+            (None, Some(m)) => (1, m),
+            (None, None) => (2, 0.0),
+        };
+        ranking.sort_by(|a, b| {
+            let (ka, kb) = (key(a), key(b));
+            ka.0.cmp(&kb.0)
+                .then(ka.1.total_cmp(&kb.1))
+                .then(a.index.cmp(&b.index))
         });
         let best = ranking.first().filter(|r| r.cost().is_some()).map(|_| 0);
-        // The winner is optimised on to convergence from its screening plan; it keeps its
-        // place (the ranking is of the screening plans).
-        if let Some(w) = ranking.first_mut().filter(|r| r.cost().is_some()) {
+        let closest = match best {
+            Some(_) => None,
+            None => ranking
+                .first()
+                .filter(|r| r.goal_miss().is_some())
+                .map(|_| 0),
+        };
+        // The winner (or, without one, the closest) is optimised on to convergence from its
+        // screening plan; it keeps its place (the ranking is of the screening plans). A closest
+        // one that then meets the goal becomes the best.
+        let (mut best, mut closest) = (best, closest);
+        if let Some(w) = ranking.first_mut().filter(|_| best.or(closest).is_some()) {
             if let Some(m) = w.plan().and_then(|p| p.memory.clone()) {
                 let refine = PlanWith {
                     warm: Some(&m),
@@ -284,11 +299,27 @@ impl Planner {
                     ..PlanWith::default()
                 };
                 if let Ok((p, _)) = plan::plan_with(&m.request, &self.lib, &bases, refine) {
-                    if verdict(&p).is_none() {
-                        w.outcome = Outcome::Accepted {
-                            cost: cost(&p, limit),
-                            plan: p,
-                        };
+                    match verdict(&p) {
+                        None => {
+                            w.outcome = Outcome::Accepted {
+                                cost: cost(&p, limit),
+                                plan: p,
+                            };
+                            (best, closest) = (Some(0), None);
+                        }
+                        Some(why) if best.is_none() => {
+                            let refined = Ranked {
+                                outcome: Outcome::Rejected { why, plan: p },
+                                ..w.clone()
+                            };
+                            if refined
+                                .goal_miss()
+                                .is_some_and(|m| w.goal_miss().is_some_and(|before| m <= before))
+                            {
+                                *w = refined;
+                            }
+                        }
+                        Some(_) => {}
                     }
                 }
             }
@@ -296,6 +327,7 @@ impl Planner {
         Ok(Selection {
             offset: sel.offset,
             best,
+            closest,
             ranking,
         })
     }
@@ -418,6 +450,10 @@ pub struct Selection {
     pub offset: f64,
     /// The position of the best candidate in `ranking` (always 0 when there is one).
     pub best: Option<usize>,
+    /// Without a best one, the position of the candidate that keeps the limits and clears
+    /// every obstacle but misses the goal the least ([`Ranked::goal_miss`]; always 0 when
+    /// there is one): the plan to return when no plan meets the goal.
+    pub closest: Option<usize>,
     /// Every candidate: the compliant ones by cost, then the rejected ones.
     pub ranking: Vec<Ranked>,
 }
@@ -437,6 +473,28 @@ impl Ranked {
             Outcome::Accepted { .. } => None,
             Outcome::Rejected { why, .. } | Outcome::Failed { why } => Some(why),
         }
+    }
+
+    /// How far its plan misses the goal when that is all that is wrong with it (compliant,
+    /// collision-free, a goal region not met): the least, over the goal's alternatives, of the
+    /// sum of the parts' misses (m, s, m/s and rad added as numbers). None otherwise.
+    pub fn goal_miss(&self) -> Option<f64> {
+        let Outcome::Rejected { plan, .. } = &self.outcome else {
+            return None;
+        };
+        if plan.collision.is_some()
+            || plan
+                .compliance
+                .as_ref()
+                .is_some_and(|c| !c.violations.is_empty())
+        {
+            return None;
+        }
+        let g = plan.goal.as_ref().filter(|g| !g.met)?;
+        g.alternatives
+            .iter()
+            .map(|a| a.parts.iter().map(|p| p.off_by).sum::<f64>())
+            .min_by(f64::total_cmp)
     }
 
     /// Its plan, when planning it succeeded (accepted or rejected).
@@ -481,7 +539,7 @@ type CandidateRequest = (Vec<SequenceEntry>, Result<Scenario, String>);
 /// sideways (mean goal more than 1 m off its line) in proportion to their mean lateral goal;
 /// the others keep it. A candidate that cannot reach the offset's side (no such entry, or
 /// one that moves the other way, or one that moves sideways when the offset is 0) is
-/// rejected without planning.
+/// rejected without planning. A candidate with its own targets keeps them.
 fn candidates(sc: &Scenario, lib: &Library) -> Result<Vec<CandidateRequest>, PlanError> {
     let sel = sc.select.as_ref().expect("checked by the caller");
     let mut out = vec![];
@@ -493,7 +551,9 @@ fn candidates(sc: &Scenario, lib: &Library) -> Result<Vec<CandidateRequest>, Pla
             lat.push(if gy.abs() > SIDEWAYS { gy } else { 0.0 });
         }
         let total_lat: f64 = lat.iter().map(|v| v.abs()).sum();
-        let problem = if sel.offset.abs() < 1e-9 && total_lat > 0.0 {
+        let problem = if c.targets.is_some() {
+            None
+        } else if sel.offset.abs() < 1e-9 && total_lat > 0.0 {
             Some("moves sideways, but the goal keeps the lane (offset 0)".to_string())
         } else if sel.offset.abs() >= 1e-9 && total_lat == 0.0 {
             Some(format!(
@@ -531,7 +591,11 @@ fn candidates(sc: &Scenario, lib: &Library) -> Result<Vec<CandidateRequest>, Pla
                 .iter()
                 .zip(&picks)
                 .zip(&lat)
-                .map(|((id, &d), &g)| {
+                .enumerate()
+                .map(|(k, ((id, &d), &g))| {
+                    if let Some(ts) = &c.targets {
+                        return SequenceEntry::new(id.clone(), d, ts[k]);
+                    }
                     t_end += d;
                     if total_lat > 0.0 {
                         y += sel.offset * g.abs() / total_lat;

@@ -193,7 +193,8 @@ impl Select {
 }
 
 /// One candidate sequence: primitive types and, per entry, the durations to try (every
-/// combination is one candidate).
+/// combination is one candidate), and optionally the entries' own targets (else they come from
+/// the selection's goal: [`Select::offset`] at [`Select::distance`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 #[non_exhaustive]
@@ -202,6 +203,10 @@ pub struct Candidate {
     pub primitives: Vec<String>,
     /// Durations to try for each entry, s.
     pub durations: Vec<Vec<f64>>,
+    /// Each entry's target, scenario frame, m (the same for every combination of durations);
+    /// given, the selection's offset and distance do not apply to this candidate.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub targets: Option<Vec<[f64; 2]>>,
 }
 
 impl Candidate {
@@ -210,7 +215,14 @@ impl Candidate {
         Candidate {
             primitives,
             durations,
+            targets: None,
         }
+    }
+
+    /// With each entry's own target, scenario frame, m.
+    pub fn with_targets(mut self, targets: Vec<[f64; 2]>) -> Self {
+        self.targets = Some(targets);
+        self
     }
 
     /// The number of duration combinations.
@@ -1077,7 +1089,7 @@ impl Scenario {
         finite(vec![N("select"), N("offset")], sel.offset, "metres")?;
         if let Some(d) = sel.distance {
             positive(vec![N("select"), N("distance")], d, "metres")?;
-        } else if self.start.speed <= 0.0 {
+        } else if self.start.speed <= 0.0 && sel.candidates.iter().any(|c| c.targets.is_none()) {
             return Err(Invalid {
                 path: vec![N("select"), N("distance")],
                 problem: "the start speed is 0: give the distance of the last target".into(),
@@ -1113,6 +1125,25 @@ impl Scenario {
                         c.primitives.len()
                     ),
                 });
+            }
+            if let Some(ts) = &c.targets {
+                if ts.len() != c.primitives.len() {
+                    return Err(Invalid {
+                        path: p("targets"),
+                        problem: format!(
+                            "{} targets for {} primitives: expected one target per primitive",
+                            ts.len(),
+                            c.primitives.len()
+                        ),
+                    });
+                }
+                for (k, t) in ts.iter().enumerate() {
+                    for (m, v) in t.iter().enumerate() {
+                        let path =
+                            vec![N("select"), N("candidates"), I(i), N("targets"), I(k), I(m)];
+                        finite(path, *v, "metres")?;
+                    }
+                }
             }
             for (k, ds) in c.durations.iter().enumerate() {
                 if ds.is_empty() {

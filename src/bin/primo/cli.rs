@@ -727,18 +727,46 @@ fn write_imported(
         .as_ref()
         .map(|s| s.unsupported.clone())
         .unwrap_or_default();
-    let sequence: Vec<String> = sc
-        .sequence
-        .iter()
-        .map(|e| format!("{}:{}", e.primitive, e.duration))
-        .collect();
+    // The sequence, or each candidate's when the import proposes several (`sequence = "auto"`).
+    let sequences: Vec<String> = match &sc.select {
+        None => vec![sc
+            .sequence
+            .iter()
+            .map(|e| format!("{}:{}", e.primitive, e.duration))
+            .collect::<Vec<_>>()
+            .join(",")],
+        Some(sel) => sel
+            .candidates
+            .iter()
+            .map(|c| {
+                c.primitives
+                    .iter()
+                    .zip(&c.durations)
+                    .map(|(t, d)| {
+                        let ds: Vec<String> = d.iter().map(|d| d.to_string()).collect();
+                        format!("{t}:{}", ds.join("|"))
+                    })
+                    .collect::<Vec<_>>()
+                    .join(",")
+            })
+            .collect(),
+    };
     let run_time = started.elapsed().as_secs_f64();
     if cli.json {
         println!(
             "{}",
             json!({
                 "out": out.display().to_string(),
-                "sequence": sequence,
+                "sequence": if sc.select.is_none() {
+                    json!(sc
+                        .sequence
+                        .iter()
+                        .map(|e| format!("{}:{}", e.primitive, e.duration))
+                        .collect::<Vec<_>>())
+                } else {
+                    json!(null)
+                },
+                "candidates": sequences,
                 "moving_obstacles": moving,
                 "static_obstacles": statics,
                 "road_boundaries": boundaries,
@@ -749,9 +777,14 @@ fn write_imported(
         );
     } else {
         println!(
-            "{}: sequence {}, {moving} moving obstacles, {statics} static, {boundaries} road boundaries{}",
+            "{}: {} {}, {moving} moving obstacles, {statics} static, {boundaries} road boundaries{}",
             out.display(),
-            sequence.join(","),
+            if sc.select.is_none() {
+                "sequence"
+            } else {
+                "candidate sequences"
+            },
+            sequences.join("; "),
             sc.limits
                 .map(|l| format!(", acceleration limit {:.3} m/s^2", l.accel))
                 .unwrap_or_default()
@@ -823,7 +856,9 @@ fn eval_commonroad(cli: &Cli, paths: &[PathBuf]) -> Result<(), Failure> {
                 "{:<32} {:>7} {:<9} {:>5} {:>6} {:>6} {:>6} {:>8}  {error}",
                 r.file, r.problem, "no import", "", "", "", "", ""
             ),
-            Outcome::NoPlan { error, plan_time_s } => println!(
+            Outcome::NoPlan {
+                error, plan_time_s, ..
+            } => println!(
                 "{:<32} {:>7} {:<9} {:>5} {:>6} {:>6} {:>6} {:>8.1}  {error}",
                 r.file,
                 r.problem,
@@ -1714,19 +1749,16 @@ fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(),
                 .to_string(),
         ));
     }
-    if a.commonroad_solution.is_some() {
-        return Err(fail(
-            "--commonroad-solution: not with sequence = \"auto\" (plan the selected sequence itself)",
-        ));
-    }
     let library = lib.dir.display().to_string();
     let planner = primo::plan::planner::Planner::new(lib);
     let started = std::time::Instant::now();
     let sel = planner.select(&sc)?;
     let run_time = started.elapsed().as_secs_f64();
     let best = sel.best.map(|i| &sel.ranking[i]);
-    let outcome = best.map(|w| plan_status(w.plan().expect("a ranked candidate has its plan")));
-    if let Some(w) = best {
+    // The plan returned: the best, or without one the closest to the goal (exit 1).
+    let chosen = sel.best.or(sel.closest).map(|i| &sel.ranking[i]);
+    let outcome = chosen.map(|w| plan_status(w.plan().expect("a ranked candidate has its plan")));
+    if let Some(w) = chosen {
         let p = w.plan().expect("a ranked candidate has its plan");
         let mut outputs = vec![];
         if let Some(o) = &a.out {
@@ -1737,6 +1769,10 @@ fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(),
                 svg.clone(),
                 primo::output::svg::picture(&w.request(&sc), p).into_bytes(),
             ));
+        }
+        if let Some(path) = &a.commonroad_solution {
+            let xml = primo::output::commonroad::solution(&w.request(&sc), p, run_time)?;
+            outputs.push((path.clone(), xml.into_bytes()));
         }
         write_outputs(outputs)?;
     }
@@ -1757,6 +1793,9 @@ fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(),
         });
         if let Some(w) = best {
             v["best"] = samples::figures_json(w.plan().expect("ranked"));
+        }
+        if let Some(w) = chosen {
+            v["plan"] = samples::figures_json(w.plan().expect("ranked"));
         }
         match &outcome {
             Some(o) => v["outcome"] = o.json(),
@@ -1799,9 +1838,10 @@ fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(),
                 ),
             }
         }
-        if let Some(w) = best {
+        if let Some(w) = chosen {
             let p = w.plan().expect("ranked");
-            print_plan_summary(p, &w.request(&sc), "best");
+            let what = if best.is_some() { "best" } else { "closest" };
+            print_plan_summary(p, &w.request(&sc), what);
         }
         eprintln!(
             "planned {} candidates in {:.2} ms",
