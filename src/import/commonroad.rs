@@ -807,9 +807,10 @@ pub fn import(
     // PIECE_DURATION, and one piece per lane change) are candidates beside the proposal seen
     // from the start.
     // A goal time interval of LATE_END or more is also tried ending at LATE_FRACTION of it.
-    let t_late = ((goal.steps[0] + LATE_FRACTION * (goal.steps[1] - goal.steps[0]) - t0) * dt / dt)
-        .round()
-        * dt;
+    let t_late =
+        ((goal.steps[0] + LATE_FRACTION * (goal.steps[1] - goal.steps[0]) - t0).round() * dt * 1e9)
+            .round()
+            / 1e9;
     let mut ends = vec![t_goal];
     if (goal.steps[1] - goal.steps[0]) * dt >= LATE_END && t_late > t_goal + dt {
         ends.push(t_late);
@@ -1040,6 +1041,10 @@ pub const LATE_END: f64 = 1.0;
 /// Where in a long goal time interval the later proposals end (0 its start, 1 its end).
 pub const LATE_FRACTION: f64 = 0.8;
 
+/// A proposal's piece whose line turns by 45 degrees or more is a turn when it lasts at most
+/// this many times the turn type's longest demonstration, else lane keeping.
+pub const TURN_STRETCH: f64 = 1.5;
+
 /// The most primitives a proposal on a route has.
 pub const MAX_PIECES: usize = 3;
 
@@ -1051,7 +1056,8 @@ pub const MAX_PIECES: usize = 3;
 /// line at the arc length travelled by then, scaled so that the last ends at the goal (a goal
 /// lanelet: where the travel ends, kept 2 m inside its stretch of the line; a shape: its
 /// centre). A piece holding a lane change is a lane change to that side, one whose line turns
-/// by 45 degrees or more a turn, lane keeping otherwise (the speed class by its start speed).
+/// by 45 degrees or more a turn (within [`TURN_STRETCH`] of the type's durations), lane keeping
+/// otherwise (the speed class by its start speed).
 #[allow(clippy::too_many_arguments)]
 fn proposal_on_route(
     lanelets: &[Lanelet],
@@ -1069,22 +1075,52 @@ fn proposal_on_route(
         _ => speed,
     };
     let natural = (speed + v_end) / 2.0 * t_goal;
+    // Without a position, a goal orientation picks the lanelets that end facing within it
+    // (other than those the start is on): the route turns where the goal does.
+    let facing = match (
+        goal.centre,
+        goal.lanelets.is_empty(),
+        first.and_then(|g| g.orientation),
+    ) {
+        (None, true, Some(o)) => lanelets
+            .iter()
+            .filter(|l| l.left.len() >= 2 && l.right.len() >= 2)
+            .filter(|l| !l.contains([start[0], start[1]]))
+            .filter(|l| {
+                let c = l.centre();
+                let n = c.len();
+                let h = (c[n - 1][1] - c[n - 2][1]).atan2(c[n - 1][0] - c[n - 2][0]);
+                crate::scenario::goal::angle_within(h, o)
+            })
+            .map(|l| l.id)
+            .collect(),
+        _ => vec![],
+    };
     let ids: Vec<i64> = match goal.centre {
         Some(c) => lanelets
             .iter()
             .filter(|l| l.contains(c))
             .map(|l| l.id)
             .collect(),
+        None if !facing.is_empty() => facing.clone(),
         None => goal.lanelets.clone(),
     };
     if goal.centre.is_some() && ids.is_empty() {
         return None;
     }
-    let route = road::route(lanelets, start, &ids, natural + 10.0)?;
+    let route = match road::route(lanelets, start, &ids, natural + 10.0) {
+        Some(r) => r,
+        // No lanelet facing the goal's way is reachable: the lane ahead.
+        None if !facing.is_empty() => road::route(lanelets, start, &[], natural + 10.0)?,
+        None => return None,
+    };
+    let facing = !facing.is_empty() && route.lanelets.last().is_some_and(|id| facing.contains(id));
     let length = route.length();
     let s_end = match goal.centre {
         Some(c) => route.arc_of(c),
-        None if ids.is_empty() => natural,
+        // Facing the goal's way: at least halfway into the lanelet that does.
+        None if facing => natural.max((route.last[0] + route.last[1]) / 2.0),
+        None if goal.lanelets.is_empty() => natural,
         None => {
             let [a, b] = route.last;
             let m = ((b - a) / 4.0).min(2.0);
@@ -1106,7 +1142,7 @@ fn proposal_on_route(
     let count = ((t_goal / max_piece).ceil() as usize)
         .max(route.changes.len())
         .clamp(1, MAX_PIECES);
-    let step = |t: f64| (t / dt).round() * dt;
+    let step = |t: f64| ((t / dt).round() * dt * 1e9).round() / 1e9;
     let mut durations = vec![step(t_goal / count as f64); count];
     let rest = t_goal - durations[..count - 1].iter().sum::<f64>();
     durations[count - 1] = step(rest).max(dt);
@@ -1165,8 +1201,14 @@ fn proposal_on_route(
             None if turn <= -std::f64::consts::FRAC_PI_4 => "turn_right",
             None => keep(v),
         };
-        // A library without the type proposes lane keeping there.
-        let ty = if lib.get(ty).is_ok() { ty } else { keep(v) };
+        // A library without the type proposes lane keeping there, and so does a turn that
+        // takes longer than TURN_STRETCH times the type's longest demonstration (a long
+        // curve, not a turn).
+        let ty = match lib.get(ty) {
+            Ok(_) if !ty.starts_with("turn") => ty,
+            Ok(t) if *d <= TURN_STRETCH * t.nominal.duration_range[1] => ty,
+            _ => keep(v),
+        };
         let target = match (last, goal.centre) {
             (true, Some(c)) => c,
             _ => along(sb),
