@@ -462,3 +462,55 @@ fn candidates_with_their_own_targets_and_the_closest_plan() {
     let e = bad.validate().unwrap_err().to_string();
     assert!(e.contains("select.candidates[0].targets[0][0]"), "{e}");
 }
+
+/// `[limits] accel` is the comfort limit a plan aims at; a request no plan keeps it for is
+/// planned within the vehicle's own limit (`[vehicle] max_accel`) and says so. Judged by the
+/// independent checker against that limit, and by the second differences of the positions
+/// (the peak is above the comfort limit, as it must be).
+#[test]
+fn a_plan_beyond_the_comfort_limit_keeps_the_vehicles_own() {
+    let mut sc = Scenario::new(
+        start(0.0, 14.0),
+        vec![SequenceEntry::new("lane_change_left", 3.0, [42.0, 3.5])],
+    );
+    // A parked car across the lane 30 m ahead: passing it within 0.8 m/s^2 is not possible
+    // (the plan must be 2.5 m to the side 2 s on: at least 2 x 2.5 / 2^2 = 1.25 m/s^2).
+    sc.obstacles.push(Obstacle::oriented_box(
+        "parked",
+        [32.0, 0.0],
+        [4.5, 2.0],
+        0.0,
+    ));
+    sc.limits = Some(Limits::accel(0.8));
+    let e = plan::plan_optimised(&sc, &lib()).unwrap_err();
+    assert!(e.to_string().contains("cannot avoid"), "{e}");
+    sc.vehicle = sc.vehicle.with_max_accel(6.0);
+    let (p, _) = plan::plan_optimised(&sc, &lib()).unwrap();
+    assert_eq!(p.beyond_comfort, Some(0.8));
+    assert!(p.compliance.as_ref().unwrap().compliant);
+    let mut within = sc.clone();
+    within.limits = Some(Limits::accel(6.0));
+    let (ok, free) = independent(&within, &p);
+    assert!(ok && free);
+    let pts: Vec<[f64; 2]> = p.samples.iter().map(|s| [s.x, s.y]).collect();
+    let peak = pts
+        .windows(3)
+        .map(|w| {
+            let a = [
+                w[2][0] - 2.0 * w[1][0] + w[0][0],
+                w[2][1] - 2.0 * w[1][1] + w[0][1],
+            ];
+            a[0].hypot(a[1]) / (sc.dt * sc.dt)
+        })
+        .fold(0.0, f64::max);
+    assert!(peak > 0.8 && peak <= 6.0 + 1e-6, "{peak}");
+    // A plan that keeps the comfort limit does not say so.
+    let mut easy = sc.clone();
+    easy.limits = Some(Limits::accel(4.0));
+    let (q, _) = plan::plan_optimised(&easy, &lib()).unwrap();
+    assert_eq!(q.beyond_comfort, None);
+    // The vehicle's own limit below the comfort limit is a typed error naming it.
+    sc.vehicle.max_accel = Some(0.5);
+    let e = sc.validate().unwrap_err().to_string();
+    assert!(e.contains("vehicle.max_accel"), "{e}");
+}

@@ -2,7 +2,8 @@
 //! ([`crate::import::commonroad`]) and planned at the import's limit, each judged by primo's
 //! own checker: whether a plan came back (else why not), its goal parts, its limit peaks and
 //! contact, and its planning time. A problem is a success when its plan keeps the limit, is
-//! collision-free and meets the goal (`primo plan`'s exit 0). CommonRoad's own verdict on the
+//! collision-free and meets the goal (for an imported problem, which always has a goal,
+//! `primo plan`'s exit 0). CommonRoad's own verdict on the
 //! same solutions is `scripts/commonroad/validate.py`'s.
 
 use crate::import::commonroad;

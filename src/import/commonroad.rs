@@ -23,7 +23,7 @@
 //! - along the route ([`road::route`]: successors and same-direction neighbours from the start
 //!   lanelet to a goal lanelet) with targets on its reference line (the centre lines), split
 //!   into pieces of at most [`PIECE_DURATION`] and as one piece per lane change
-//!   ([`proposal_on_route`]);
+//!   (`proposal_on_route`);
 //! - seen from the start: the final target the goal region's centre for a shape; for a goal
 //!   given as lanelets, the point of their centre lines nearest to where the start speed along
 //!   the start heading would carry the vehicle by the middle of the goal's time interval; a
@@ -65,6 +65,12 @@ pub const EGO_ACCEL: f64 = 11.5;
 /// plans that start beside a road boundary unable to clear it: the shipped USA_Peach-4_8 turn
 /// from standstill needs 6. `primo import commonroad --accel` overrides it.
 pub const IMPORT_ACCEL: f64 = 6.0;
+
+/// The vehicle's own acceleration limit an imported scenario writes (`[vehicle] max_accel`),
+/// m/s^2: a request no plan keeps [`IMPORT_ACCEL`] for is planned within this one instead (the
+/// plan says so). [`EGO_ACCEL`] less 1.5 m/s^2, the margin CommonRoad's point-mass
+/// reconstruction needs between samples (see [`IMPORT_ACCEL`]).
+pub const IMPORT_MAX_ACCEL: f64 = 10.0;
 
 /// Parses `type:duration,...` (durations in seconds).
 pub fn parse_sequence(s: &str) -> Result<Vec<(String, f64)>, String> {
@@ -588,7 +594,7 @@ pub fn import(
     let pp = match problem {
         Some(id) => problems
             .iter()
-            .find(|p| p.attribute("id") == Some(&id.to_string()))
+            .find(|p| p.attribute("id").and_then(|v| v.parse::<u64>().ok()) == Some(id))
             .copied(),
         None => problems.first().copied(),
     }
@@ -685,7 +691,14 @@ pub fn import(
                         r.note_unknown(
                             n,
                             "obstacle",
-                            &["role", "type", "shape", "initialState", "trajectory"],
+                            &[
+                                "role",
+                                "type",
+                                "shape",
+                                "initialState",
+                                "trajectory",
+                                "occupancySet",
+                            ],
                         );
                         child(n, "role").and_then(|c| c.text()).map(str::trim) == Some("dynamic")
                     }
@@ -760,7 +773,14 @@ pub fn import(
                         let time = child(o, "time").ok_or_else(|| r.error(&oat, "no <time>"))?;
                         let [a, b] = r.interval(time, &format!("{oat}/time"))?;
                         let (a, b) = if a == b { (a - 0.5, b + 0.5) } else { (a, b) };
+                        if b < a {
+                            return Err(r.error(
+                                &format!("{oat}/time"),
+                                format!("intervalStart {a} is after intervalEnd {b}"),
+                            ));
+                        }
                         let s = |step: f64| (((step - t0) * dt).max(0.0) * 1e9).round() / 1e9;
+                        // Wholly before the planning problem's initial time: never met.
                         if s(b) <= s(a) {
                             continue;
                         }
@@ -882,18 +902,9 @@ pub fn import(
                     Some(a) if a <= -std::f64::consts::FRAC_PI_4 => "turn_right".to_string(),
                     _ if local[1] >= LANE_CHANGE_OFFSET => "lane_change_left".into(),
                     _ if local[1] <= -LANE_CHANGE_OFFSET => "lane_change_right".into(),
-                    _ => {
-                        let class = if speed < super::ngsim::LANE_KEEP_SPLIT {
-                            "lane_keep_low"
-                        } else {
-                            "lane_keep_high"
-                        };
-                        if lib.get(class).is_ok() {
-                            class.into()
-                        } else {
-                            "lane_keep".into()
-                        }
-                    }
+                    // A library without lane keeping: `lane_keep`, which the library then
+                    // names as missing.
+                    _ => lane_keep_type(lib, speed).unwrap_or("lane_keep").into(),
                 };
                 vec![(ty, t_goal)]
             }
@@ -979,7 +990,7 @@ pub fn import(
         sc
     };
     sc.dt = dt;
-    sc.vehicle = Vehicle::new(EGO_SIZE[0], EGO_SIZE[1]);
+    sc.vehicle = Vehicle::new(EGO_SIZE[0], EGO_SIZE[1]).with_max_accel(IMPORT_MAX_ACCEL);
     sc.limits = Some(Limits::accel(IMPORT_ACCEL));
     sc.obstacles = obstacles;
     sc.goal = goal_states;
@@ -1026,6 +1037,20 @@ fn end_course_change(ty: &crate::model::library::PrimitiveType) -> f64 {
         }
         Err(_) => 0.0,
     }
+}
+
+/// The lane-keeping type of the library for a start speed `v`: the speed class of the
+/// shipped library (`lane_keep_low` below [`super::ngsim::LANE_KEEP_SPLIT`], `lane_keep_high`
+/// from it), else `lane_keep`; None when the library has none of them.
+fn lane_keep_type(lib: &Library, v: f64) -> Option<&'static str> {
+    let class = if v < super::ngsim::LANE_KEEP_SPLIT {
+        "lane_keep_low"
+    } else {
+        "lane_keep_high"
+    };
+    [class, "lane_keep"]
+        .into_iter()
+        .find(|t| lib.get(t).is_ok())
 }
 
 /// The longest primitive of a proposal on a route, s: a longer time to the goal is split into
@@ -1114,17 +1139,22 @@ fn proposal_on_route(
         None if !facing.is_empty() => road::route(lanelets, start, &[], natural + 10.0)?,
         None => return None,
     };
-    let facing = !facing.is_empty() && route.lanelets.last().is_some_and(|id| facing.contains(id));
+    let facing = !facing.is_empty()
+        && route
+            .lanelets()
+            .last()
+            .is_some_and(|id| facing.contains(id));
     let length = route.length();
     let s_end = match goal.centre {
         Some(c) => route.arc_of(c),
         // Facing the goal's way: at least halfway into the lanelet that does.
-        None if facing => natural.max((route.last[0] + route.last[1]) / 2.0),
+        None if facing => natural.max((route.last()[0] + route.last()[1]) / 2.0),
         None if goal.lanelets.is_empty() => natural,
         None => {
-            let [a, b] = route.last;
+            let [a, b] = route.last();
             let m = ((b - a) / 4.0).min(2.0);
-            natural.clamp(a + m, (b - m).max(a + m))
+            // Not `clamp`: it panics on a NaN bound, and this must not.
+            natural.min(b - m).max(a + m)
         }
     };
     if !(s_end.is_finite() && s_end > 0.0) {
@@ -1140,8 +1170,11 @@ fn proposal_on_route(
     };
     let heading_at = |s: f64| route.heading_at(s.min(length));
     let count = ((t_goal / max_piece).ceil() as usize)
-        .max(route.changes.len())
+        .max(route.changes().len())
         .clamp(1, MAX_PIECES);
+    if route.changes().len() > MAX_PIECES {
+        return None;
+    }
     let step = |t: f64| ((t / dt).round() * dt * 1e9).round() / 1e9;
     let mut durations = vec![step(t_goal / count as f64); count];
     let rest = t_goal - durations[..count - 1].iter().sum::<f64>();
@@ -1166,19 +1199,7 @@ fn proposal_on_route(
             s_end * t / total
         }
     };
-    let keep = |v: f64| {
-        let class = if v < super::ngsim::LANE_KEEP_SPLIT {
-            "lane_keep_low"
-        } else {
-            "lane_keep_high"
-        };
-        if lib.get(class).is_ok() {
-            class
-        } else {
-            "lane_keep"
-        }
-    };
-    let mut changes = route.changes.clone();
+    let mut changes = route.changes().to_vec();
     let mut entries = vec![];
     let mut t = 0.0;
     for (k, d) in durations.iter().enumerate() {
@@ -1186,10 +1207,18 @@ fn proposal_on_route(
         let v = speed + (v_end - speed) * t / total;
         t += d;
         let last = k + 1 == count;
-        let change = changes
-            .iter()
-            .position(|(c, _)| *c <= sb || last)
-            .map(|i| changes.remove(i).1);
+        // The first change left, in this piece when it lies within it, the last piece taking
+        // one left over. The type is the shape's hint; the targets on the route line carry
+        // the plan across every lane the route changes, also where two changes share a piece
+        // (measured on the benchmark: giving each change a piece of its own instead lost a
+        // problem, USA_Lanker-2_5, whose curve the first piece then no longer turned).
+        let change = match changes.first() {
+            Some(&(c, side)) if c <= sb || last => {
+                changes.remove(0);
+                Some(side)
+            }
+            _ => None,
+        };
         let turn = {
             let x = heading_at(sb) - heading_at(sa);
             x.sin().atan2(x.cos())
@@ -1199,15 +1228,16 @@ fn proposal_on_route(
             Some(_) => "lane_change_right",
             None if turn >= std::f64::consts::FRAC_PI_4 => "turn_left",
             None if turn <= -std::f64::consts::FRAC_PI_4 => "turn_right",
-            None => keep(v),
+            None => lane_keep_type(lib, v)?,
         };
-        // A library without the type proposes lane keeping there, and so does a turn that
-        // takes longer than TURN_STRETCH times the type's longest demonstration (a long
-        // curve, not a turn).
+        // A library without the type proposes lane keeping there (a lane change it must
+        // make: no proposal), and so does a turn that takes longer than TURN_STRETCH times
+        // the type's longest demonstration (a long curve, not a turn).
         let ty = match lib.get(ty) {
             Ok(_) if !ty.starts_with("turn") => ty,
             Ok(t) if *d <= TURN_STRETCH * t.nominal.duration_range[1] => ty,
-            _ => keep(v),
+            _ if change.is_some() => return None,
+            _ => lane_keep_type(lib, v)?,
         };
         let target = match (last, goal.centre) {
             (true, Some(c)) => c,
@@ -1216,4 +1246,104 @@ fn proposal_on_route(
         entries.push(SequenceEntry::new(ty.to_string(), *d, target));
     }
     Some(entries)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn straight(id: i64, x0: f64, x1: f64, lo: f64, hi: f64) -> Lanelet {
+        Lanelet {
+            id,
+            left: vec![[x0, hi], [x1, hi]],
+            right: vec![[x0, lo], [x1, lo]],
+            left_same: None,
+            right_same: None,
+            successors: vec![],
+            predecessors: vec![],
+        }
+    }
+
+    /// Two pieces of 3 s along a route that changes to the left lane at x = 55 and goes on to
+    /// its successor, worked out by hand: constant speed 10 m/s, so 60 m of travel, kept 2 m
+    /// inside the goal lanelet's stretch of the line (arc 90-190): the end at arc 92, the
+    /// first piece at arc 46, just past the change.
+    #[test]
+    fn a_proposal_along_a_route_by_hand() {
+        let lib = Library::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("library")).unwrap();
+        let mut a = straight(1, 0.0, 100.0, -1.75, 1.75);
+        let mut b = straight(2, 0.0, 100.0, 1.75, 5.25);
+        let c = straight(3, 100.0, 200.0, 1.75, 5.25);
+        a.left_same = Some(2);
+        b.right_same = Some(1);
+        b.successors = vec![3];
+        let goal = Goal {
+            steps: [50.0, 70.0],
+            centre: None,
+            lanelets: vec![3],
+        };
+        let p = proposal_on_route(
+            &[a, b, c],
+            &goal,
+            None,
+            [10.0, 0.0, 0.0],
+            10.0,
+            6.0,
+            0.1,
+            PIECE_DURATION,
+            &lib,
+        )
+        .unwrap();
+        let close = |p: [f64; 2], q: [f64; 2]| (p[0] - q[0]).hypot(p[1] - q[1]) < 1e-9;
+        assert_eq!(p.len(), 2);
+        assert_eq!(p[0].primitive, "lane_change_left");
+        assert_eq!(p[1].primitive, "lane_keep_high");
+        assert!((p[0].duration - 3.0).abs() < 1e-12 && (p[1].duration - 3.0).abs() < 1e-12);
+        assert!(close(p[0].target, [56.0, 3.5]), "{:?}", p[0].target);
+        assert!(close(p[1].target, [102.0, 3.5]), "{:?}", p[1].target);
+        // As one piece: the lane change is the whole of it.
+        let one = proposal_on_route(
+            &[
+                {
+                    let mut a = straight(1, 0.0, 100.0, -1.75, 1.75);
+                    a.left_same = Some(2);
+                    a
+                },
+                {
+                    let mut b = straight(2, 0.0, 100.0, 1.75, 5.25);
+                    b.right_same = Some(1);
+                    b.successors = vec![3];
+                    b
+                },
+                straight(3, 100.0, 200.0, 1.75, 5.25),
+            ],
+            &goal,
+            None,
+            [10.0, 0.0, 0.0],
+            10.0,
+            6.0,
+            0.1,
+            f64::INFINITY,
+            &lib,
+        )
+        .unwrap();
+        assert_eq!(one.len(), 1);
+        assert_eq!(one[0].primitive, "lane_change_left");
+        assert!(close(one[0].target, [102.0, 3.5]));
+    }
+
+    #[test]
+    fn the_convex_hull_by_hand() {
+        let h = convex_hull(&[
+            [0.0, 0.0],
+            [2.0, 0.0],
+            [1.0, 0.0],
+            [2.0, 2.0],
+            [1.0, 1.0],
+            [0.0, 2.0],
+            [2.0, 2.0],
+        ]);
+        assert_eq!(h, vec![[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]]);
+        assert_eq!(convex_hull(&[[1.0, 1.0]]), vec![[1.0, 1.0]]);
+    }
 }

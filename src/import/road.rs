@@ -443,19 +443,35 @@ pub const LANE_CHANGE_COST: f64 = 1000.0;
 #[derive(Clone, Debug, PartialEq)]
 pub struct Route {
     /// The lanelets driven, by id.
-    pub lanelets: Vec<i64>,
-    /// The reference line's points.
-    pub points: Vec<[f64; 2]>,
+    lanelets: Vec<i64>,
+    /// The reference line's points (at least two, finite).
+    points: Vec<[f64; 2]>,
     /// Arc length of each point along the line, m, from the start's projection; a lane change
     /// is a step between two points of the same arc length (it adds no travel).
-    pub arc: Vec<f64>,
+    arc: Vec<f64>,
     /// The lane changes: arc length where each happens and its side (+1 left, -1 right).
-    pub changes: Vec<(f64, i32)>,
+    changes: Vec<(f64, i32)>,
     /// The arc interval of the line within the last lanelet (a goal lanelet), m.
-    pub last: [f64; 2],
+    last: [f64; 2],
 }
 
 impl Route {
+    /// The lanelets driven, by id.
+    pub fn lanelets(&self) -> &[i64] {
+        &self.lanelets
+    }
+
+    /// The lane changes: the arc length where each happens, m, and its side (+1 left, -1
+    /// right).
+    pub fn changes(&self) -> &[(f64, i32)] {
+        &self.changes
+    }
+
+    /// The arc interval of the line within the last lanelet, m.
+    pub fn last(&self) -> [f64; 2] {
+        self.last
+    }
+
     /// The line's length, m.
     pub fn length(&self) -> f64 {
         self.arc.last().copied().unwrap_or(0.0)
@@ -602,6 +618,28 @@ pub fn route(lanelets: &[Lanelet], start: [f64; 3], goal: &[i64], reach: f64) ->
         return None;
     }
     let centres: Vec<Vec<[f64; 2]>> = lanelets.iter().map(|l| l.centre()).collect();
+    // A lanelet whose bounds are not lines (fewer than two points, or not finite) is no
+    // geometry to drive along.
+    let usable = |i: usize| {
+        let l = &lanelets[i];
+        l.left.len() >= 2
+            && l.right.len() >= 2
+            && centres[i]
+                .iter()
+                .all(|p| p[0].is_finite() && p[1].is_finite())
+    };
+    let index = |id: i64| index(id).filter(|&k| usable(k));
+    // A lanelet whose bounds are not lines (fewer than two points, or not finite) is no
+    // geometry to drive along.
+    let usable = |i: usize| {
+        let l = &lanelets[i];
+        l.left.len() >= 2
+            && l.right.len() >= 2
+            && centres[i]
+                .iter()
+                .all(|p| p[0].is_finite() && p[1].is_finite())
+    };
+    let index = |id: i64| index(id).filter(|&k| usable(k));
     let length = |i: usize| arcs(&centres[i]).last().copied().unwrap_or(0.0);
     // Steps into each lanelet: (previous lanelet, side of the change: 0 successor).
     let mut path: Vec<(usize, i32)> = vec![];
@@ -683,6 +721,21 @@ pub fn route(lanelets: &[Lanelet], start: [f64; 3], goal: &[i64], reach: f64) ->
         }
         back.reverse();
         path = back;
+        // A goal of several lanelets (a lanelet and its successors): on along them while the
+        // line is shorter than `reach`.
+        let mut s = (1.0 - fraction_of(&centres[path[0].0], p0)) * length(path[0].0)
+            + path[1..].iter().map(|&(k, _)| length(k)).sum::<f64>();
+        while s < reach && path.len() < 64 {
+            let at = path[path.len() - 1].0;
+            let next = lanelets[at]
+                .successors
+                .iter()
+                .filter_map(|&id| index(id))
+                .find(|k| goal.contains(&lanelets[*k].id) && !path.iter().any(|(q, _)| q == k));
+            let Some(k) = next else { break };
+            path.push((k, 0));
+            s += length(k);
+        }
     }
     // The reference line: each lanelet's centre from where it is entered to where it is left.
     let mut spans: Vec<(usize, f64, f64)> = vec![];
@@ -694,10 +747,13 @@ pub fn route(lanelets: &[Lanelet], start: [f64; 3], goal: &[i64], reach: f64) ->
         if side == 0 {
             spans.push((k, 0.0, 1.0));
         } else {
-            let (_, from, _) = spans[last];
+            // Halfway along the stretch still to drive on the current lanelet, across to the
+            // neighbour's centre line where it is beside that point.
+            let (cur, from, _) = spans[last];
             let mid = (from + 1.0) / 2.0;
             spans[last].2 = mid;
-            spans.push((k, mid, 1.0));
+            let at = piece(&centres[cur], mid, mid)[0];
+            spans.push((k, fraction_of(&centres[k], at), 1.0));
         }
         sides.push(side);
     }
@@ -731,7 +787,10 @@ pub fn route(lanelets: &[Lanelet], start: [f64; 3], goal: &[i64], reach: f64) ->
         }
         last = [s_in, arc.last().copied().unwrap_or(s_in)];
     }
-    if points.len() < 2 || arc[arc.len() - 1] <= 0.0 {
+    let finite = points.iter().all(|p| p[0].is_finite() && p[1].is_finite())
+        && arc.iter().all(|a| a.is_finite())
+        && last.iter().all(|a| a.is_finite());
+    if points.len() < 2 || !finite || arc[arc.len() - 1] <= 0.0 {
         return None;
     }
     Some(Route {
@@ -798,6 +857,50 @@ mod tests {
         assert!(route(&net, [10.0, 30.0, 0.0], &[3], 0.0).is_none());
         // Heading the wrong way: not on the lanelet.
         assert!(route(&net, [10.0, 0.0, 3.0], &[3], 0.0).is_none());
+    }
+
+    #[test]
+    fn a_route_crosses_to_a_neighbour_where_it_is_beside_and_follows_goal_successors() {
+        // The left neighbour starts 50 m further on: the change at x = 55 lands on its centre
+        // line at x = 55 too (5 % of its length), not at the same fraction of both.
+        let mut a = straight(1, 0.0, 100.0, -1.75, 1.75);
+        let mut b = straight(2, 50.0, 150.0, 1.75, 5.25);
+        a.left_same = Some(2);
+        b.right_same = Some(1);
+        let r = route(&[a.clone(), b], [10.0, 0.0, 0.0], &[2], 0.0).unwrap();
+        assert!((r.length() - 140.0).abs() < 1e-9, "{}", r.length());
+        let close = |p: [f64; 2], q: [f64; 2]| (p[0] - q[0]).hypot(p[1] - q[1]) < 1e-9;
+        assert!(
+            close(r.point_at(50.0), [60.0, 3.5]),
+            "{:?}",
+            r.point_at(50.0)
+        );
+        // A goal of a lanelet and its successor, the start on the first: on along the goal
+        // lanelets while the line is shorter than the reach; a successor whose bounds are not
+        // lines (one point) is not driven onto.
+        let mut a = straight(1, 0.0, 100.0, -1.75, 1.75);
+        let mut d = straight(4, 100.0, 200.0, -1.75, 1.75);
+        let mut e = straight(5, 200.0, 300.0, -1.75, 1.75);
+        a.successors = vec![4];
+        d.successors = vec![5];
+        e.left = vec![[200.0, 1.75]];
+        let net = vec![a, d, e];
+        let r = route(&net, [90.0, 0.0, 0.0], &[1, 4], 150.0).unwrap();
+        assert_eq!(r.lanelets(), &[1, 4]);
+        assert!((r.length() - 110.0).abs() < 1e-9);
+        assert_eq!(r.last(), [10.0, 110.0]);
+        let ahead = route(&net, [90.0, 0.0, 0.0], &[], 1000.0).unwrap();
+        assert_eq!(ahead.lanelets(), &[1, 4]);
+        // Coordinates so large that the centre line overflows: no route, not a NaN line.
+        let mut far = straight(4, 100.0, 200.0, -1.75, 1.75);
+        far.left = vec![[1.6e308, 1.75], [1.7e308, 1.75]];
+        far.right = vec![[1.6e308, -1.75], [1.7e308, -1.75]];
+        let mut a = straight(1, 0.0, 100.0, -1.75, 1.75);
+        a.successors = vec![4];
+        match route(&[a, far], [10.0, 0.0, 0.0], &[4], 0.0) {
+            None => {}
+            Some(r) => panic!("{r:?}"),
+        }
     }
 
     #[test]

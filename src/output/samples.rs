@@ -67,6 +67,7 @@ pub fn figures_json(p: &Plan) -> serde_json::Value {
         "rounded": p.rounded,
         "collision": p.collision,
         "goal": p.goal,
+        "beyond_comfort": p.beyond_comfort,
     })
 }
 

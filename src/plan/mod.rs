@@ -11,7 +11,7 @@ pub mod planner;
 
 use crate::model::dynamics::Integrator;
 use crate::model::library::{Library, LibraryError, PrimitiveType};
-use crate::scenario::{Protocol, Scenario};
+use crate::scenario::{Limits, Protocol, Scenario};
 pub use check::{compliance, Compliance, Violation};
 use check::{norm, Metrics};
 use join::{Aim, Entry, JoinError, JoinSettings, Joined, Start};
@@ -190,6 +190,11 @@ pub struct Plan {
     /// when given, it is the plan's verdict and the targets are guidance
     /// ([`Plan::missed_targets`]).
     pub goal: Option<goal::GoalReport>,
+    /// The comfort limit (`[limits] accel`, m/s^2) that no plan could keep, when this plan keeps
+    /// the vehicle's own limit ([`crate::scenario::Vehicle::max_accel`]) instead; its
+    /// `compliance` is judged against that one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub beyond_comfort: Option<f64>,
     /// What a re-plan of this plan's request reuses ([`crate::plan::planner::Planner::replan`]);
     /// plans of the planner carry it.
     #[serde(skip)]
@@ -483,6 +488,7 @@ fn finish_kinematics(sc: &Scenario, r: &Resolved, joined: &Joined, mode: JoinMod
         optimiser: None,
         collision: None,
         target_tolerance: sc.planner.target_tolerance,
+        beyond_comfort: None,
         memory: None,
     }
 }
@@ -647,7 +653,7 @@ pub(crate) fn plan_with(
     let end_goal = targets
         .last()
         .and_then(|&t| goal::end_goal(&sc.goal, t, basis.samples(), sc.dt));
-    let optimise = |goal: Option<&crate::plan::optimise::EndGoal>| {
+    let optimise = |goal: Option<&crate::plan::optimise::EndGoal>, limits: &Limits| {
         crate::plan::optimise::optimise_with(
             &crate::plan::optimise::Problem {
                 basis: &basis,
@@ -669,7 +675,7 @@ pub(crate) fn plan_with(
             },
         )
     };
-    let opt = match optimise(end_goal.as_ref()) {
+    let attempt = |limits: &Limits| match optimise(end_goal.as_ref(), limits) {
         // No plan of this sequence meets the goal's conditions within the limits: the best
         // plan without them, whose verdict says how far it misses the goal, or why there is
         // no plan at all (the limits or an obstacle, not the goal).
@@ -677,14 +683,43 @@ pub(crate) fn plan_with(
             if end_goal.is_some()
                 && !matches!(e, crate::plan::optimise::OptimiseError::TimeLimit { .. }) =>
         {
-            optimise(None)
+            optimise(None, limits)
         }
+        other => other,
+    };
+    // No plan keeps the comfort limit (proven infeasible, or an obstacle that every plan
+    // within it touches): within the vehicle's own limit, when it has a higher one.
+    let mut beyond_comfort = None;
+    let opt = match attempt(limits) {
+        Err(
+            e @ (crate::plan::optimise::OptimiseError::Infeasible { .. }
+            | crate::plan::optimise::OptimiseError::Collision { .. }),
+        ) => match sc.vehicle.max_accel.filter(|m| *m > limits.accel) {
+            Some(m) => {
+                beyond_comfort = Some(Limits {
+                    accel: m,
+                    ..*limits
+                });
+                attempt(beyond_comfort.as_ref().unwrap_or(limits))
+            }
+            None => Err(e),
+        },
         other => other,
     }
     .map_err(|e| PlanError::Optimise(with_likely_causes(e, sc)))?;
     // The optimiser returns only an output whose exact poses touch no obstacle (it checked
-    // these very samples), so the collision verdict is not computed twice.
-    let mut plan = finish_kinematics(sc, &r, &opt.joined, JoinMode::Optimised);
+    // these very samples), so the collision verdict is not computed twice. Beyond the comfort
+    // limit, the plan is judged against the vehicle's own.
+    let mut plan = match beyond_comfort {
+        None => finish_kinematics(sc, &r, &opt.joined, JoinMode::Optimised),
+        Some(used) => {
+            let mut within = sc.clone();
+            within.limits = Some(used);
+            let mut p = finish_kinematics(&within, &r, &opt.joined, JoinMode::Optimised);
+            p.beyond_comfort = Some(limits.accel);
+            p
+        }
+    };
     plan.optimiser = Some(opt.report);
     plan.memory = Some(std::sync::Arc::new(Memory {
         request: sc.clone(),
@@ -773,6 +808,8 @@ fn verified(e: PlanError, sc: &Scenario, lib: &Library) -> PlanError {
     // next value to try.
     let trial = |v: f64| -> Result<(), Option<(f64, f64)>> {
         let mut trial = sc.clone();
+        // The trial's limit is the one tried: no fallback to the vehicle's own.
+        trial.vehicle.max_accel = None;
         let l = trial.limits.as_mut().ok_or(None)?;
         match limit {
             "accel" => l.accel = v,

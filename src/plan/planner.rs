@@ -454,7 +454,9 @@ pub struct Selection {
     /// every obstacle but misses the goal the least ([`Ranked::goal_miss`]; always 0 when
     /// there is one): the plan to return when no plan meets the goal.
     pub closest: Option<usize>,
-    /// Every candidate: the compliant ones by cost, then the rejected ones.
+    /// Every candidate: the accepted ones (compliant, collision-free, goal met) by cost, then
+    /// those that miss only the goal by how far ([`Ranked::goal_miss`]), then the rest in
+    /// candidate order.
     pub ranking: Vec<Ranked>,
 }
 

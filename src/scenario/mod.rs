@@ -393,6 +393,12 @@ pub struct Vehicle {
     /// Safety margin around the footprint, m.
     #[serde(default)]
     pub margin: f64,
+    /// The vehicle's own acceleration limit (|a|), m/s^2: `[limits] accel` is the comfort limit
+    /// a plan aims at; when no plan keeps it (infeasible, or an obstacle that only a harder
+    /// manoeuvre avoids), the request is planned within this one instead and the plan says so
+    /// ([`crate::plan::Plan::beyond_comfort`]). None: `[limits]` is all there is.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_accel: Option<f64>,
 }
 
 impl Default for Vehicle {
@@ -402,6 +408,7 @@ impl Default for Vehicle {
             length: 4.5,
             width: 1.8,
             margin: 0.0,
+            max_accel: None,
         }
     }
 }
@@ -413,12 +420,19 @@ impl Vehicle {
             length,
             width,
             margin: 0.0,
+            max_accel: None,
         }
     }
 
     /// With a safety margin around the footprint, m.
     pub fn with_margin(mut self, margin: f64) -> Self {
         self.margin = margin;
+        self
+    }
+
+    /// With the vehicle's own acceleration limit, m/s^2 ([`Vehicle::max_accel`]).
+    pub fn with_max_accel(mut self, max_accel: f64) -> Self {
+        self.max_accel = Some(max_accel);
         self
     }
 }
@@ -1038,6 +1052,18 @@ impl Scenario {
                     problem: format!(
                         "{x}: expected {} m and at most {MAX_VEHICLE} m",
                         if lo { ">= 0" } else { "> 0" }
+                    ),
+                });
+            }
+        }
+        if let Some(m) = v.max_accel {
+            positive(vec![N("vehicle"), N("max_accel")], m, "m/s^2")?;
+            if let Some(l) = self.limits.as_ref().filter(|l| m < l.accel) {
+                return Err(Invalid {
+                    path: vec![N("vehicle"), N("max_accel")],
+                    problem: format!(
+                        "{m} m/s^2 is below [limits] accel = {}: the vehicle's own limit cannot be lower than the comfort limit a plan aims at",
+                        l.accel
                     ),
                 });
             }

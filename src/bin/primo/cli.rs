@@ -697,6 +697,8 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
                 primo::import::commonroad::import(file, seq.as_deref(), *planning_problem, &lib)?;
             if let (Some(a), Some(l)) = (accel, sc.limits.as_mut()) {
                 l.accel = *a;
+                // The vehicle's own limit stays at least the comfort limit given.
+                sc.vehicle.max_accel = sc.vehicle.max_accel.map(|m| m.max(*a));
             }
             write_imported(&cli, &sc, out, started)
         }
@@ -1510,7 +1512,12 @@ fn print_plan_summary(p: &Plan, sc: &Scenario, label: &str) {
     );
     match (&sc.limits, &p.compliance) {
         (Some(l), Some(c)) => {
-            if c.compliant {
+            if let (true, Some(comfort)) = (c.compliant, p.beyond_comfort) {
+                println!(
+                    "  limits: no plan keeps the comfort limit accel {comfort} m/s^2: the vehicle's own accel {} m/s^2 kept (checked on the output)",
+                    sc.vehicle.max_accel.unwrap_or(l.accel)
+                );
+            } else if c.compliant {
                 println!(
                     "  limits: accel {} m/s^2 kept (checked on the output)",
                     l.accel
@@ -1741,7 +1748,8 @@ fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
 }
 
 /// `primo plan` of a `sequence = "auto"` scenario: every candidate planned, the ranking
-/// printed, the best plan written like any plan (its output paths already checked).
+/// printed, the best plan (without one, the closest to the goal: exit 1) written like any plan
+/// (its output paths already checked).
 fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(), Failure> {
     if matches!(a.join, JoinArg::Simple) || a.no_optimise {
         return Err(fail(
