@@ -513,15 +513,20 @@ struct Goal {
     lanelets: Vec<i64>,
 }
 
+/// The error of a file that is not XML.
+fn not_xml(file: &str, e: roxmltree::Error) -> ImportError {
+    ImportError::Format {
+        file: file.to_string(),
+        at: None,
+        problem: format!("not XML: {e}"),
+    }
+}
+
 /// The ids of the planning problems in the CommonRoad file `file`, in the file's order.
 pub fn problem_ids(file: &Path) -> Result<Vec<u64>, ImportError> {
     let name = file.display().to_string();
     let text = read_text(file)?;
-    let doc = roxmltree::Document::parse(&text).map_err(|e| ImportError::Format {
-        file: name.clone(),
-        at: None,
-        problem: format!("not XML: {e}"),
-    })?;
+    let doc = roxmltree::Document::parse(&text).map_err(|e| not_xml(&name, e))?;
     children(doc.root_element())
         .filter(|c| c.tag_name().name() == "planningProblem")
         .map(|p| {
@@ -547,11 +552,7 @@ pub fn import(
 ) -> Result<Scenario, ImportError> {
     let name = file.display().to_string();
     let text = read_text(file)?;
-    let doc = roxmltree::Document::parse(&text).map_err(|e| ImportError::Format {
-        file: name.clone(),
-        at: None,
-        problem: format!("not XML: {e}"),
-    })?;
+    let doc = roxmltree::Document::parse(&text).map_err(|e| not_xml(&name, e))?;
     let root = doc.root_element();
     let mut r = Reader {
         file: name.clone(),
@@ -1251,18 +1252,7 @@ fn proposal_on_route(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn straight(id: i64, x0: f64, x1: f64, lo: f64, hi: f64) -> Lanelet {
-        Lanelet {
-            id,
-            left: vec![[x0, hi], [x1, hi]],
-            right: vec![[x0, lo], [x1, lo]],
-            left_same: None,
-            right_same: None,
-            successors: vec![],
-            predecessors: vec![],
-        }
-    }
+    use crate::import::road::tests::straight;
 
     /// Two pieces of 3 s along a route that changes to the left lane at x = 55 and goes on to
     /// its successor, worked out by hand: constant speed 10 m/s, so 60 m of travel, kept 2 m

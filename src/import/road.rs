@@ -629,17 +629,6 @@ pub fn route(lanelets: &[Lanelet], start: [f64; 3], goal: &[i64], reach: f64) ->
                 .all(|p| p[0].is_finite() && p[1].is_finite())
     };
     let index = |id: i64| index(id).filter(|&k| usable(k));
-    // A lanelet whose bounds are not lines (fewer than two points, or not finite) is no
-    // geometry to drive along.
-    let usable = |i: usize| {
-        let l = &lanelets[i];
-        l.left.len() >= 2
-            && l.right.len() >= 2
-            && centres[i]
-                .iter()
-                .all(|p| p[0].is_finite() && p[1].is_finite())
-    };
-    let index = |id: i64| index(id).filter(|&k| usable(k));
     let length = |i: usize| arcs(&centres[i]).last().copied().unwrap_or(0.0);
     // Steps into each lanelet: (previous lanelet, side of the change: 0 successor).
     let mut path: Vec<(usize, i32)> = vec![];
@@ -803,11 +792,11 @@ pub fn route(lanelets: &[Lanelet], start: [f64; 3], goal: &[i64], reach: f64) ->
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// A straight lanelet from x0 to x1 between y = lo (right bound) and y = hi (left bound).
-    fn straight(id: i64, x0: f64, x1: f64, lo: f64, hi: f64) -> Lanelet {
+    pub(crate) fn straight(id: i64, x0: f64, x1: f64, lo: f64, hi: f64) -> Lanelet {
         Lanelet {
             id,
             left: vec![[x0, hi], [x1, hi]],
