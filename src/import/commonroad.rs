@@ -347,6 +347,15 @@ impl Reader {
             right,
             left_same: same("adjacentLeft"),
             right_same: same("adjacentRight"),
+            oncoming: ["adjacentLeft", "adjacentRight"]
+                .into_iter()
+                .filter_map(|name| {
+                    child(n, name)
+                        .filter(|a| a.attribute("drivingDir") == Some("opposite"))
+                        .and_then(|a| a.attribute("ref"))
+                        .and_then(|r| r.parse().ok())
+                })
+                .collect(),
             successors: refs("successor"),
             predecessors: refs("predecessor"),
         })
@@ -418,7 +427,7 @@ impl Reader {
             .filter(|s| s.tag_name().name() == "polygon")
         {
             let points = self.points(p, &format!("{at}/shape/polygon"))?;
-            let hull = convex_hull(&points);
+            let hull = road::convex_hull(&points);
             if hull.len() < 3 {
                 return Err(self.error(at, "an occupancy polygon without area"));
             }
@@ -426,39 +435,6 @@ impl Reader {
         }
         self.shape(n, id, at)
     }
-}
-
-/// The convex hull of `p`, counter-clockwise (Andrew's monotone chain; collinear points left
-/// out).
-fn convex_hull(p: &[[f64; 2]]) -> Vec<[f64; 2]> {
-    let mut pts = p.to_vec();
-    pts.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
-    pts.dedup();
-    if pts.len() < 3 {
-        return pts;
-    }
-    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
-        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-    };
-    let mut hull: Vec<[f64; 2]> = vec![];
-    for pass in 0..2 {
-        let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &[f64; 2]>> = if pass == 0 {
-            Box::new(pts.iter())
-        } else {
-            Box::new(pts.iter().rev())
-        };
-        for &q in iter {
-            while hull.len() >= start + 2
-                && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0
-            {
-                hull.pop();
-            }
-            hull.push(q);
-        }
-        hull.pop();
-    }
-    hull
 }
 
 /// Moves a shape given in its own frame to the pose `(p, heading)` (static obstacles).
@@ -840,8 +816,14 @@ pub fn import(
         Some(_) => vec![],
         None => ends
             .iter()
-            .flat_map(|&t_end| [(t_end, PIECE_DURATION), (t_end, f64::INFINITY)])
-            .filter_map(|(t_end, piece)| {
+            .flat_map(|&t_end| {
+                [
+                    (t_end, PIECE_DURATION, false),
+                    (t_end, f64::INFINITY, false),
+                    (t_end, PIECE_DURATION, true),
+                ]
+            })
+            .filter_map(|(t_end, piece, split_turns)| {
                 proposal_on_route(
                     &lanelets,
                     &goal,
@@ -851,6 +833,7 @@ pub fn import(
                     t_end,
                     dt,
                     piece,
+                    split_turns,
                     lib,
                 )
             })
@@ -950,11 +933,9 @@ pub fn import(
 
     let start_poses = [[p0[0], p0[1], heading]];
     let roads = road::road_ahead(&lanelets, &start_poses, &goal.lanelets);
-    let (edges, crossed) = road::clear_of_start(
-        road::boundaries(&lanelets, &roads),
-        [p0[0], p0[1], heading],
-        EGO_SIZE,
-    );
+    let mut edges = road::boundaries(&lanelets, &roads, road::Oncoming::Declared);
+    edges.extend(road::gaps(&lanelets, &roads));
+    let (edges, crossed) = road::clear_of_start(edges, [p0[0], p0[1], heading], EGO_SIZE);
     for id in crossed {
         r.note(format!(
             "road boundary {id:?} (the start footprint already crosses it: left out)"
@@ -1074,6 +1055,12 @@ pub const TURN_STRETCH: f64 = 1.5;
 /// The most primitives a proposal on a route has.
 pub const MAX_PIECES: usize = 3;
 
+/// How far the route's heading turns, rad, where a turn split off straight driving begins.
+pub const TURN_ONSET: f64 = 0.1;
+
+/// The shortest straight piece split off a turn, and the shortest turn left after it, s.
+pub const MIN_SPLIT: f64 = 0.5;
+
 /// The sequence proposed along the route ([`road::route`]) from the start to the first goal
 /// state's lanelets (a goal shape: the lanelets holding its centre; no position: the start
 /// lane ahead), or None where no route is found. The time to the goal `t_goal` is split into
@@ -1094,6 +1081,7 @@ fn proposal_on_route(
     t_goal: f64,
     dt: f64,
     max_piece: f64,
+    split_turns: bool,
     lib: &Library,
 ) -> Option<Vec<SequenceEntry>> {
     let v_end = match first.and_then(|g| g.velocity) {
@@ -1244,6 +1232,32 @@ fn proposal_on_route(
             (true, Some(c)) => c,
             _ => along(sb),
         };
+        // With `split_turns` and a piece to spare, a turn whose line runs straight for a while
+        // first is lane keeping up to where the line starts turning, then the turn: a turn
+        // primitive turns from its start, and cuts the corner of a lane that turns later.
+        let from = t - d;
+        let onset = (1..)
+            .map(|j| step(j as f64 * dt))
+            .take_while(|u| *u <= d - MIN_SPLIT)
+            .find(|u| {
+                let x = heading_at(arc_at(from + u)) - heading_at(sa);
+                x.sin().atan2(x.cos()).abs() > TURN_ONSET
+            })
+            .filter(|u| *u >= MIN_SPLIT);
+        if let (true, true, Some(u)) = (
+            split_turns && ty.starts_with("turn"),
+            entries.len() + (count - k) < MAX_PIECES,
+            onset,
+        ) {
+            let keep = lane_keep_type(lib, v)?;
+            entries.push(SequenceEntry::new(
+                keep.to_string(),
+                u,
+                along(arc_at(from + u)),
+            ));
+            entries.push(SequenceEntry::new(ty.to_string(), step(d - u), target));
+            continue;
+        }
         entries.push(SequenceEntry::new(ty.to_string(), *d, target));
     }
     Some(entries)
@@ -1253,6 +1267,58 @@ fn proposal_on_route(
 mod tests {
     use super::*;
     use crate::import::road::tests::straight;
+
+    /// A lane straight for 20 m, then a quarter circle to the left (centre line radius 20 m):
+    /// at 10 m/s for 4 s, one turn proposed as one piece; with `split_turns`, lane keeping
+    /// until the line has turned by TURN_ONSET (arc 20 + 0.1 * 20 = 22 m, so 2.2 s, up to the
+    /// centre line's 21-point resolution of 4.5 degrees), then the turn for the rest, ending
+    /// at the same target.
+    #[test]
+    fn a_turn_after_a_straight_is_split_where_the_line_turns() {
+        let lib = Library::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("library")).unwrap();
+        let mut a = straight(1, 0.0, 20.0, -1.75, 1.75);
+        a.successors = vec![2];
+        let arc = |r: f64| -> Vec<[f64; 2]> {
+            (0..=30)
+                .map(|k| {
+                    let f = k as f64 / 30.0 * std::f64::consts::FRAC_PI_2;
+                    [20.0 + r * f.sin(), 20.0 - r * f.cos()]
+                })
+                .collect()
+        };
+        let mut b = straight(2, 0.0, 1.0, 0.0, 1.0);
+        (b.left, b.right, b.predecessors) = (arc(18.25), arc(21.75), vec![1]);
+        let goal = Goal {
+            steps: [30.0, 50.0],
+            centre: None,
+            lanelets: vec![2],
+        };
+        let propose = |split| {
+            proposal_on_route(
+                &[a.clone(), b.clone()],
+                &goal,
+                None,
+                [0.0, 0.0, 0.0],
+                10.0,
+                4.0,
+                0.1,
+                PIECE_DURATION,
+                split,
+                &lib,
+            )
+            .unwrap()
+        };
+        let (one, two) = (propose(false), propose(true));
+        assert_eq!(one.len(), 1, "{one:?}");
+        assert_eq!(one[0].primitive, "turn_left");
+        assert_eq!(two.len(), 2, "{two:?}");
+        assert!(two[0].primitive.starts_with("lane_keep"), "{two:?}");
+        assert_eq!(two[1].primitive, "turn_left");
+        assert!((2.0..=2.5).contains(&two[0].duration), "{two:?}");
+        assert!((two[0].duration + two[1].duration - 4.0).abs() < 1e-9);
+        assert!((two[0].target[0] - 20.0).abs() < 3.0 && two[0].target[1].abs() < 0.5);
+        assert_eq!(two[1].target, one[0].target);
+    }
 
     /// Two pieces of 3 s along a route that changes to the left lane at x = 55 and goes on to
     /// its successor, worked out by hand: constant speed 10 m/s, so 60 m of travel, kept 2 m
@@ -1281,6 +1347,7 @@ mod tests {
             6.0,
             0.1,
             PIECE_DURATION,
+            false,
             &lib,
         )
         .unwrap();
@@ -1314,6 +1381,7 @@ mod tests {
             6.0,
             0.1,
             f64::INFINITY,
+            false,
             &lib,
         )
         .unwrap();
@@ -1324,7 +1392,7 @@ mod tests {
 
     #[test]
     fn the_convex_hull_by_hand() {
-        let h = convex_hull(&[
+        let h = road::convex_hull(&[
             [0.0, 0.0],
             [2.0, 0.0],
             [1.0, 0.0],
@@ -1334,6 +1402,6 @@ mod tests {
             [2.0, 2.0],
         ]);
         assert_eq!(h, vec![[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]]);
-        assert_eq!(convex_hull(&[[1.0, 1.0]]), vec![[1.0, 1.0]]);
+        assert_eq!(road::convex_hull(&[[1.0, 1.0]]), vec![[1.0, 1.0]]);
     }
 }

@@ -230,6 +230,7 @@ impl Data {
                             right: vec![],
                             left_same: None,
                             right_same: None,
+                            oncoming: vec![],
                             successors: ids(r[csucc]),
                             predecessors: vec![],
                         },
@@ -389,7 +390,11 @@ impl Data {
             .collect();
         let path: Vec<[f64; 3]> = ego.iter().map(|r| [r.x, r.y, r.heading]).collect();
         let roads = road::road_of(&lanelets, &path, &[]);
-        obstacles.extend(road::boundaries(&lanelets, &roads));
+        obstacles.extend(road::boundaries(
+            &lanelets,
+            &roads,
+            road::Oncoming::ByDirection,
+        ));
         let peak = seg.peak_lon_lat[0].hypot(seg.peak_lon_lat[1]);
         if peak.is_nan() || peak <= 0.0 {
             return Err(ImportError::Unusable(format!(

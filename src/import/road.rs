@@ -25,6 +25,10 @@ pub struct Lanelet {
     pub left_same: Option<i64>,
     /// The same-direction neighbour on the right.
     pub right_same: Option<i64>,
+    /// The opposite-direction neighbours the map declares (CommonRoad's `adjacentLeft` /
+    /// `adjacentRight` with `drivingDir="opposite"`: the lanes across a two-way road's centre
+    /// line); empty where the map declares none (NGSIM's lanelets).
+    pub oncoming: Vec<i64>,
     /// Successor lanelets.
     pub successors: Vec<i64>,
     /// Predecessor lanelets.
@@ -285,13 +289,27 @@ pub const MIN_PIECE: f64 = 5.0;
 /// How far beyond a bound a probe looks, m.
 pub const PROBE_OUT: f64 = 1.0;
 
+/// Which lanelets beyond a bound make it a road edge although they are road.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Oncoming {
+    /// Every lanelet going the opposite way (within a quarter turn of it): for maps that
+    /// declare no opposite-direction neighbours (NGSIM's lanelets).
+    ByDirection,
+    /// Only the opposite-direction neighbours the lanelet declares ([`Lanelet::oncoming`]: the
+    /// other side of a two-way road's centre line). Elsewhere an oncoming lanelet beyond a
+    /// bound is road, as in CommonRoad's own road boundary (the outline of the union of every
+    /// lanelet): the inner bound of a left turn across an intersection borders the oncoming
+    /// lanes there, and is not an edge.
+    Declared,
+}
+
 /// The road boundaries of the lanelets `road` (indices): each bound without a same-direction
 /// neighbour on its side, as polylines whose free side faces the lanelet, where the road ends
 /// there. A bound is probed every [`PROBE_STEP`] at [`PROBE_OUT`] beyond it: where the probe
-/// lies in another lanelet going any way but the opposite one (an intersection, a merging
-/// lane), the ground beyond is road and that piece is no boundary; where it lies in no lanelet
-/// or in an oncoming one, it is. Pieces shorter than [`MIN_PIECE`] are dropped.
-pub fn boundaries(lanelets: &[Lanelet], road: &[usize]) -> Vec<Obstacle> {
+/// lies in another lanelet (an intersection, a merging lane) the ground beyond is road and that
+/// piece is no boundary, unless that lanelet is oncoming by the rule `oncoming`; where it lies
+/// in no lanelet, it is. Pieces shorter than [`MIN_PIECE`] are dropped.
+pub fn boundaries(lanelets: &[Lanelet], road: &[usize], oncoming: Oncoming) -> Vec<Obstacle> {
     let mut out = vec![];
     for &i in road {
         let l = &lanelets[i];
@@ -323,10 +341,15 @@ pub fn boundaries(lanelets: &[Lanelet], road: &[usize]) -> Vec<Obstacle> {
                         pts[k][1] + outward * PROBE_OUT * d[0] / len,
                     ];
                     !lanelets.iter().enumerate().any(|(m, o)| {
-                        m != i && o.contains(q) && {
-                            let diff = o.direction_at(q) - dir;
-                            diff.sin().atan2(diff.cos()).abs() < 0.75 * std::f64::consts::PI
-                        }
+                        m != i
+                            && o.contains(q)
+                            && match oncoming {
+                                Oncoming::ByDirection => {
+                                    let diff = o.direction_at(q) - dir;
+                                    diff.sin().atan2(diff.cos()).abs() < 0.75 * std::f64::consts::PI
+                                }
+                                Oncoming::Declared => !l.oncoming.contains(&o.id),
+                            }
                     })
                 })
                 .collect();
@@ -359,10 +382,241 @@ pub fn boundaries(lanelets: &[Lanelet], road: &[usize]) -> Vec<Obstacle> {
     out
 }
 
+/// Spacing of the samples along a bound where [`gaps`] looks for a gap, m.
+pub const GAP_STEP: f64 = 0.5;
+
+/// The narrowest gap [`gaps`] sees, m: bounds this close are one line.
+pub const GAP_MIN: f64 = 1e-4;
+
+/// The average width a merged piece of [`gaps`] may add to the strip it covers, m.
+pub const GAP_SLACK: f64 = 0.01;
+
+/// The longest merged piece of [`gaps`], m.
+pub const GAP_PIECE: f64 = 20.0;
+
+/// The area of a simple polygon, m^2.
+fn area_of(p: &[[f64; 2]]) -> f64 {
+    let m = p.len();
+    (0..m)
+        .map(|k| {
+            let (a, b) = (p[k], p[(k + 1) % m]);
+            a[0] * b[1] - b[0] * a[1]
+        })
+        .sum::<f64>()
+        .abs()
+        / 2.0
+}
+
+/// How far inside a line [`gaps`] probes its two ends, m.
+const CORNER: f64 = 1e-3;
+
+/// The gaps between lanelets of `road` (indices) and the ground beside them that the map
+/// does not join, and the ends of the mapped road. Along a bound without a same-direction
+/// neighbour that has other lanelets beyond it within [`PROBE_OUT`] (so that [`boundaries`]
+/// calls it no edge) but not right at it, the strip between the bound and the nearest lanelet
+/// beyond is no lanelet's ground; so is the strip between a lanelet's start or end edge and the
+/// lanelet before or after it, and where none lies within [`PROBE_OUT`] the edge is an end of
+/// the road. CommonRoad's road boundary (the complement of the union of every lanelet) has such
+/// strips, a few millimetres wide where a ramp's bound misses the lane it joins, a wedge where
+/// two lanelets part, a band where consecutive lanelets do not meet, and its checker calls a
+/// footprint on one a collision; so they are obstacles here too, as static convex pieces
+/// (samples [`GAP_STEP`] apart, the width found by bisection to [`GAP_MIN`], at a road end
+/// [`PROBE_OUT`] deep; consecutive pieces merged into their convex hull where it adds at most
+/// [`GAP_SLACK`] of width on average, up to [`GAP_PIECE`] long).
+pub fn gaps(lanelets: &[Lanelet], road: &[usize]) -> Vec<Obstacle> {
+    // Bounding boxes, to test only the lanelets near a point.
+    let boxes: Vec<[f64; 4]> = lanelets
+        .iter()
+        .map(|l| {
+            l.left.iter().chain(&l.right).fold(
+                [
+                    f64::INFINITY,
+                    f64::INFINITY,
+                    f64::NEG_INFINITY,
+                    f64::NEG_INFINITY,
+                ],
+                |b, p| {
+                    [
+                        b[0].min(p[0]),
+                        b[1].min(p[1]),
+                        b[2].max(p[0]),
+                        b[3].max(p[1]),
+                    ]
+                },
+            )
+        })
+        .collect();
+    let covered = |i: usize, q: [f64; 2]| {
+        lanelets.iter().enumerate().any(|(m, o)| {
+            let b = boxes[m];
+            m != i && q[0] >= b[0] && q[0] <= b[2] && q[1] >= b[1] && q[1] <= b[3] && o.contains(q)
+        })
+    };
+    let at = |b: [f64; 2], n: [f64; 2], s: f64| [b[0] + s * n[0], b[1] + s * n[1]];
+    let mut out = vec![];
+    for &i in road {
+        let l = &lanelets[i];
+        let (Some(&l0), Some(&r0), Some(&l1), Some(&r1)) = (
+            l.left.first(),
+            l.right.first(),
+            l.left.last(),
+            l.right.last(),
+        ) else {
+            continue;
+        };
+        // Each line with the lanelet on its right (the outward normal is its left one), and
+        // whether ground beyond it without any lanelet is a road end for this function.
+        let mut lines: Vec<(Vec<[f64; 2]>, String, bool)> = vec![];
+        if l.left_same.is_none() {
+            lines.push((l.left.clone(), "left bound".into(), false));
+        }
+        if l.right_same.is_none() {
+            lines.push((
+                l.right.iter().rev().copied().collect(),
+                "right bound".into(),
+                false,
+            ));
+        }
+        lines.push((vec![r0, l0], "start".into(), true));
+        lines.push((vec![l1, r1], "end".into(), true));
+        for (line, name, ends) in lines {
+            // Samples at most GAP_STEP apart, the line's own points among them, each with
+            // the outward normal of its segment.
+            let mut samples: Vec<([f64; 2], [f64; 2])> = vec![];
+            for w in line.windows(2) {
+                let d = [w[1][0] - w[0][0], w[1][1] - w[0][1]];
+                let len = d[0].hypot(d[1]);
+                if len == 0.0 || !len.is_finite() {
+                    continue;
+                }
+                let n = [-d[1] / len, d[0] / len];
+                let k = (len / GAP_STEP).ceil() as usize;
+                for j in 0..=k {
+                    let f = j as f64 / k as f64;
+                    samples.push(([w[0][0] + f * d[0], w[0][1] + f * d[1]], n));
+                }
+            }
+            // The line's two ends a millimetre inside it: probed from a corner, a point just
+            // beyond lies on the next lanelet's bound, neither in it nor out.
+            let nudge = |s: &mut ([f64; 2], [f64; 2]), towards: [f64; 2]| {
+                let d = [towards[0] - s.0[0], towards[1] - s.0[1]];
+                let len = d[0].hypot(d[1]);
+                if len > 2.0 * CORNER {
+                    s.0 = [s.0[0] + CORNER * d[0] / len, s.0[1] + CORNER * d[1] / len];
+                }
+            };
+            if samples.len() >= 2 {
+                let (second, last_but_one) = (samples[1].0, samples[samples.len() - 2].0);
+                nudge(&mut samples[0], second);
+                let m = samples.len() - 1;
+                nudge(&mut samples[m], last_but_one);
+            }
+            // The strip's width at each sample (0: a lanelet lies right beyond the line).
+            let widths: Vec<f64> = samples
+                .iter()
+                .map(|&(b, n)| {
+                    if covered(i, at(b, n, GAP_MIN)) {
+                        return 0.0;
+                    }
+                    if !covered(i, at(b, n, PROBE_OUT)) {
+                        // An end of the road: a strip PROBE_OUT deep (the side bounds' edges
+                        // are `boundaries`' own).
+                        return if ends { PROBE_OUT } else { 0.0 };
+                    }
+                    let (mut lo, mut hi) = (GAP_MIN, PROBE_OUT);
+                    while hi - lo > GAP_MIN {
+                        let mid = 0.5 * (lo + hi);
+                        if covered(i, at(b, n, mid)) {
+                            hi = mid;
+                        } else {
+                            lo = mid;
+                        }
+                    }
+                    hi
+                })
+                .collect();
+            // Consecutive pieces merged while their hull adds at most GAP_SLACK of width on
+            // average and spans at most GAP_PIECE.
+            let mut piece = 0;
+            let mut run: (Vec<[f64; 2]>, f64, f64) = (vec![], 0.0, 0.0);
+            let mut flush = |run: &mut (Vec<[f64; 2]>, f64, f64), out: &mut Vec<Obstacle>| {
+                let hull = convex_hull(&run.0);
+                if hull.len() >= 3 {
+                    piece += 1;
+                    out.push(Obstacle::polygon(
+                        format!("gap beyond lanelet {} {name} {piece}", l.id),
+                        hull,
+                    ));
+                }
+                *run = (vec![], 0.0, 0.0);
+            };
+            for k in 0..samples.len().saturating_sub(1) {
+                let (w0, w1) = (widths[k], widths[k + 1]);
+                if w0 == 0.0 && w1 == 0.0 {
+                    flush(&mut run, &mut out);
+                    continue;
+                }
+                let ((b0, n0), (b1, n1)) = (samples[k], samples[k + 1]);
+                let quad = [b0, b1, at(b1, n1, w1), at(b0, n0, w0)];
+                let (area, len) = (
+                    area_of(&convex_hull(&quad)),
+                    (b1[0] - b0[0]).hypot(b1[1] - b0[1]),
+                );
+                let mut merged = run.0.clone();
+                merged.extend(quad);
+                let fits = !run.0.is_empty()
+                    && run.2 + len <= GAP_PIECE
+                    && area_of(&convex_hull(&merged)) - (run.1 + area) <= GAP_SLACK * (run.2 + len);
+                if !fits {
+                    flush(&mut run, &mut out);
+                    merged = quad.to_vec();
+                }
+                run = (merged, run.1 + area, run.2 + len);
+            }
+            flush(&mut run, &mut out);
+        }
+    }
+    out
+}
+
+/// The convex hull of `p`, counter-clockwise (Andrew's monotone chain; collinear points left
+/// out).
+pub fn convex_hull(p: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    let mut pts = p.to_vec();
+    pts.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    pts.dedup();
+    if pts.len() < 3 {
+        return pts;
+    }
+    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+    };
+    let mut hull: Vec<[f64; 2]> = vec![];
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &[f64; 2]>> = if pass == 0 {
+            Box::new(pts.iter())
+        } else {
+            Box::new(pts.iter().rev())
+        };
+        for &q in iter {
+            while hull.len() >= start + 2
+                && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(q);
+        }
+        hull.pop();
+    }
+    hull
+}
+
 /// The boundaries of `boundaries` that a vehicle of `size` (length, width) at the pose
 /// `(x, y, heading)` does not already cross, and the ids of those it does: a lanelet bound
 /// that the start footprint touches, or that its centre is beyond within the boundary's
-/// depth, is not an edge this vehicle can keep to (it is a line between lanes the map does not
+/// depth, or a static polygon (a [`gaps`] piece) that it touches, is not an edge this vehicle
+/// can keep to (it is a line between lanes the map does not
 /// join, or the vehicle starts off the mapped road), so a planning problem from that start
 /// leaves it out, and says so.
 pub fn clear_of_start(
@@ -414,6 +668,17 @@ pub fn clear_of_start(
                         && beyond >= 0.0
                         && beyond <= depth.unwrap_or(f64::INFINITY))
             }),
+            // A gap piece: crossed by the footprint's outline, or holding its centre.
+            Obstacle::Polygon {
+                points, trajectory, ..
+            } if trajectory.is_empty() && points.len() >= 3 => {
+                let m = points.len();
+                (0..m).any(|k| crosses(points[k], points[(k + 1) % m]))
+                    || (0..m).all(|k| {
+                        let (a, b) = (points[k], points[(k + 1) % m]);
+                        (b[0] - a[0]) * (pose[1] - a[1]) - (b[1] - a[1]) * (pose[0] - a[0]) >= 0.0
+                    })
+            }
             _ => false,
         };
         if hit {
@@ -803,8 +1068,62 @@ pub(crate) mod tests {
             right: vec![[x0, lo], [x1, lo]],
             left_same: None,
             right_same: None,
+            oncoming: vec![],
             successors: vec![],
             predecessors: vec![],
+        }
+    }
+
+    /// Whether `q` lies in the convex polygon `p` (either orientation), up to `eps`.
+    fn in_convex(p: &[[f64; 2]], q: [f64; 2], eps: f64) -> bool {
+        let m = p.len();
+        let side = |k: usize| {
+            let (a, b) = (p[k], p[(k + 1) % m]);
+            let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+            ((b[0] - a[0]) * (q[1] - a[1]) - (b[1] - a[1]) * (q[0] - a[0])) / len
+        };
+        (0..m).all(|k| side(k) >= -eps) || (0..m).all(|k| side(k) <= eps)
+    }
+
+    #[test]
+    fn gaps_are_the_ground_between_lanelets_and_beyond_the_road_ends() {
+        // Lane 1 (x 0..100) and its successor 3 (x 100..200) meet exactly; lane 2 beside
+        // lane 1 is 5 mm off its bound and not declared its neighbour; nothing lies before
+        // x = 0, after lane 2 (x > 100, y > 1.755) or after lane 3 (x > 200).
+        let mut a = straight(1, 0.0, 100.0, -1.75, 1.75);
+        let b = straight(2, 0.0, 100.0, 1.755, 5.25);
+        let mut c = straight(3, 100.0, 200.0, -1.75, 1.75);
+        a.successors = vec![3];
+        c.predecessors = vec![1];
+        let lanelets = [a, b, c];
+        let pieces: Vec<Vec<[f64; 2]>> = gaps(&lanelets, &[0, 1, 2])
+            .into_iter()
+            .map(|o| match o {
+                Obstacle::Polygon { points, .. } => points,
+                other => panic!("not a polygon: {other:?}"),
+            })
+            .collect();
+        let hit = |q: [f64; 2]| pieces.iter().any(|p| in_convex(p, q, 1e-9));
+        // The 5 mm strip is covered along its length, and nothing of lane 1 or 2 is.
+        for k in 0..200 {
+            let x = 0.25 + 0.5 * k as f64;
+            assert!(hit([x, 1.7525]), "the strip at x = {x}");
+            let bad: Vec<_> = pieces
+                .iter()
+                .filter(|p| in_convex(p, [x, 1.7499], 1e-9) || in_convex(p, [x, 1.7551], 1e-9))
+                .collect();
+            assert!(bad.is_empty(), "beside the strip at x = {x}: {bad:?}");
+        }
+        // The road ends are strips PROBE_OUT deep: before lanes 1 and 2, after 2 and 3.
+        for q in [[-0.5, 0.0], [-0.5, 3.0], [100.5, 3.0], [200.5, 0.0]] {
+            assert!(hit(q), "the road end at {q:?}");
+        }
+        for q in [[-PROBE_OUT - 0.01, 0.0], [201.01, 0.0], [101.01, 3.0]] {
+            assert!(!hit(q), "beyond the road end at {q:?}");
+        }
+        // Where lanes 1 and 3 meet, nothing.
+        for y in [-1.5, 0.0, 1.5] {
+            assert!(!hit([100.0, y]) && !hit([99.99, y]) && !hit([100.01, y]));
         }
     }
 
