@@ -1055,6 +1055,12 @@ pub const TURN_STRETCH: f64 = 1.5;
 /// The most primitives a proposal on a route has.
 pub const MAX_PIECES: usize = 3;
 
+/// The farthest a piece's stretch of the route may stray from the piece's chord (the line
+/// from its start to its target), m: more is a path no primitive follows (measured on the
+/// benchmark: at most 6.3 m for lane keeping and lane changes, 14.3 m for turns; the routes
+/// round the network of DEU_Hhr-1_1, whose goal lies behind its start, 259-1443 m).
+pub const ROUTE_STRAY: f64 = 25.0;
+
 /// How far the route's heading turns, rad, where a turn split off straight driving begins.
 pub const TURN_ONSET: f64 = 0.1;
 
@@ -1232,6 +1238,30 @@ fn proposal_on_route(
             (true, Some(c)) => c,
             _ => along(sb),
         };
+        // A piece whose stretch of the route strays from its chord by more than ROUTE_STRAY
+        // is more than a primitive follows (a loop round the network): no proposal.
+        let from_point = if k == 0 {
+            [start[0], start[1]]
+        } else {
+            along(sa)
+        };
+        let chord = [target[0] - from_point[0], target[1] - from_point[1]];
+        let c2 = chord[0] * chord[0] + chord[1] * chord[1];
+        let off_chord = |q: [f64; 2]| {
+            let d = [q[0] - from_point[0], q[1] - from_point[1]];
+            let f = if c2 > 0.0 {
+                ((d[0] * chord[0] + d[1] * chord[1]) / c2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (d[0] - f * chord[0]).hypot(d[1] - f * chord[1])
+        };
+        let probes = ((sb - sa).ceil() as usize).clamp(1, 2000);
+        if (0..=probes)
+            .any(|j| off_chord(along(sa + (sb - sa) * j as f64 / probes as f64)) > ROUTE_STRAY)
+        {
+            return None;
+        }
         // With `split_turns` and a piece to spare, a turn whose line runs straight for a while
         // first is lane keeping up to where the line starts turning, then the turn: a turn
         // primitive turns from its start, and cuts the corner of a lane that turns later.
