@@ -65,6 +65,9 @@ pub struct Planned {
     pub a_lon_max: f64,
     /// Peak lateral acceleration, m/s^2.
     pub a_lat_max: f64,
+    /// Peak acceleration between the output samples (the trajectory re-sampled every 0.01
+    /// s), m/s^2, and whether every limit holds there too (measured, not in `success`).
+    pub between_samples: Option<(f64, bool)>,
     /// The planning time (the optimised plan alone, after the import), s.
     pub plan_time_s: f64,
     /// The candidate sequences planned (the import's proposals).
@@ -191,6 +194,10 @@ fn evaluate_problem(file: &Path, id: u64, lib: &Library) -> Outcome {
                 a_max: p.metrics.a_max,
                 a_lon_max: p.metrics.a_lon_max,
                 a_lat_max: p.metrics.a_lat_max,
+                between_samples: p
+                    .between_samples
+                    .as_ref()
+                    .map(|b| (b.peaks.first().map_or(f64::NAN, |k| k.peak), b.within())),
                 plan_time_s,
                 candidates,
             }))
@@ -213,6 +220,9 @@ pub struct Summary {
     pub success: usize,
     /// `success / problems`.
     pub rate: f64,
+    /// Returned plans that exceed a limit between their output samples (measured every 0.01
+    /// s; not counted against `success`).
+    pub over_between_samples: usize,
     /// Median planning time of the imported problems, s.
     pub plan_time_median_s: f64,
     /// Largest planning time, s.
@@ -222,7 +232,7 @@ pub struct Summary {
 /// The summary of `rows`.
 pub fn summary(rows: &[Problem]) -> Summary {
     let mut times = vec![];
-    let (mut imported, mut planned, mut goal_met, mut success) = (0, 0, 0, 0);
+    let (mut imported, mut planned, mut goal_met, mut success, mut over) = (0, 0, 0, 0, 0);
     for r in rows {
         match &r.outcome {
             Outcome::NotImported { .. } => {}
@@ -236,6 +246,7 @@ pub fn summary(rows: &[Problem]) -> Summary {
                 times.push(p.plan_time_s);
                 goal_met += usize::from(p.goal.as_ref().is_none_or(|g| g.met));
                 success += usize::from(p.success);
+                over += usize::from(p.between_samples.is_some_and(|b| !b.1));
             }
         }
     }
@@ -252,6 +263,7 @@ pub fn summary(rows: &[Problem]) -> Summary {
         goal_met,
         success,
         rate: success as f64 / rows.len().max(1) as f64,
+        over_between_samples: over,
         plan_time_median_s: median,
         plan_time_max_s: times.last().copied().unwrap_or(f64::NAN),
     }

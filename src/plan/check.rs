@@ -232,6 +232,34 @@ pub struct Violation {
     pub t: f64,
 }
 
+/// The interval at which a plan's trajectory is re-sampled to judge its accelerations between
+/// the output samples, s.
+pub const FINE_DT: f64 = 0.01;
+
+/// The interval the trajectory between samples every `dt` is judged at: `dt` divided into
+/// the fewest equal steps of at most [`FINE_DT`] (`dt` itself when it is no longer).
+pub fn fine_interval(dt: f64) -> f64 {
+    let steps = (dt / FINE_DT * (1.0 - 1e-9)).ceil().max(1.0);
+    dt / steps
+}
+
+/// The peaks of `|a|` and, where limited, `|a_lon|` and `|a_lat|` of a trajectory's positions
+/// `fine` re-sampled every `h_fine` from the same start (the accelerations between its output
+/// samples: the same second differences at the finer interval), with their margins to
+/// `limits` (the jerk is judged on the output samples only).
+pub fn between_samples(
+    fine: &[[f64; 2]],
+    h_fine: f64,
+    v0: [f64; 2],
+    limits: &Limits,
+) -> Vec<LimitPeak> {
+    let within = Limits {
+        jerk: None,
+        ..*limits
+    };
+    limit_peaks(fine, h_fine, v0, &within)
+}
+
 /// Judges positions sampled every `h` with start velocity `v0` against `limits`, from the
 /// positions alone (SPEC.md §3): second-difference accelerations, their parts along and
 /// across the central-difference velocity, and jerk as the change of consecutive
@@ -335,4 +363,66 @@ pub fn limit_peaks(p: &[[f64; 2]], h: f64, v0: [f64; 2], limits: &Limits) -> Vec
         })
     })
     .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn limits(accel: f64) -> Limits {
+        Limits {
+            accel,
+            lon: None,
+            lat: None,
+            jerk: None,
+        }
+    }
+
+    #[test]
+    fn the_fine_interval_divides_the_output_interval() {
+        for (dt, h) in [
+            (0.1, 0.01),
+            (0.04, 0.01),
+            (0.025, 0.025 / 3.0),
+            (0.01, 0.01),
+            (0.005, 0.005),
+        ] {
+            assert!(
+                (fine_interval(dt) - h).abs() < 1e-15,
+                "{dt}: {}",
+                fine_interval(dt)
+            );
+        }
+    }
+
+    /// On a circle of radius R at speed v, |a| = v^2 / R; second differences of positions
+    /// every h give 2 (1 - cos(w h)) R / h^2 with w = v / R, the start sample (with the start
+    /// velocity) 2 |(R sin(w h) - v h, R (1 - cos(w h)))| / h^2; the peak is the larger.
+    #[test]
+    fn the_peaks_between_samples_on_a_circle_are_its_closed_form() {
+        let (r, v) = (50.0, 20.0);
+        let w = v / r;
+        let circle = |h: f64, n: usize| -> Vec<[f64; 2]> {
+            (0..n)
+                .map(|i| {
+                    let t = i as f64 * h;
+                    [r * (w * t).sin(), r * (1.0 - (w * t).cos())]
+                })
+                .collect()
+        };
+        for h in [0.1, 0.01] {
+            let p = circle(h, (5.0 / h) as usize);
+            let inner = 2.0 * (1.0 - (w * h).cos()) * r / (h * h);
+            let first =
+                2.0 * (r * (w * h).sin() - v * h).hypot(r * (1.0 - (w * h).cos())) / (h * h);
+            let mut l = limits(4.0);
+            l.jerk = Some(1.0);
+            let peaks = between_samples(&p, h, [v, 0.0], &l);
+            assert_eq!(peaks.len(), 1, "the jerk is not judged between samples");
+            let k = &peaks[0];
+            assert_eq!(k.limit, "accel");
+            assert!((k.peak - inner.max(first)).abs() < 1e-6, "h {h}: {k:?}");
+            assert!((k.margin - (4.0 - k.peak)).abs() < 1e-12);
+        }
+    }
 }

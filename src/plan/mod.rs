@@ -155,6 +155,23 @@ pub struct Rounded {
     pub used: f64,
 }
 
+/// The peaks of a plan's accelerations between its output samples.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct BetweenSamples {
+    /// The interval the trajectory was re-sampled at, s.
+    pub interval: f64,
+    /// The peaks of `|a|` and of the limited `|a_lon|`, `|a_lat|`, with their margins to the
+    /// limits the plan is judged against.
+    pub peaks: Vec<check::LimitPeak>,
+}
+
+impl BetweenSamples {
+    /// Whether every peak is within its limit.
+    pub fn within(&self) -> bool {
+        self.peaks.iter().all(|k| k.peak <= k.bound * (1.0 + 1e-6))
+    }
+}
+
 /// A planned trajectory and its figures.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 #[non_exhaustive]
@@ -195,6 +212,13 @@ pub struct Plan {
     /// `compliance` is judged against that one.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub beyond_comfort: Option<f64>,
+    /// An optimised plan's accelerations between its output samples: the same trajectory
+    /// re-sampled every [`check::fine_interval`] of the output interval, judged by the same
+    /// second differences ([`between_samples_of`]; filled in by [`plan_optimised`] and for
+    /// the plan a selection returns). Measured and reported, not yet part of the verdict
+    /// (`compliance` judges the output samples).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub between_samples: Option<BetweenSamples>,
     /// What a re-plan of this plan's request reuses ([`crate::plan::planner::Planner::replan`]);
     /// plans of the planner carry it.
     #[serde(skip)]
@@ -307,18 +331,12 @@ struct Resolved<'a> {
     world: std::sync::Arc<crate::plan::collision::World>,
 }
 
-fn resolve<'a>(sc: &Scenario, lib: &'a Library) -> Result<Resolved<'a>, PlanError> {
-    resolve_in(sc, lib, None)
-}
-
-/// [`resolve`], with the request's world given when the caller has built it from the same
-/// obstacles and vehicle (a selection's candidates share one).
-fn resolve_in<'a>(
+/// The entries of a request's sequence (types looked up, durations rounded to the output
+/// interval, `s` given or the type's mean) and the roundings made.
+fn entries_of<'a>(
     sc: &Scenario,
     lib: &'a Library,
-    world: Option<&std::sync::Arc<crate::plan::collision::World>>,
-) -> Result<Resolved<'a>, PlanError> {
-    sc.validate().map_err(PlanError::Scenario)?;
+) -> Result<(Vec<Entry<'a>>, Vec<Rounded>), PlanError> {
     let mut entries = vec![];
     let mut rounded = vec![];
     for (i, e) in sc.sequence.iter().enumerate() {
@@ -343,6 +361,22 @@ fn resolve_in<'a>(
             s_y,
         });
     }
+    Ok((entries, rounded))
+}
+
+fn resolve<'a>(sc: &Scenario, lib: &'a Library) -> Result<Resolved<'a>, PlanError> {
+    resolve_in(sc, lib, None)
+}
+
+/// [`resolve`], with the request's world given when the caller has built it from the same
+/// obstacles and vehicle (a selection's candidates share one).
+fn resolve_in<'a>(
+    sc: &Scenario,
+    lib: &'a Library,
+    world: Option<&std::sync::Arc<crate::plan::collision::World>>,
+) -> Result<Resolved<'a>, PlanError> {
+    sc.validate().map_err(PlanError::Scenario)?;
+    let (entries, rounded) = entries_of(sc, lib)?;
     let st = &sc.start;
     let start = Start {
         pos: [st.x, st.y],
@@ -489,6 +523,7 @@ fn finish_kinematics(sc: &Scenario, r: &Resolved, joined: &Joined, mode: JoinMod
         collision: None,
         target_tolerance: sc.planner.target_tolerance,
         beyond_comfort: None,
+        between_samples: None,
         memory: None,
     }
 }
@@ -730,6 +765,58 @@ pub(crate) fn plan_with(
     Ok((plan, unopt))
 }
 
+/// The optimised trajectory's positions every [`check::fine_interval`] of the output interval,
+/// with that interval: the same joined system (the plan's `s`, goals and angles) integrated at
+/// the finer interval, whose samples at the output times are the plan's. None where the output
+/// interval is already that fine, or the joining fails.
+fn fine_points(
+    sc: &Scenario,
+    start: &Start,
+    entries: &[Entry],
+    theta: &[f64],
+    deltas: &[f64],
+) -> Option<(Vec<[f64; 2]>, f64)> {
+    let h = check::fine_interval(sc.dt);
+    if h >= sc.dt {
+        return None;
+    }
+    let js = join_settings(sc);
+    let entries = with_theta(entries, theta)?;
+    let st = JoinSettings {
+        fixed_angles: true,
+        max_iterations: 1,
+        ..js
+    };
+    join::join(start, &entries, deltas, h, &st, &Integrator::default())
+        .ok()
+        .map(|j| (j.points(), h))
+}
+
+/// The accelerations of an optimised plan between its output samples (its trajectory
+/// re-sampled every [`check::fine_interval`] of the output interval), judged against the
+/// limits its verdict uses; None for a plan without the planner's memory of it (a plan of
+/// [`plan_optimised`] has it filled in there) or without limits.
+pub fn between_samples_of(p: &Plan, lib: &Library) -> Option<BetweenSamples> {
+    let m = p.memory.as_ref()?;
+    let sc = &m.request;
+    let mut limits = sc.limits?;
+    if p.beyond_comfort.is_some() {
+        limits.accel = sc.vehicle.max_accel?;
+    }
+    let (entries, _) = entries_of(sc, lib).ok()?;
+    let st = &sc.start;
+    let start = Start {
+        pos: [st.x, st.y],
+        vel: st.velocity(),
+        heading: st.heading,
+    };
+    let (f, h) = fine_points(sc, &start, &entries, &m.theta, &m.deltas)?;
+    Some(BetweenSamples {
+        interval: h,
+        peaks: check::between_samples(&f, h, start.vel, &limits),
+    })
+}
+
 /// An infeasibility error with the request's warnings as its likely causes (an implausible
 /// speed, not the limit, is what a person should fix first).
 fn with_likely_causes(
@@ -899,7 +986,51 @@ pub fn plan_optimised(sc: &Scenario, lib: &Library) -> Result<(Plan, Plan), Plan
         ..PlanWith::default()
     };
     let (mut plan, unopt) = plan_with(sc, lib, &fresh, how).map_err(|e| verified(e, sc, lib))?;
+    plan.between_samples = between_samples_of(&plan, lib);
     plan.memory = None;
     let unopt = unopt.ok_or(PlanError::NoLimits)?;
     Ok((plan, unopt))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The trajectory re-sampled between the samples is the plan's own: at the output times
+    /// its positions are the plan's samples, and the reported peaks are those of its second
+    /// differences.
+    #[test]
+    fn the_resampled_trajectory_passes_through_the_plan_samples() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let lib = Library::load(&root.join("library")).unwrap();
+        let sc = Scenario::load(&root.join("scenarios/turn_then_lane_change.toml")).unwrap();
+        let fresh = |e: &[Entry], h: f64, js: &JoinSettings| {
+            join::Basis::new(e, h, js, &Integrator::default()).map(std::sync::Arc::new)
+        };
+        let (p, _) = plan_with(&sc, &lib, &fresh, PlanWith::default()).unwrap();
+        let m = p.memory.as_ref().unwrap();
+        let r = resolve(&sc, &lib).unwrap();
+        let (fine, h) = fine_points(&sc, &r.start, &r.entries, &m.theta, &m.deltas).unwrap();
+        let k = (sc.dt / h).round() as usize;
+        assert_eq!(k, 10);
+        let pts = p.points();
+        assert_eq!((pts.len() - 1) * k + 1, fine.len());
+        for (i, q) in pts.iter().enumerate() {
+            let f = fine[i * k];
+            assert!(
+                (f[0] - q[0]).hypot(f[1] - q[1]) < 1e-8,
+                "sample {i}: {f:?} vs {q:?}"
+            );
+        }
+        assert!(p.between_samples.is_none(), "computed on request only");
+        let b = between_samples_of(&p, &lib).unwrap();
+        assert_eq!(b.interval, h);
+        let a = check::accelerations(&fine, h, r.start.vel);
+        let peak =
+            a.a.iter()
+                .map(|v| check::norm(v[0], v[1]))
+                .fold(0.0, f64::max);
+        assert_eq!(b.peaks[0].limit, "accel");
+        assert!((b.peaks[0].peak - peak).abs() < 1e-12);
+    }
 }

@@ -324,6 +324,12 @@ impl Planner {
                 }
             }
         }
+        // The returned plan's accelerations between its samples, measured.
+        if best.or(closest).is_some() {
+            if let Some(w) = ranking.first_mut() {
+                w.measure_between_samples(&self.lib);
+            }
+        }
         Ok(Selection {
             offset: sel.offset,
             best,
@@ -461,6 +467,13 @@ pub struct Selection {
 }
 
 impl Ranked {
+    /// Fills in its plan's [`Plan::between_samples`].
+    fn measure_between_samples(&mut self, lib: &Library) {
+        if let Outcome::Accepted { plan, .. } | Outcome::Rejected { plan, .. } = &mut self.outcome {
+            plan.between_samples = plan::between_samples_of(plan, lib);
+        }
+    }
+
     /// Its [`cost`] when it is accepted.
     pub fn cost(&self) -> Option<f64> {
         match &self.outcome {

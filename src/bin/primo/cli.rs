@@ -897,7 +897,7 @@ fn eval_commonroad(cli: &Cli, paths: &[PathBuf]) -> Result<(), Failure> {
         }
     }
     println!(
-        "{} planning problems in {} files: {} imported, {} planned, {} meet their goal, {} successes ({:.1} %); planning time median {:.1} ms, max {:.1} ms",
+        "{} planning problems in {} files: {} imported, {} planned, {} meet their goal, {} successes ({:.1} %); planning time median {:.1} ms, max {:.1} ms; {} plans over a limit between their samples (every 0.01 s, measured, not in the verdict)",
         sum.problems,
         files.len(),
         sum.imported,
@@ -906,7 +906,8 @@ fn eval_commonroad(cli: &Cli, paths: &[PathBuf]) -> Result<(), Failure> {
         sum.success,
         100.0 * sum.rate,
         sum.plan_time_median_s * 1e3,
-        sum.plan_time_max_s * 1e3
+        sum.plan_time_max_s * 1e3,
+        sum.over_between_samples
     );
     Ok(())
 }
@@ -1510,6 +1511,20 @@ fn print_plan_summary(p: &Plan, sc: &Scenario, label: &str) {
             .collect::<Vec<_>>()
             .join(", ")
     );
+    if let Some(b) = &p.between_samples {
+        for k in &b.peaks {
+            println!(
+                "  between samples (every {} s, measured, not in the verdict): {} peak {:.3} {} at {:.2} s, limit {}{}",
+                b.interval,
+                k.limit,
+                k.peak,
+                k.unit,
+                k.t,
+                k.bound,
+                if k.margin < -1e-6 * k.bound { " exceeded" } else { "" }
+            );
+        }
+    }
     match (&sc.limits, &p.compliance) {
         (Some(l), Some(c)) => {
             if let (true, Some(comfort)) = (c.compliant, p.beyond_comfort) {
