@@ -23,7 +23,8 @@ primo calls a success (exit 0: limits kept, no contact, the goal met) is feasibl
 the obstacles by CommonRoad. Reported, not asserted: the road boundary (primo's boundaries are
 the road's edges along the lanelets ahead, CommonRoad's the complement of every lanelet's
 union, so a sliver of a gap between two lanelets is a collision to CommonRoad only; the summary
-lists each such plan) and `starts` (CommonRoad compares a point-mass start's orientation
+lists each such plan, and whether the trajectory after its initial state is clear: a standing
+start's orientation reads 0, so its own footprint may cross the boundary) and `starts` (CommonRoad compares a point-mass start's orientation
 atan2(vy, vx) with the initial state's without wrapping angles, so an initial orientation below
 -pi never matches, and reads 0 at a standstill). Prints a table and a summary; `--json FILE` writes every row.
 """
@@ -170,6 +171,18 @@ def judge_problem(args, path, pid, scenario, pps, work):
     row["obstacle_free"] = not ok and not m3
     ok, m4 = check(sc.boundary_collision, scenario, pset, sol)
     row["boundary_free"] = not ok and not m4
+    if not row["boundary_free"]:
+        # Whether the trajectory after its first state (the planning problem's initial state)
+        # is clear: commonroad-io reads a point-mass state's orientation as atan2(vy, vx), 0 at
+        # a standstill, so a standing start's own footprint can cross the boundary.
+        rest = copy.deepcopy(sol.planning_problem_solutions[0])
+        states = rest.trajectory.state_list
+        if len(states) > 1:
+            rest.trajectory = Trajectory(states[1].time_step, states[1:])
+            ok, m = check(
+                sc.boundary_collision, scenario, pset, Solution(sol.scenario_id, [rest])
+            )
+            row["boundary_free_after_start"] = not ok and not m
     row["goal_cr"], m5 = check(sc.goal_reached, scenario, pset, sol)
     pp = pps.planning_problem_dict[pid]
     traj = sol.planning_problem_solutions[0].trajectory
@@ -248,7 +261,11 @@ def main():
                     f"infeasible or colliding with an obstacle: {row.get('checker')}"
                 )
             if row.get("plan_exit") == 0 and row.get("parsed") and not row.get("boundary_free"):
-                road.append(f"{path.name} {pid}")
+                road.append(
+                    f"{path.name} {pid}"
+                    + (" (only its initial state, at a standstill read as facing 0 rad)"
+                       if row.get("boundary_free_after_start") else "")
+                )
         if len(pps.planning_problem_dict) > 1:
             together = None
             if len(sols) == len(pps.planning_problem_dict):

@@ -1061,6 +1061,10 @@ pub const MAX_PIECES: usize = 3;
 /// round the network of DEU_Hhr-1_1, whose goal lies behind its start, 259-1443 m).
 pub const ROUTE_STRAY: f64 = 25.0;
 
+/// Below this start speed, m/s, a proposal's first lane-keeping piece heads straight along the
+/// start heading.
+pub const STANDSTILL: f64 = 1.0;
+
 /// How far the route's heading turns, rad, where a turn split off straight driving begins.
 pub const TURN_ONSET: f64 = 0.1;
 
@@ -1236,6 +1240,14 @@ fn proposal_on_route(
         };
         let target = match (last, goal.centre) {
             (true, Some(c)) => c,
+            // From a standstill, a first lane-keeping piece moves along the start heading (at
+            // the distance the route would take it): a car does not start sideways, and a
+            // sideways start turns the footprint, whose direction is that of travel.
+            _ if k == 0 && speed < STANDSTILL && ty.starts_with("lane_keep") => {
+                let q = along(sb);
+                let d = (q[0] - start[0]).hypot(q[1] - start[1]);
+                [start[0] + d * start[2].cos(), start[1] + d * start[2].sin()]
+            }
             _ => along(sb),
         };
         // A piece whose stretch of the route strays from its chord by more than ROUTE_STRAY
@@ -1297,6 +1309,54 @@ fn proposal_on_route(
 mod tests {
     use super::*;
     use crate::import::road::tests::straight;
+
+    /// From a standstill the first lane-keeping piece heads along the start heading, off the
+    /// centre line the start is beside; moving, it aims at the centre line.
+    #[test]
+    fn from_a_standstill_the_first_piece_heads_straight_on() {
+        let lib = Library::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("library")).unwrap();
+        let lane = straight(1, 0.0, 300.0, -1.75, 1.75);
+        let goal = Goal {
+            steps: [70.0, 90.0],
+            centre: None,
+            lanelets: vec![1],
+        };
+        let start = [5.0, 0.8, 0.05];
+        let propose = |speed| {
+            proposal_on_route(
+                std::slice::from_ref(&lane),
+                &goal,
+                None,
+                start,
+                speed,
+                8.0,
+                0.1,
+                PIECE_DURATION,
+                false,
+                &lib,
+            )
+            .unwrap()
+        };
+        for (speed, straight_on) in [(0.5, true), (5.0, false)] {
+            let p = propose(speed);
+            assert_eq!(p.len(), 2, "{p:?}");
+            assert!(
+                p.iter().all(|e| e.primitive.starts_with("lane_keep")),
+                "{p:?}"
+            );
+            let d = [p[0].target[0] - start[0], p[0].target[1] - start[1]];
+            let (c, s) = (start[2].cos(), start[2].sin());
+            let (ahead, left) = (d[0] * c + d[1] * s, -d[0] * s + d[1] * c);
+            assert!(ahead > 0.0, "{p:?}");
+            if straight_on {
+                assert!(left.abs() < 1e-9, "speed {speed}: {p:?}");
+            } else {
+                assert!(p[0].target[1].abs() < 1e-9, "speed {speed}: {p:?}");
+            }
+            // The last target is on the centre line either way.
+            assert!(p[1].target[1].abs() < 1e-9, "{p:?}");
+        }
+    }
 
     /// A lane straight for 20 m, then a quarter circle to the left (centre line radius 20 m):
     /// at 10 m/s for 4 s, one turn proposed as one piece; with `split_turns`, lane keeping
