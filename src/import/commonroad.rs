@@ -1073,14 +1073,18 @@ pub const MIN_SPLIT: f64 = 0.5;
 
 /// The sequence proposed along the route ([`road::route`]) from the start to the first goal
 /// state's lanelets (a goal shape: the lanelets holding its centre; no position: the start
-/// lane ahead), or None where no route is found. The time to the goal `t_goal` is split into
+/// lane ahead), or None where no route is found or a piece's stretch of it strays more than
+/// [`ROUTE_STRAY`] from the piece's chord. The time to the goal `t_goal` is split into
 /// pieces of at most `max_piece` (at most [`MAX_PIECES`], at least one per lane change); the travel follows a constant acceleration from the start speed to the goal's
 /// speed (the start speed clamped into its velocity interval); each piece ends on the route's
 /// line at the arc length travelled by then, scaled so that the last ends at the goal (a goal
 /// lanelet: where the travel ends, kept 2 m inside its stretch of the line; a shape: its
 /// centre). A piece holding a lane change is a lane change to that side, one whose line turns
 /// by 45 degrees or more a turn (within [`TURN_STRETCH`] of the type's durations), lane keeping
-/// otherwise (the speed class by its start speed).
+/// otherwise (the speed class by its start speed). With `split_turns`, a turn piece whose line
+/// runs straight for at least [`MIN_SPLIT`] first is lane keeping up to where it turns by
+/// [`TURN_ONSET`], then the turn (where a piece is to spare). From a standstill (below
+/// [`STANDSTILL`]) a first lane-keeping piece heads along the start heading.
 #[allow(clippy::too_many_arguments)]
 fn proposal_on_route(
     lanelets: &[Lanelet],
@@ -1278,19 +1282,20 @@ fn proposal_on_route(
         // first is lane keeping up to where the line starts turning, then the turn: a turn
         // primitive turns from its start, and cuts the corner of a lane that turns later.
         let from = t - d;
-        let onset = (1..)
-            .map(|j| step(j as f64 * dt))
-            .take_while(|u| *u <= d - MIN_SPLIT)
-            .find(|u| {
-                let x = heading_at(arc_at(from + u)) - heading_at(sa);
-                x.sin().atan2(x.cos()).abs() > TURN_ONSET
-            })
-            .filter(|u| *u >= MIN_SPLIT);
-        if let (true, true, Some(u)) = (
-            split_turns && ty.starts_with("turn"),
-            entries.len() + (count - k) < MAX_PIECES,
-            onset,
-        ) {
+        let onset =
+            (split_turns && ty.starts_with("turn") && entries.len() + (count - k) < MAX_PIECES)
+                .then(|| {
+                    (1..)
+                        .map(|j| step(j as f64 * dt))
+                        .take_while(|u| *u <= d - MIN_SPLIT)
+                        .find(|u| {
+                            let x = heading_at(arc_at(from + u)) - heading_at(sa);
+                            x.sin().atan2(x.cos()).abs() > TURN_ONSET
+                        })
+                })
+                .flatten()
+                .filter(|u| *u >= MIN_SPLIT);
+        if let Some(u) = onset {
             let keep = lane_keep_type(lib, v)?;
             entries.push(SequenceEntry::new(
                 keep.to_string(),

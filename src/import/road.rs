@@ -289,14 +289,17 @@ pub const MIN_PIECE: f64 = 5.0;
 /// How far beyond a bound a probe looks, m.
 pub const PROBE_OUT: f64 = 1.0;
 
+/// The most probes along one bound or segment (a bound of absurd length is the map's error).
+pub const MAX_PROBES: usize = 100_000;
+
 /// Which lanelets beyond a bound make it a road edge although they are road.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Oncoming {
-    /// Every lanelet going the opposite way (within a quarter turn of it): for maps that
+    /// Every lanelet going the opposite way (within an eighth of a turn of it): for maps that
     /// declare no opposite-direction neighbours (NGSIM's lanelets).
     ByDirection,
-    /// Only the opposite-direction neighbours the lanelet declares ([`Lanelet::oncoming`]: the
-    /// other side of a two-way road's centre line). Elsewhere an oncoming lanelet beyond a
+    /// Only the opposite-direction neighbours the lanelet declares, or that declare it
+    /// ([`Lanelet::oncoming`]: the other side of a two-way road's centre line). Elsewhere an oncoming lanelet beyond a
     /// bound is road, as in CommonRoad's own road boundary (the outline of the union of every
     /// lanelet): the inner bound of a left turn across an intersection borders the oncoming
     /// lanes there, and is not an edge.
@@ -324,7 +327,9 @@ pub fn boundaries(lanelets: &[Lanelet], road: &[usize], oncoming: Oncoming) -> V
                 .windows(2)
                 .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
                 .sum();
-            let n = ((length / PROBE_STEP).ceil() as usize).max(1) + 1;
+            // At most MAX_PROBES probes (a bound of absurd length is the map's error, which
+            // the scenario's validation names).
+            let n = ((length / PROBE_STEP).ceil().min(MAX_PROBES as f64) as usize).max(1) + 1;
             let pts = resample(bound, n);
             let edge: Vec<bool> = (0..n)
                 .map(|k| {
@@ -348,7 +353,9 @@ pub fn boundaries(lanelets: &[Lanelet], road: &[usize], oncoming: Oncoming) -> V
                                     let diff = o.direction_at(q) - dir;
                                     diff.sin().atan2(diff.cos()).abs() < 0.75 * std::f64::consts::PI
                                 }
-                                Oncoming::Declared => !l.oncoming.contains(&o.id),
+                                Oncoming::Declared => {
+                                    !l.oncoming.contains(&o.id) && !o.oncoming.contains(&l.id)
+                                }
                             }
                     })
                 })
@@ -407,13 +414,20 @@ fn area_of(p: &[[f64; 2]]) -> f64 {
         / 2.0
 }
 
+/// A change of a strip's width between two samples of [`gaps`], m, above which samples are
+/// added between them.
+pub const GAP_JUMP: f64 = 0.01;
+
+/// The closest samples [`gaps`] adds where a strip's width jumps, m.
+pub const GAP_FINE: f64 = 0.01;
+
 /// How far inside a line [`gaps`] probes its two ends, m.
 const CORNER: f64 = 1e-3;
 
 /// The gaps between lanelets of `road` (indices) and the ground beside them that the map
 /// does not join, and the ends of the mapped road. Along a bound without a same-direction
 /// neighbour that has other lanelets beyond it within [`PROBE_OUT`] (so that [`boundaries`]
-/// calls it no edge) but not right at it, the strip between the bound and the nearest lanelet
+/// calls it no edge, unless the lanelet beyond is a declared oncoming one) but not right at it, the strip between the bound and the nearest lanelet
 /// beyond is no lanelet's ground; so is the strip between a lanelet's start or end edge and the
 /// lanelet before or after it, and where none lies within [`PROBE_OUT`] the edge is an end of
 /// the road. CommonRoad's road boundary (the complement of the union of every lanelet) has such
@@ -490,7 +504,7 @@ pub fn gaps(lanelets: &[Lanelet], road: &[usize]) -> Vec<Obstacle> {
                     continue;
                 }
                 let n = [-d[1] / len, d[0] / len];
-                let k = (len / GAP_STEP).ceil() as usize;
+                let k = ((len / GAP_STEP).ceil().min(MAX_PROBES as f64) as usize).max(1);
                 for j in 0..=k {
                     let f = j as f64 / k as f64;
                     samples.push(([w[0][0] + f * d[0], w[0][1] + f * d[1]], n));
@@ -511,30 +525,58 @@ pub fn gaps(lanelets: &[Lanelet], road: &[usize]) -> Vec<Obstacle> {
                 let m = samples.len() - 1;
                 nudge(&mut samples[m], last_but_one);
             }
-            // The strip's width at each sample (0: a lanelet lies right beyond the line).
-            let widths: Vec<f64> = samples
-                .iter()
-                .map(|&(b, n)| {
-                    if covered(i, at(b, n, GAP_MIN)) {
-                        return 0.0;
+            // The strip's width at a sample (0: a lanelet lies right beyond the line).
+            let width = |b: [f64; 2], n: [f64; 2]| -> f64 {
+                if covered(i, at(b, n, GAP_MIN)) {
+                    return 0.0;
+                }
+                if !covered(i, at(b, n, PROBE_OUT)) {
+                    // An end of the road: a strip PROBE_OUT deep (the side bounds' edges are
+                    // `boundaries`' own).
+                    return if ends { PROBE_OUT } else { 0.0 };
+                }
+                let (mut lo, mut hi) = (GAP_MIN, PROBE_OUT);
+                while hi - lo > GAP_MIN {
+                    let mid = 0.5 * (lo + hi);
+                    if covered(i, at(b, n, mid)) {
+                        hi = mid;
+                    } else {
+                        lo = mid;
                     }
-                    if !covered(i, at(b, n, PROBE_OUT)) {
-                        // An end of the road: a strip PROBE_OUT deep (the side bounds' edges
-                        // are `boundaries`' own).
-                        return if ends { PROBE_OUT } else { 0.0 };
-                    }
-                    let (mut lo, mut hi) = (GAP_MIN, PROBE_OUT);
-                    while hi - lo > GAP_MIN {
-                        let mid = 0.5 * (lo + hi);
-                        if covered(i, at(b, n, mid)) {
-                            hi = mid;
-                        } else {
-                            lo = mid;
+                }
+                hi
+            };
+            // Where the width jumps between two samples (a lanelet beyond begins or ends), more
+            // samples between them, halving down to GAP_FINE apart: a piece's straight outer
+            // edge across the jump would cut into that lanelet.
+            let mut strip: Vec<([f64; 2], [f64; 2], f64)> = vec![];
+            for &(b, n) in &samples {
+                let next = (b, n, width(b, n));
+                if let Some(&last) = strip.last() {
+                    let mut todo = vec![(last, next)];
+                    let mut between = vec![];
+                    while let Some((a, c)) = todo.pop() {
+                        if (a.2 - c.2).abs() <= GAP_JUMP
+                            || (c.0[0] - a.0[0]).hypot(c.0[1] - a.0[1]) <= GAP_FINE
+                        {
+                            continue;
                         }
+                        let m = [(a.0[0] + c.0[0]) / 2.0, (a.0[1] + c.0[1]) / 2.0];
+                        let mid = (m, a.1, width(m, a.1));
+                        between.push(mid);
+                        todo.push((a, mid));
+                        todo.push((mid, c));
                     }
-                    hi
-                })
-                .collect();
+                    // In order along the line (all lie on the segment from `last` to `next`).
+                    let along = |q: &([f64; 2], [f64; 2], f64)| {
+                        (q.0[0] - last.0[0]) * (next.0[0] - last.0[0])
+                            + (q.0[1] - last.0[1]) * (next.0[1] - last.0[1])
+                    };
+                    between.sort_by(|p, q| along(p).total_cmp(&along(q)));
+                    strip.extend(between);
+                }
+                strip.push(next);
+            }
             // Consecutive pieces merged while their hull adds at most GAP_SLACK of width on
             // average and spans at most GAP_PIECE.
             let mut piece = 0;
@@ -550,13 +592,12 @@ pub fn gaps(lanelets: &[Lanelet], road: &[usize]) -> Vec<Obstacle> {
                 }
                 *run = (vec![], 0.0, 0.0);
             };
-            for k in 0..samples.len().saturating_sub(1) {
-                let (w0, w1) = (widths[k], widths[k + 1]);
+            for k in 0..strip.len().saturating_sub(1) {
+                let ((b0, n0, w0), (b1, n1, w1)) = (strip[k], strip[k + 1]);
                 if w0 == 0.0 && w1 == 0.0 {
                     flush(&mut run, &mut out);
                     continue;
                 }
-                let ((b0, n0), (b1, n1)) = (samples[k], samples[k + 1]);
                 let quad = [b0, b1, at(b1, n1, w1), at(b0, n0, w0)];
                 let (area, len) = (
                     area_of(&convex_hull(&quad)),
@@ -673,11 +714,14 @@ pub fn clear_of_start(
                 points, trajectory, ..
             } if trajectory.is_empty() && points.len() >= 3 => {
                 let m = points.len();
+                let side = |k: usize| {
+                    let (a, b) = (points[k], points[(k + 1) % m]);
+                    (b[0] - a[0]) * (pose[1] - a[1]) - (b[1] - a[1]) * (pose[0] - a[0])
+                };
+                // The centre inside: on one side of every edge, in either orientation.
                 (0..m).any(|k| crosses(points[k], points[(k + 1) % m]))
-                    || (0..m).all(|k| {
-                        let (a, b) = (points[k], points[(k + 1) % m]);
-                        (b[0] - a[0]) * (pose[1] - a[1]) - (b[1] - a[1]) * (pose[0] - a[0]) >= 0.0
-                    })
+                    || (0..m).all(|k| side(k) >= 0.0)
+                    || (0..m).all(|k| side(k) <= 0.0)
             }
             _ => false,
         };
@@ -1125,6 +1169,71 @@ pub(crate) mod tests {
         for y in [-1.5, 0.0, 1.5] {
             assert!(!hit([100.0, y]) && !hit([99.99, y]) && !hit([100.01, y]));
         }
+    }
+
+    #[test]
+    fn a_gap_piece_keeps_out_of_a_lanelet_that_begins_beside_it() {
+        // Lane 1 (x 0..100); beside it lanelet 2, 0.9 m off, up to x = 50.2, then lanelet 3
+        // right at the bound: the strip's width jumps from 0.9 m to 0 between two samples.
+        let a = straight(1, 0.0, 100.0, -1.75, 1.75);
+        let b = straight(2, 0.0, 50.2, 2.65, 5.25);
+        let c = straight(3, 50.2, 100.0, 1.75, 5.25);
+        let lanelets = [a, b, c];
+        let pieces: Vec<Vec<[f64; 2]>> = gaps(&lanelets, &[0])
+            .into_iter()
+            .filter_map(|o| match o {
+                Obstacle::Polygon { points, .. } => Some(points),
+                _ => None,
+            })
+            .collect();
+        let hit = |q: [f64; 2]| pieces.iter().any(|p| in_convex(p, q, 1e-12));
+        // No piece reaches 2 cm into lanelet 2 or 3 (the added samples are 1 cm apart).
+        for k in 0..=1000 {
+            let x = 0.1 * k as f64;
+            let q = if x < 50.2 {
+                [x, 2.67]
+            } else {
+                [x + 0.02, 1.77]
+            };
+            assert!(!hit(q), "a piece covers {q:?}");
+        }
+        // And the strip beside lanelet 2 is covered up to within 2 cm of its end.
+        for x in [0.5, 10.0, 50.0, 50.18] {
+            assert!(hit([x, 2.2]), "x = {x}");
+        }
+    }
+
+    #[test]
+    fn an_oncoming_lane_beyond_a_bound_is_an_edge_only_across_a_declared_centre_line() {
+        // Lane 1 going +x; lane 2 beyond its left bound going -x (its bounds reversed).
+        let a = straight(1, 0.0, 100.0, -1.75, 1.75);
+        let mut b = straight(2, 0.0, 100.0, 1.75, 5.25);
+        (b.left, b.right) = (
+            b.right.iter().rev().copied().collect(),
+            b.left.iter().rev().copied().collect(),
+        );
+        let left_edges = |lanelets: &[Lanelet], rule| {
+            boundaries(lanelets, &[0], rule)
+                .iter()
+                .filter(|o| o.id().starts_with("lanelet 1 left"))
+                .count()
+        };
+        let (undeclared, mut declared, mut declared_by_other) = (a.clone(), a.clone(), b.clone());
+        declared.oncoming = vec![2];
+        declared_by_other.oncoming = vec![1];
+        assert_eq!(
+            left_edges(&[undeclared.clone(), b.clone()], Oncoming::ByDirection),
+            1
+        );
+        assert_eq!(
+            left_edges(&[undeclared.clone(), b.clone()], Oncoming::Declared),
+            0
+        );
+        assert_eq!(left_edges(&[declared, b.clone()], Oncoming::Declared), 1);
+        assert_eq!(
+            left_edges(&[undeclared, declared_by_other], Oncoming::Declared),
+            1
+        );
     }
 
     #[test]
