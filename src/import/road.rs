@@ -401,19 +401,6 @@ pub const GAP_SLACK: f64 = 0.01;
 /// The longest merged piece of [`gaps`], m.
 pub const GAP_PIECE: f64 = 20.0;
 
-/// The area of a simple polygon, m^2.
-fn area_of(p: &[[f64; 2]]) -> f64 {
-    let m = p.len();
-    (0..m)
-        .map(|k| {
-            let (a, b) = (p[k], p[(k + 1) % m]);
-            a[0] * b[1] - b[0] * a[1]
-        })
-        .sum::<f64>()
-        .abs()
-        / 2.0
-}
-
 /// A change of a strip's width between two samples of [`gaps`], m, above which samples are
 /// added between them.
 pub const GAP_JUMP: f64 = 0.01;
@@ -577,6 +564,9 @@ pub fn gaps(lanelets: &[Lanelet], road: &[usize]) -> Vec<Obstacle> {
                 }
                 strip.push(next);
             }
+            // The area of the convex hull of some points, m^2.
+            let area_of =
+                |p: &[[f64; 2]]| crate::scenario::goal::polygon_area(&convex_hull(p)).abs() / 2.0;
             // Consecutive pieces merged while their hull adds at most GAP_SLACK of width on
             // average and spans at most GAP_PIECE.
             let mut piece = 0;
@@ -599,15 +589,12 @@ pub fn gaps(lanelets: &[Lanelet], road: &[usize]) -> Vec<Obstacle> {
                     continue;
                 }
                 let quad = [b0, b1, at(b1, n1, w1), at(b0, n0, w0)];
-                let (area, len) = (
-                    area_of(&convex_hull(&quad)),
-                    (b1[0] - b0[0]).hypot(b1[1] - b0[1]),
-                );
+                let (area, len) = (area_of(&quad), (b1[0] - b0[0]).hypot(b1[1] - b0[1]));
                 let mut merged = run.0.clone();
                 merged.extend(quad);
                 let fits = !run.0.is_empty()
                     && run.2 + len <= GAP_PIECE
-                    && area_of(&convex_hull(&merged)) - (run.1 + area) <= GAP_SLACK * (run.2 + len);
+                    && area_of(&merged) - (run.1 + area) <= GAP_SLACK * (run.2 + len);
                 if !fits {
                     flush(&mut run, &mut out);
                     merged = quad.to_vec();

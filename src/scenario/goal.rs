@@ -273,7 +273,7 @@ impl Region {
 }
 
 /// Twice the signed area of a polygon (counter-clockwise positive).
-fn polygon_area(pts: &[[f64; 2]]) -> f64 {
+pub(crate) fn polygon_area(pts: &[[f64; 2]]) -> f64 {
     let n = pts.len();
     (0..n)
         .map(|i| {
