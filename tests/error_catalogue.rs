@@ -342,6 +342,15 @@ fn setup(id: &str, dir: &Path) -> Vec<String> {
                 "s.toml",
             ]
         }
+        "between-out-unoptimised" => {
+            vec![
+                "plan",
+                "scenario.toml",
+                "--no-optimise",
+                "--between-out",
+                "fine.csv",
+            ]
+        }
         "commonroad-solution-source" => {
             vec!["plan", "scenario.toml", "--commonroad-solution", "s.xml"]
         }

@@ -169,7 +169,8 @@ fn check_command_exit_statuses() {
 
 /// `[optimiser] solver = "clarabel"` (every program by clarabel, as SPEC.md §4 states it) and
 /// the default `auto` (exact minimisers certified by their KKT conditions first) solve the same
-/// programs: both plans pass the independent checks and their targets agree to millimetres.
+/// programs: both plans pass the independent checks and their targets agree to millimetres
+/// (within 1 cm).
 #[test]
 fn both_solvers_solve_the_same_programs() {
     use primo::plan::collision::World;
@@ -204,8 +205,12 @@ fn both_solvers_solve_the_same_programs() {
             .iter()
             .zip(&plans[1].metrics.delta_d)
         {
+            // The two runs meet different contacts on the way (clarabel's interior points lie
+            // a little inside the cones that bind), so their collision half-planes and final
+            // programs differ: measured 3.6 mm on parked_car.toml with the cones at the output
+            // samples, 5.5 mm with those between them.
             assert!(
-                (a - b).abs() < 5e-3,
+                (a - b).abs() < 1e-2,
                 "{file}: target deviations {a} vs {b} m"
             );
         }
@@ -219,4 +224,104 @@ fn both_solvers_solve_the_same_programs() {
     )
     .unwrap();
     assert_eq!(sc.optimiser.solver, Solver::Clarabel);
+}
+
+/// The acceleration limit holds between the output samples (`[limits] between_samples`, the
+/// default): on parked_car.toml, whose optimised plan peaks above its 3 m/s^2 between the
+/// samples when only the output samples are judged (3.17 m/s^2 at 4.19 s, measured), the
+/// trajectory re-integrated every 0.01 s by the joining itself (not the optimiser's basis)
+/// keeps the limit; judged at the output samples only, it does not, and the plan still
+/// passes there.
+#[test]
+fn the_limit_holds_between_the_samples() {
+    use primo::plan::planner::Planner;
+    let planner = Planner::new(shipped());
+    let mut sc = Scenario::load(&root().join("scenarios/parked_car.toml")).unwrap();
+    let limit = sc.limits.unwrap().accel;
+    assert!(sc.limits.unwrap().between_samples, "the default");
+    let p = planner.plan(&sc).unwrap();
+    let c = p.compliance.as_ref().unwrap();
+    assert!(c.compliant, "{c:?}");
+    let by_optimiser = p.between_samples.as_ref().unwrap();
+    let again = plan::between_samples_of(&p, planner.library()).unwrap();
+    assert_eq!(again.interval, 0.01);
+    let peak = again.peaks.iter().find(|k| k.limit == "accel").unwrap();
+    assert!(peak.peak <= limit * (1.0 + 1e-6), "{peak:?}");
+    assert!(
+        (peak.peak - by_optimiser.peaks[0].peak).abs() < 1e-6,
+        "{peak:?} vs {by_optimiser:?}"
+    );
+    // Judged at the output samples only: compliant there, over the limit between them.
+    sc.limits = Some(sc.limits.unwrap().at_samples_only());
+    let q = planner.plan(&sc).unwrap();
+    assert!(q.compliance.as_ref().unwrap().compliant);
+    let over = plan::between_samples_of(&q, planner.library()).unwrap();
+    let peak = over.peaks.iter().find(|k| k.limit == "accel").unwrap();
+    assert!(peak.peak > limit * 1.02, "{peak:?}");
+    assert!(!over.within());
+}
+
+/// `primo plan --between-out` writes the optimised trajectory re-sampled every 0.01 s, and the
+/// independent checker (`primo check`, positions and start state only) judges it: within the
+/// limit by default, over it when the scenario judges the output samples only
+/// (`between_samples = false`); and its output samples are the plan's own. Without limits
+/// there is nothing to re-sample: exit 2 and nothing written.
+#[test]
+fn the_checker_judges_the_trajectory_between_the_samples() {
+    let dir = std::env::temp_dir().join(format!("primo-between-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_primo"))
+            .args(args)
+            .current_dir(root())
+            .output()
+            .unwrap()
+    };
+    let text = std::fs::read_to_string(root().join("scenarios/parked_car.toml")).unwrap();
+    let at_samples = dir.join("at_samples.toml");
+    std::fs::write(
+        &at_samples,
+        text.replace("library = \"../library\"", "")
+            .replace("[limits]", "[limits]\nbetween_samples = false"),
+    )
+    .unwrap();
+    let sc = "scenarios/parked_car.toml";
+    let (fine, out) = (dir.join("fine.csv"), dir.join("plan.csv"));
+    let (fine_s, out_s) = (fine.to_str().unwrap(), out.to_str().unwrap());
+    let r = run(&["plan", sc, "--between-out", fine_s, "--out", out_s]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let r = run(&["--json", "check", fine_s, "--scenario", sc]);
+    assert_eq!(r.status.code(), Some(0));
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert_eq!(v["compliant"], true);
+    // Every tenth re-sampled position is the plan's sample.
+    let read = |p: &std::path::Path| primo::output::samples::read_positions(p).unwrap();
+    let ((pf, hf), (ps, hs)) = (read(&fine), read(&out));
+    assert!((hf - 0.01).abs() < 1e-12 && (hs - 0.1).abs() < 1e-12);
+    assert_eq!(pf.len(), (ps.len() - 1) * 10 + 1);
+    for (i, q) in ps.iter().enumerate() {
+        let f = pf[10 * i];
+        assert!((f[0] - q[0]).hypot(f[1] - q[1]) < 1e-8, "sample {i}");
+    }
+    // Judged at the output samples only, the plan passes there and not between them.
+    let lib = ["--library", "library"];
+    let a = at_samples.to_str().unwrap();
+    let r = run(&[&["plan", a, "--between-out", fine_s][..], &lib[..]].concat());
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let r = run(&["--json", "check", fine_s, "--scenario", a]);
+    assert_eq!(r.status.code(), Some(1));
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert_eq!(v["violations"][0]["limit"], "accel");
+    // Without limits: an input error, nothing written.
+    let none = dir.join("none.csv");
+    let r = run(&[
+        "plan",
+        "scenarios/turn_then_lane_change.toml",
+        "--no-optimise",
+        "--between-out",
+        none.to_str().unwrap(),
+    ]);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("--between-out"));
+    assert!(!none.exists());
 }

@@ -487,9 +487,11 @@ fn a_plan_beyond_the_comfort_limit_keeps_the_vehicles_own() {
     sc.vehicle = sc.vehicle.with_max_accel(6.0);
     let (p, _) = plan::plan_optimised(&sc, &lib()).unwrap();
     assert_eq!(p.beyond_comfort, Some(0.8));
+    let kept = 6.0;
+    assert_eq!(p.accel_kept, Some(kept));
     assert!(p.compliance.as_ref().unwrap().compliant);
     let mut within = sc.clone();
-    within.limits = Some(Limits::accel(6.0));
+    within.limits = Some(Limits::accel(kept));
     let (ok, free) = independent(&within, &p);
     assert!(ok && free);
     let pts: Vec<[f64; 2]> = p.samples.iter().map(|s| [s.x, s.y]).collect();
@@ -503,12 +505,13 @@ fn a_plan_beyond_the_comfort_limit_keeps_the_vehicles_own() {
             a[0].hypot(a[1]) / (sc.dt * sc.dt)
         })
         .fold(0.0, f64::max);
-    assert!(peak > 0.8 && peak <= 6.0 + 1e-6, "{peak}");
+    assert!(peak > 0.8 && peak <= kept + 1e-6, "{peak}");
     // A plan that keeps the comfort limit does not say so.
     let mut easy = sc.clone();
     easy.limits = Some(Limits::accel(4.0));
     let (q, _) = plan::plan_optimised(&easy, &lib()).unwrap();
     assert_eq!(q.beyond_comfort, None);
+    assert_eq!(q.accel_kept, None);
     // The vehicle's own limit below the comfort limit is a typed error naming it.
     sc.vehicle.max_accel = Some(0.5);
     let e = sc.validate().unwrap_err().to_string();

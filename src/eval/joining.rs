@@ -184,12 +184,7 @@ pub fn evaluate(sc: &Scenario, lib: &Library, options: &Options) -> Result<Joini
         lib
     };
     if let Some(a) = options.accel {
-        let mut l = sc.limits.unwrap_or(Limits {
-            accel: a,
-            lon: None,
-            lat: None,
-            jerk: None,
-        });
+        let mut l = sc.limits.unwrap_or(Limits::accel(a));
         l.accel = a;
         sc.limits = Some(l);
     }

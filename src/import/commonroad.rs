@@ -68,9 +68,11 @@ pub const IMPORT_ACCEL: f64 = 6.0;
 
 /// The vehicle's own acceleration limit an imported scenario writes (`[vehicle] max_accel`),
 /// m/s^2: a request no plan keeps [`IMPORT_ACCEL`] for is planned within this one instead (the
-/// plan says so). [`EGO_ACCEL`] less 1.5 m/s^2, the margin CommonRoad's point-mass
-/// reconstruction needs between samples (see [`IMPORT_ACCEL`]).
-pub const IMPORT_MAX_ACCEL: f64 = 10.0;
+/// plan says so). [`EGO_ACCEL`] itself: the limit holds between the samples too
+/// ([`crate::scenario::Limits::between_samples`]), so the constant input CommonRoad's
+/// point-mass check reconstructs per time step (a weighted mean of the acceleration over the
+/// step) keeps it as well.
+pub const IMPORT_MAX_ACCEL: f64 = EGO_ACCEL;
 
 /// Parses `type:duration,...` (durations in seconds).
 pub fn parse_sequence(s: &str) -> Result<Vec<(String, f64)>, String> {

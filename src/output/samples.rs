@@ -68,6 +68,7 @@ pub fn figures_json(p: &Plan) -> serde_json::Value {
         "collision": p.collision,
         "goal": p.goal,
         "beyond_comfort": p.beyond_comfort,
+        "accel_kept": p.accel_kept,
         "between_samples": p.between_samples,
     })
 }

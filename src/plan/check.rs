@@ -230,6 +230,9 @@ pub struct Violation {
     pub worst: f64,
     /// Its time, s.
     pub t: f64,
+    /// Found on the trajectory re-sampled between the output samples ([`between_samples`]),
+    /// not at the output samples themselves.
+    pub between_samples: bool,
 }
 
 /// The interval at which a plan's trajectory is re-sampled to judge its accelerations between
@@ -243,21 +246,45 @@ pub fn fine_interval(dt: f64) -> f64 {
     dt / steps
 }
 
-/// The peaks of `|a|` and, where limited, `|a_lon|` and `|a_lat|` of a trajectory's positions
-/// `fine` re-sampled every `h_fine` from the same start (the accelerations between its output
-/// samples: the same second differences at the finer interval), with their margins to
-/// `limits` (the jerk is judged on the output samples only).
+/// The limits judged between the output samples: the Euclidean acceleration limit alone (the
+/// longitudinal and lateral parts are taken along the output samples' central-difference
+/// velocity, SPEC.md §3, and with the jerk are judged on the output samples).
+fn between_limits(limits: &Limits) -> Limits {
+    Limits {
+        lon: None,
+        lat: None,
+        jerk: None,
+        ..*limits
+    }
+}
+
+/// The peak of `|a|` of a trajectory's positions `fine` re-sampled every `h_fine` from the
+/// same start (the accelerations between its output samples: the same second differences at
+/// the finer interval), with its margin to `limits.accel` (the longitudinal, lateral and jerk
+/// limits are judged on the output samples only).
 pub fn between_samples(
     fine: &[[f64; 2]],
     h_fine: f64,
     v0: [f64; 2],
     limits: &Limits,
 ) -> Vec<LimitPeak> {
-    let within = Limits {
-        jerk: None,
-        ..*limits
-    };
-    limit_peaks(fine, h_fine, v0, &within)
+    limit_peaks(fine, h_fine, v0, &between_limits(limits))
+}
+
+/// Whether `fine` (a trajectory's positions re-sampled every `h_fine` from the same start, as
+/// for [`between_samples`]) exceeds the Euclidean acceleration limit, judged as [`compliance`]
+/// judges the output samples: the violation, marked [`Violation::between_samples`].
+pub fn between_samples_violations(
+    fine: &[[f64; 2]],
+    h_fine: f64,
+    v0: [f64; 2],
+    limits: &Limits,
+) -> Vec<Violation> {
+    let mut v = compliance(fine, h_fine, v0, &between_limits(limits)).violations;
+    for x in &mut v {
+        x.between_samples = true;
+    }
+    v
 }
 
 /// Judges positions sampled every `h` with start velocity `v0` against `limits`, from the
@@ -284,6 +311,7 @@ pub fn compliance(p: &[[f64; 2]], h: f64, v0: [f64; 2], limits: &Limits) -> Comp
                     bound: b,
                     worst: w,
                     t,
+                    between_samples: false,
                 });
             }
         }
@@ -370,12 +398,7 @@ mod tests {
     use super::*;
 
     fn limits(accel: f64) -> Limits {
-        Limits {
-            accel,
-            lon: None,
-            lat: None,
-            jerk: None,
-        }
+        Limits::accel(accel)
     }
 
     #[test]
@@ -398,6 +421,53 @@ mod tests {
     /// On a circle of radius R at speed v, |a| = v^2 / R; second differences of positions
     /// every h give 2 (1 - cos(w h)) R / h^2 with w = v / R, the start sample (with the start
     /// velocity) 2 |(R sin(w h) - v h, R (1 - cos(w h)))| / h^2; the peak is the larger.
+    #[test]
+    fn an_output_samples_acceleration_is_a_weighted_mean_of_the_finer_ones() {
+        // Positions of a smooth, non-polynomial path every 0.01 s, from a start velocity.
+        let (h, m) = (0.01, 10usize);
+        let p = |t: f64| [3.0 * t + (2.0 * t).sin(), 0.5 * t * t * t - (3.0 * t).cos()];
+        let v0 = [3.0 + 2.0, 0.0];
+        let fine: Vec<[f64; 2]> = (0..=200).map(|i| p(i as f64 * h)).collect();
+        let coarse: Vec<[f64; 2]> = fine.iter().step_by(m).copied().collect();
+        let af = accelerations(&fine, h, v0).a;
+        let ac = accelerations(&coarse, h * m as f64, v0).a;
+        let mf = m as f64;
+        for (c, a) in ac.iter().enumerate() {
+            // The first sample: a_f0 / m + sum (2 (m - i) / m^2) a_fi; elsewhere the weights
+            // (m - |j|) / m^2 around the sample (both sum to one).
+            let mut mean = [0.0; 2];
+            let mut weights = 0.0;
+            let mut add = |w: f64, x: [f64; 2]| {
+                mean[0] += w * x[0];
+                mean[1] += w * x[1];
+                weights += w;
+            };
+            if c == 0 {
+                add(1.0 / mf, af[0]);
+                for (i, &x) in af.iter().enumerate().take(m).skip(1) {
+                    add(2.0 * (mf - i as f64) / (mf * mf), x);
+                }
+            } else {
+                for j in -(m as i64 - 1)..=(m as i64 - 1) {
+                    let w = (mf - j.abs() as f64) / (mf * mf);
+                    add(w, af[((c * m) as i64 + j) as usize]);
+                }
+            }
+            assert!((weights - 1.0).abs() < 1e-12, "{weights}");
+            assert!(
+                (mean[0] - a[0]).abs() < 1e-6 && (mean[1] - a[1]).abs() < 1e-6,
+                "sample {c}: {mean:?} vs {a:?}"
+            );
+            let around = if c == 0 {
+                0..m
+            } else {
+                c * m - (m - 1)..c * m + m
+            };
+            let top = around.map(|i| norm(af[i][0], af[i][1])).fold(0.0, f64::max);
+            assert!(norm(a[0], a[1]) <= top + 1e-9);
+        }
+    }
+
     #[test]
     fn the_peaks_between_samples_on_a_circle_are_its_closed_form() {
         let (r, v) = (50.0, 20.0);

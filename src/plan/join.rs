@@ -832,6 +832,11 @@ impl Basis {
         self.times.len()
     }
 
+    /// The output interval, s.
+    pub fn dt(&self) -> f64 {
+        self.h
+    }
+
     /// Whether `entries` fit this basis (count and `J` of each; the caller keys bases by
     /// type and duration).
     fn fits(&self, entries: &[Entry]) -> Result<(), JoinError> {

@@ -160,9 +160,12 @@ pub struct Rounded {
 pub struct BetweenSamples {
     /// The interval the trajectory was re-sampled at, s.
     pub interval: f64,
-    /// The peaks of `|a|` and of the limited `|a_lon|`, `|a_lat|`, with their margins to the
-    /// limits the plan is judged against.
+    /// The peak of `|a|`, with its margin to the limit the plan is judged against.
     pub peaks: Vec<check::LimitPeak>,
+    /// The re-sampled positions, from the start every `interval` (the plan's samples among
+    /// them), for an independent check of them (`primo plan --between-out`).
+    #[serde(skip)]
+    pub points: Vec<[f64; 2]>,
 }
 
 impl BetweenSamples {
@@ -208,15 +211,20 @@ pub struct Plan {
     /// ([`Plan::missed_targets`]).
     pub goal: Option<goal::GoalReport>,
     /// The comfort limit (`[limits] accel`, m/s^2) that no plan could keep, when this plan keeps
-    /// the vehicle's own limit ([`crate::scenario::Vehicle::max_accel`]) instead; its
-    /// `compliance` is judged against that one.
+    /// the vehicle's own limit ([`crate::scenario::Vehicle::max_accel`]) instead:
+    /// [`Plan::accel_kept`], which its `compliance` is judged against.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub beyond_comfort: Option<f64>,
+    /// With [`Plan::beyond_comfort`], the acceleration limit this plan keeps and is judged
+    /// against (the vehicle's own), m/s^2.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub accel_kept: Option<f64>,
     /// An optimised plan's accelerations between its output samples: the same trajectory
     /// re-sampled every [`check::fine_interval`] of the output interval, judged by the same
-    /// second differences ([`between_samples_of`]; filled in by [`plan_optimised`] and for
-    /// the plan a selection returns). Measured and reported, not yet part of the verdict
-    /// (`compliance` judges the output samples).
+    /// second differences. With [`Limits::between_samples`] (the default) the optimiser
+    /// keeps the limits there and a peak over one is a violation in `compliance`
+    /// ([`Violation::between_samples`]); without it they are only measured
+    /// ([`between_samples_of`], by [`plan_optimised`] and for the plan a selection returns).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub between_samples: Option<BetweenSamples>,
     /// What a re-plan of this plan's request reuses ([`crate::plan::planner::Planner::replan`]);
@@ -523,6 +531,7 @@ fn finish_kinematics(sc: &Scenario, r: &Resolved, joined: &Joined, mode: JoinMod
         collision: None,
         target_tolerance: sc.planner.target_tolerance,
         beyond_comfort: None,
+        accel_kept: None,
         between_samples: None,
         memory: None,
     }
@@ -684,6 +693,13 @@ pub(crate) fn plan_with(
         None
     };
     let targets: Vec<[f64; 2]> = r.entries.iter().map(|e| e.goal).collect();
+    // The limits hold between the samples too: the sequence's basis at the finer interval.
+    let h_fine = check::fine_interval(sc.dt);
+    let fine = if limits.between_samples && h_fine < sc.dt {
+        Some(bases(&r.entries, h_fine, &js).map_err(PlanError::Join)?)
+    } else {
+        None
+    };
     // The goal region's convex sufficient conditions, at the last sample in its time interval.
     let end_goal = targets
         .last()
@@ -701,6 +717,7 @@ pub(crate) fn plan_with(
                 settings: &sc.optimiser,
                 world: (!r.world.is_empty()).then_some(&r.world),
                 goal,
+                fine: fine.as_deref(),
             },
             &crate::plan::optimise::Warm {
                 entries: &init_entries,
@@ -752,10 +769,40 @@ pub(crate) fn plan_with(
             within.limits = Some(used);
             let mut p = finish_kinematics(&within, &r, &opt.joined, JoinMode::Optimised);
             p.beyond_comfort = Some(limits.accel);
+            p.accel_kept = Some(used.accel);
             p
         }
     };
     plan.optimiser = Some(opt.report);
+    if let Some(BetweenSamples {
+        interval,
+        peaks,
+        points,
+    }) = opt.between_samples
+    {
+        // In the verdict: a peak over its limit there is a violation (the optimiser returns
+        // only outputs that keep them, so this holds the checker to its word).
+        if let Some(c) = plan.compliance.as_mut() {
+            c.violations.extend(
+                peaks
+                    .iter()
+                    .filter(|k| k.peak > k.bound * (1.0 + 1e-6))
+                    .map(|k| check::Violation {
+                        limit: k.limit,
+                        bound: k.bound,
+                        worst: k.peak,
+                        t: k.t,
+                        between_samples: true,
+                    }),
+            );
+            c.compliant = c.violations.is_empty();
+        }
+        plan.between_samples = Some(BetweenSamples {
+            interval,
+            peaks,
+            points,
+        });
+    }
     plan.memory = Some(std::sync::Arc::new(Memory {
         request: sc.clone(),
         theta: opt.theta,
@@ -801,8 +848,8 @@ pub fn between_samples_of(p: &Plan, lib: &Library) -> Option<BetweenSamples> {
     let m = p.memory.as_ref()?;
     let sc = &m.request;
     let mut limits = sc.limits?;
-    if p.beyond_comfort.is_some() {
-        limits.accel = sc.vehicle.max_accel?;
+    if let Some(kept) = p.accel_kept {
+        limits.accel = kept;
     }
     let (entries, _) = entries_of(sc, lib).ok()?;
     let st = &sc.start;
@@ -815,6 +862,7 @@ pub fn between_samples_of(p: &Plan, lib: &Library) -> Option<BetweenSamples> {
     Some(BetweenSamples {
         interval: h,
         peaks: check::between_samples(&f, h, start.vel, &limits),
+        points: f,
     })
 }
 
@@ -882,14 +930,16 @@ fn verified(e: PlanError, sc: &Scenario, lib: &Library) -> PlanError {
     else {
         return e;
     };
-    // Every trial has the request's types and durations: one basis serves them all.
-    let cache: std::cell::RefCell<Option<std::sync::Arc<join::Basis>>> = Default::default();
+    // Every trial has the request's types and durations: one basis per interval (the output
+    // samples' and the finer one between them) serves them all.
+    type Cached = Vec<(u64, std::sync::Arc<join::Basis>)>;
+    let cache: std::cell::RefCell<Cached> = Default::default();
     let fresh = |e: &[Entry], h: f64, js: &JoinSettings| {
-        if let Some(b) = cache.borrow().as_ref() {
+        if let Some((_, b)) = cache.borrow().iter().find(|(k, _)| *k == h.to_bits()) {
             return Ok(b.clone());
         }
         let b = std::sync::Arc::new(join::Basis::new(e, h, js, &Integrator::default())?);
-        *cache.borrow_mut() = Some(b.clone());
+        cache.borrow_mut().push((h.to_bits(), b.clone()));
         Ok(b)
     };
     // Ok(()) when the request with the limit at `v` plans and passes the checker, else the
@@ -987,7 +1037,10 @@ pub fn plan_optimised(sc: &Scenario, lib: &Library) -> Result<(Plan, Plan), Plan
         ..PlanWith::default()
     };
     let (mut plan, unopt) = plan_with(sc, lib, &fresh, how).map_err(|e| verified(e, sc, lib))?;
-    plan.between_samples = between_samples_of(&plan, lib);
+    if plan.between_samples.is_none() {
+        // Not judged there (`limits.between_samples = false`): measured.
+        plan.between_samples = between_samples_of(&plan, lib);
+    }
     plan.memory = None;
     let unopt = unopt.ok_or(PlanError::NoLimits)?;
     Ok((plan, unopt))
@@ -1022,9 +1075,18 @@ mod tests {
                 "sample {i}: {f:?} vs {q:?}"
             );
         }
-        assert!(p.between_samples.is_none(), "computed on request only");
+        // The optimiser judged the same trajectory between the samples (from its finer basis):
+        // the same peaks as the direct re-integration, within the limit.
+        let by_optimiser = p.between_samples.as_ref().unwrap();
         let b = between_samples_of(&p, &lib).unwrap();
         assert_eq!(b.interval, h);
+        assert_eq!(by_optimiser.interval, h);
         assert_eq!(b.peaks[0].limit, "accel");
+        for (x, y) in by_optimiser.peaks.iter().zip(&b.peaks) {
+            assert_eq!(x.limit, y.limit);
+            assert!((x.peak - y.peak).abs() < 1e-6, "{x:?} vs {y:?}");
+        }
+        assert!(b.within(), "{b:?}");
+        assert!(p.compliance.as_ref().unwrap().compliant);
     }
 }

@@ -354,8 +354,16 @@ fn verdict(p: &Plan) -> Option<String> {
     if let Some(c) = &p.compliance {
         if let Some(v) = c.violations.first() {
             return Some(format!(
-                "{} limit {} exceeded: {:.3} at {:.1} s",
-                v.limit, v.bound, v.worst, v.t
+                "{} limit {} exceeded{}: {:.3} at {:.2} s",
+                v.limit,
+                v.bound,
+                if v.between_samples {
+                    " between the samples"
+                } else {
+                    ""
+                },
+                v.worst,
+                v.t
             ));
         }
     }
@@ -470,7 +478,9 @@ impl Ranked {
     /// Fills in its plan's [`Plan::between_samples`].
     fn measure_between_samples(&mut self, lib: &Library) {
         if let Outcome::Accepted { plan, .. } | Outcome::Rejected { plan, .. } = &mut self.outcome {
-            plan.between_samples = plan::between_samples_of(plan, lib);
+            if plan.between_samples.is_none() {
+                plan.between_samples = plan::between_samples_of(plan, lib);
+            }
         }
     }
 

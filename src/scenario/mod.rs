@@ -453,17 +453,40 @@ pub struct Limits {
     /// Jerk limit, m/s^3.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub jerk: Option<f64>,
+    /// Whether the Euclidean acceleration limit `accel` holds between the output samples too:
+    /// judged on the trajectory re-sampled every [`crate::plan::check::FINE_DT`] as well as at
+    /// the output interval, and kept by the optimiser there (default true; false judges the
+    /// output samples only, as the paper's Table 2 does). `lon`, `lat` and `jerk` are judged
+    /// on the output samples.
+    #[serde(default = "yes", skip_serializing_if = "is_yes")]
+    pub between_samples: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+fn is_yes(v: &bool) -> bool {
+    *v
 }
 
 impl Limits {
-    /// A Euclidean acceleration limit, m/s^2, and no other limit.
+    /// A Euclidean acceleration limit, m/s^2, and no other limit; judged between the samples
+    /// too.
     pub fn accel(accel: f64) -> Self {
         Limits {
             accel,
             lon: None,
             lat: None,
             jerk: None,
+            between_samples: true,
         }
+    }
+
+    /// Judged at the output samples only ([`Limits::between_samples`] false).
+    pub fn at_samples_only(mut self) -> Self {
+        self.between_samples = false;
+        self
     }
 
     /// With a longitudinal acceleration limit, m/s^2.

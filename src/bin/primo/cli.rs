@@ -195,6 +195,10 @@ struct PlanArgs {
     /// from `primo import commonroad`).
     #[arg(long)]
     commonroad_solution: Option<PathBuf>,
+    /// Write the optimised trajectory re-sampled between its samples here (CSV t, x, y every
+    /// 0.01 s or the finest equal division of the output interval), for `primo check`.
+    #[arg(long)]
+    between_out: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -897,7 +901,7 @@ fn eval_commonroad(cli: &Cli, paths: &[PathBuf]) -> Result<(), Failure> {
         }
     }
     println!(
-        "{} planning problems in {} files: {} imported, {} planned, {} meet their goal, {} successes ({:.1} %); planning time median {:.1} ms, max {:.1} ms; {} plans over a limit between their samples (every 0.01 s, measured, not in the verdict)",
+        "{} planning problems in {} files: {} imported, {} planned, {} meet their goal, {} successes ({:.1} %); planning time median {:.1} ms, max {:.1} ms; {} plans over a limit between their samples (every 0.01 s)",
         sum.problems,
         files.len(),
         sum.imported,
@@ -1462,6 +1466,43 @@ fn load_scenario(cli: &Cli, path: &Path) -> Result<(Scenario, Library), Failure>
     Ok((sc, lib))
 }
 
+/// `--between-out` needs an optimised plan with samples further apart than the finer interval.
+fn check_between_out(sc: &Scenario, a: &PlanArgs) -> Result<(), Failure> {
+    let Some(path) = &a.between_out else {
+        return Ok(());
+    };
+    let why = if sc.limits.is_none() {
+        Some("the scenario has no [limits] (only optimised plans are re-sampled)")
+    } else if a.no_optimise || matches!(a.join, JoinArg::Simple) {
+        Some("only optimised plans are re-sampled (drop --no-optimise and --join simple)")
+    } else if primo::plan::check::fine_interval(sc.dt) >= sc.dt {
+        Some("the output interval is already that fine: nothing lies between its samples")
+    } else if path.extension().and_then(|e| e.to_str()) != Some("csv") {
+        Some("the extension must be .csv")
+    } else {
+        None
+    };
+    match why {
+        Some(w) => Err(fail(format!("--between-out {}: {w}", path.display()))),
+        None => Ok(()),
+    }
+}
+
+/// The plan's trajectory between its samples as CSV `t, x, y`.
+fn between_text(p: &Plan) -> Result<String, Failure> {
+    let b = p.between_samples.as_ref().ok_or_else(|| {
+        fail("--between-out: the plan was not re-sampled between its samples (its re-joining failed)")
+    })?;
+    let t0 = p.samples.first().map_or(0.0, |s| s.t);
+    Ok(primo::csv::to_string(
+        &["t", "x", "y"],
+        b.points
+            .iter()
+            .enumerate()
+            .map(|(i, q)| vec![t0 + i as f64 * b.interval, q[0], q[1]]),
+    ))
+}
+
 fn samples_text(p: &Plan, path: &Path) -> Result<String, Failure> {
     match samples::Format::of_path(path) {
         Some(format) => Ok(samples::to_string(p, format)),
@@ -1512,16 +1553,26 @@ fn print_plan_summary(p: &Plan, sc: &Scenario, label: &str) {
             .join(", ")
     );
     if let Some(b) = &p.between_samples {
+        let judged = sc.limits.is_some_and(|l| l.between_samples);
         for k in &b.peaks {
             println!(
-                "  between samples (every {} s, measured, not in the verdict): {} peak {:.3} {} at {:.2} s, limit {}{}",
+                "  between samples (every {} s, {}): {} peak {:.3} {} at {:.2} s, limit {}{}",
                 b.interval,
+                if judged {
+                    "judged"
+                } else {
+                    "measured, not judged: limits.between_samples = false"
+                },
                 k.limit,
                 k.peak,
                 k.unit,
                 k.t,
                 k.bound,
-                if k.margin < -1e-6 * k.bound { " exceeded" } else { "" }
+                if k.margin < -1e-6 * k.bound {
+                    " exceeded"
+                } else {
+                    ""
+                }
             );
         }
     }
@@ -1529,7 +1580,8 @@ fn print_plan_summary(p: &Plan, sc: &Scenario, label: &str) {
         (Some(l), Some(c)) => {
             if let (true, Some(comfort)) = (c.compliant, p.beyond_comfort) {
                 println!(
-                    "  limits: no plan keeps the comfort limit accel {comfort} m/s^2: the vehicle's own accel {} m/s^2 kept (checked on the output)",
+                    "  limits: no plan keeps the comfort limit accel {comfort} m/s^2: accel {} m/s^2 kept, within the vehicle's own {} m/s^2 (checked on the output)",
+                    p.accel_kept.unwrap_or(l.accel),
                     sc.vehicle.max_accel.unwrap_or(l.accel)
                 );
             } else if c.compliant {
@@ -1540,8 +1592,16 @@ fn print_plan_summary(p: &Plan, sc: &Scenario, label: &str) {
             } else {
                 for v in &c.violations {
                     println!(
-                        "  limits: {} {} exceeded: {:.3} at {:.1} s",
-                        v.limit, v.bound, v.worst, v.t
+                        "  limits: {} {} exceeded: {:.3} at {:.2} s{}",
+                        v.limit,
+                        v.bound,
+                        v.worst,
+                        v.t,
+                        if v.between_samples {
+                            " (between the samples)"
+                        } else {
+                            ""
+                        }
                     );
                 }
             }
@@ -1682,7 +1742,8 @@ fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
     let (sc, lib) = load_scenario(cli, &a.scenario)?;
     // Every output is checked before planning.
     check_samples_path(&a.out)?;
-    check_outputs([&a.out, &a.svg, &a.commonroad_solution])?;
+    check_outputs([&a.out, &a.svg, &a.commonroad_solution, &a.between_out])?;
+    check_between_out(&sc, a)?;
     sc.warnings().iter().for_each(|w| eprintln!("warning: {w}"));
     if sc.select.is_some() {
         return select_cmd(cli, a, sc, lib);
@@ -1704,6 +1765,9 @@ fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
     let mut outputs = vec![];
     if let Some(o) = &a.out {
         outputs.push((o.clone(), samples_text(&p, o)?.into_bytes()));
+    }
+    if let Some(o) = &a.between_out {
+        outputs.push((o.clone(), between_text(&p)?.into_bytes()));
     }
     if let Some(svg) = &a.svg {
         outputs.push((
@@ -1786,6 +1850,9 @@ fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(),
         let mut outputs = vec![];
         if let Some(o) = &a.out {
             outputs.push((o.clone(), samples_text(p, o)?.into_bytes()));
+        }
+        if let Some(o) = &a.between_out {
+            outputs.push((o.clone(), between_text(p)?.into_bytes()));
         }
         if let Some(svg) = &a.svg {
             outputs.push((

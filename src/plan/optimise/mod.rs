@@ -212,6 +212,9 @@ pub struct Optimised {
     pub report: Report,
     /// The constraints in the last program, to start a re-plan with.
     pub active: Active,
+    /// The accepted output re-sampled between its samples ([`Problem::fine`]): the interval,
+    /// the acceleration's peak there and the positions (None without a finer basis).
+    pub between_samples: Option<crate::plan::BetweenSamples>,
 }
 
 /// The constraints of a program that were found to matter: the samples with acceleration
@@ -231,6 +234,8 @@ pub struct Active {
     pub boxed: Vec<usize>,
     /// Collision half-planes `away . p_c >= reach`: sample, direction, reach.
     pub planes: Vec<(usize, [f64; 2], f64)>,
+    /// Samples between the output samples (of [`Problem::fine`]) with an acceleration cone.
+    pub fine_cones: Vec<usize>,
 }
 
 /// Where an optimisation starts: the entries whose `s` and goals are the first iterate, the
@@ -276,6 +281,13 @@ pub struct Problem<'p, 'a> {
     pub world: Option<&'p World>,
     /// Constraints from the request's goal region, if any ([`EndGoal`]).
     pub goal: Option<&'p EndGoal>,
+    /// The same sequence's basis at a finer interval (`dt` divided into equal steps), when the
+    /// acceleration limit holds between the output samples too ([`Limits::between_samples`]):
+    /// its samples get the acceleration cones instead of the output samples (an output
+    /// sample's second difference is a weighted mean of the finer ones, so their cones hold it
+    /// too), screened and added where a solution breaks them as the output samples' are, and
+    /// every output is judged on it as well.
+    pub fine: Option<&'p Basis>,
 }
 
 /// Linear constraints on the plan's state at one sample, from a goal region

@@ -6,7 +6,8 @@
 //! feasible value.
 
 use super::program::{
-    dot, lon_lat_rows, objective, plane_row, priors, Extra, Key, Objective, Priors, Program,
+    accel_rows, dot, lon_lat_rows, objective, plane_row, priors, Extra, ExtraCone, Key, Objective,
+    Priors, Program,
 };
 use super::solve::{
     accel_norms, binding_of_duals, direct_solve, infeasible_status, solve, solve_with_duals,
@@ -114,16 +115,59 @@ fn add_new(list: &mut Vec<usize>, new: impl IntoIterator<Item = usize>) -> bool 
     added
 }
 
+/// Of the samples whose `values` are `over`, the largest of each run of consecutive ones:
+/// neighbouring samples between the output samples move together, so one cone per run is
+/// added at a time (its neighbours follow if the next solution still breaks them).
+fn run_peaks(values: &[f64], over: impl Fn(f64) -> bool) -> Vec<usize> {
+    let mut out = vec![];
+    let mut best: Option<usize> = None;
+    for (c, &v) in values.iter().enumerate() {
+        if over(v) {
+            if best.is_none_or(|b| v > values[b]) {
+                best = Some(c);
+            }
+        } else if let Some(b) = best.take() {
+            out.push(b);
+        }
+    }
+    out.extend(best);
+    out
+}
+
 impl Active {
-    /// Keeps only the constraints that fit a sequence of `samples` output samples and `n_cols`
-    /// columns of `theta` (a re-plan's constraints of another sequence are dropped).
-    fn fit(&mut self, samples: usize, n_cols: usize) {
+    /// Keeps only the constraints that fit a sequence of `samples` output samples, `fine`
+    /// samples between them (None: not judged there) and `n_cols` columns of `theta` (a
+    /// re-plan's constraints of another sequence are dropped).
+    fn fit(&mut self, samples: usize, fine: Option<usize>, n_cols: usize) {
         let judged = samples.saturating_sub(1);
         self.cones.retain(|&c| c < judged);
         self.lon_lat.retain(|&c| c < judged);
         self.jerk.retain(|&c| c + 1 < judged);
         self.boxed.retain(|&c| c < n_cols);
         self.planes.retain(|p| p.0 < samples);
+        let fine_judged = fine.unwrap_or(0).saturating_sub(1);
+        self.fine_cones.retain(|&c| c < fine_judged);
+    }
+}
+
+/// The affine map of the samples between the output samples ([`super::Problem::fine`]) at
+/// one linearisation.
+struct FineLin {
+    map: Affine,
+    /// Its sample step, s.
+    dt: f64,
+}
+
+impl FineLin {
+    /// The acceleration cone of its sample `c`.
+    fn cone(&self, v0: [f64; 2], c: usize) -> ExtraCone {
+        let (a0, gx, gy) = accel_rows(&self.map, v0, self.dt, c);
+        ExtraCone {
+            key: Key::Fine(c),
+            a0,
+            gx,
+            gy,
+        }
     }
 }
 
@@ -136,6 +180,8 @@ struct Linearisation {
     theta: Vec<f64>,
     /// Unit headings per judged sample.
     heads: Vec<[f64; 2]>,
+    /// The samples between the output samples, when the limits hold there too.
+    fine: Option<FineLin>,
 }
 
 /// Headings for the longitudinal and lateral limits at the iterate `theta` (SPEC.md §3: the
@@ -223,6 +269,8 @@ struct Regenerated {
     check: Compliance,
     /// Whether the output touches an obstacle.
     colliding: bool,
+    /// The output between its samples: the interval, the acceleration's peak, the positions.
+    between: Option<crate::plan::BetweenSamples>,
 }
 
 /// The outer loop's state.
@@ -399,7 +447,11 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
             jerk: p.limits.jerk.map(|v| v * st.margin),
         };
         let mut working = from.active.cloned().unwrap_or_default();
-        working.fit(p.basis.samples(), join::theta_of(from.entries).len());
+        working.fit(
+            p.basis.samples(),
+            p.fine.map(|b| b.samples()),
+            join::theta_of(from.entries).len(),
+        );
         Outer {
             p,
             bounds,
@@ -440,14 +492,19 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
             p.dt,
             p.settings,
         );
-        self.report.setup_time += t_setup.elapsed().as_secs_f64();
         let theta = join::theta_of(&self.current);
         let heads = headings(&map, &theta, p.start.vel);
+        let fine = p.fine.map(|b| FineLin {
+            map: b.affine(p.start, &self.deltas),
+            dt: b.dt(),
+        });
+        self.report.setup_time += t_setup.elapsed().as_secs_f64();
         Linearisation {
             map,
             obj,
             theta,
             heads,
+            fine,
         }
     }
 
@@ -464,15 +521,24 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
             self.working
                 .lon_lat
                 .retain(|&c| (0..4).any(|j| binds(Key::LonLat(c, j))));
+            self.working.fine_cones.retain(|&c| binds(Key::Fine(c)));
         }
-        let bound = self.bounds.accel;
-        let norms0 = accel_norms(&lin.map, &lin.theta, self.p.start.vel, self.p.dt);
-        let near = norms0
-            .iter()
-            .enumerate()
-            .filter(|&(_, &a)| a > SCREEN_FRACTION * bound);
-        add_new(&mut self.working.cones, near.map(|(c, _)| c));
-        self.working.cones.sort_unstable();
+        if lin.fine.is_some() {
+            // Every output sample's acceleration is a weighted mean of those between
+            // ([`super::Problem::fine`]): their cones hold the output samples' too.
+            self.working.cones.clear();
+            let near = self.fine_over(lin, &lin.theta, SCREEN_FRACTION);
+            add_new(&mut self.working.fine_cones, near);
+        } else {
+            let bound = self.bounds.accel;
+            let norms0 = accel_norms(&lin.map, &lin.theta, self.p.start.vel, self.p.dt);
+            let near = norms0
+                .iter()
+                .enumerate()
+                .filter(|&(_, &a)| a > SCREEN_FRACTION * bound);
+            add_new(&mut self.working.cones, near.map(|(c, _)| c));
+            self.working.cones.sort_unstable();
+        }
         let (ll0, jk0) = self.near_lon_lat_jerk(lin, &lin.theta);
         add_new(&mut self.working.lon_lat, ll0);
         add_new(&mut self.working.jerk, jk0);
@@ -541,11 +607,30 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
         }
     }
 
+    /// Adds the working set's acceleration cones between the output samples to `extra`.
+    fn with_fine(&self, lin: &Linearisation, extra: &mut Extra) {
+        if let Some(f) = &lin.fine {
+            let v0 = self.p.start.vel;
+            extra
+                .cones
+                .extend(self.working.fine_cones.iter().map(|&c| f.cone(v0, c)));
+        }
+    }
+
+    /// The samples between the output samples whose acceleration at `theta` is above
+    /// `fraction` of the bound (the largest of each run).
+    fn fine_over(&self, lin: &Linearisation, theta: &[f64], fraction: f64) -> Vec<usize> {
+        let Some(f) = &lin.fine else { return vec![] };
+        let norms = accel_norms(&f.map, theta, self.p.start.vel, f.dt);
+        run_peaks(&norms, |a| a > fraction * self.bounds.accel)
+    }
+
     /// Solves the program of the working set, adds every constraint its solution breaks and
     /// solves again until none is: that solution.
     fn solve_working_set(&mut self, lin: &Linearisation) -> Result<Vec<f64>, OptimiseError> {
         loop {
-            let extra = self.extra(lin, &self.working.lon_lat, &self.working.jerk);
+            let mut extra = self.extra(lin, &self.working.lon_lat, &self.working.jerk);
+            self.with_fine(lin, &mut extra);
             // The work budget first: it is the same on every machine.
             self.within_budget()?;
             let remaining = self.time_left()?;
@@ -668,12 +753,18 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
     fn add_broken(&mut self, lin: &Linearisation, theta: &[f64]) -> bool {
         let bound = self.bounds.accel;
         let obj = &lin.obj;
-        let norms = accel_norms(&lin.map, theta, self.p.start.vel, self.p.dt);
-        let over = norms
-            .iter()
-            .enumerate()
-            .filter(|&(_, &a)| a > bound * (1.0 + CONE_TOL));
-        let mut added = add_new(&mut self.working.cones, over.map(|(c, _)| c));
+        let mut added = if lin.fine.is_some() {
+            // The cones between the samples hold the output samples' too.
+            let over = self.fine_over(lin, theta, 1.0 + CONE_TOL);
+            add_new(&mut self.working.fine_cones, over)
+        } else {
+            let norms = accel_norms(&lin.map, theta, self.p.start.vel, self.p.dt);
+            let over = norms
+                .iter()
+                .enumerate()
+                .filter(|&(_, &a)| a > bound * (1.0 + CONE_TOL));
+            add_new(&mut self.working.cones, over.map(|(c, _)| c))
+        };
         // The trust region: every bound theta crosses.
         let crossed = theta
             .iter()
@@ -766,6 +857,20 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
     /// alone are infeasible.
     fn infeasible_with(&self, lin: &Linearisation, extra: &Extra) -> Result<bool, OptimiseError> {
         let all_cols: Vec<usize> = (0..lin.map.n).collect();
+        let mut with_fine = Extra {
+            linear: extra.linear.clone(),
+            keys: extra.keys.clone(),
+            jerk: extra.jerk.clone(),
+            jerk_bound: extra.jerk_bound,
+            ..Extra::default()
+        };
+        if let Some(f) = &lin.fine {
+            let v0 = self.p.start.vel;
+            with_fine
+                .cones
+                .extend(self.working.fine_cones.iter().map(|&c| f.cone(v0, c)));
+        }
+        let extra = &with_fine;
         let prog = Program {
             map: &lin.map,
             obj: &lin.obj,
@@ -805,7 +910,7 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
             b,
             free,
             self.p.settings,
-            [&w.cones, &w.lon_lat, &w.jerk],
+            [&w.cones, &w.lon_lat, &w.jerk, &w.fine_cones],
         )
     }
 
@@ -831,7 +936,33 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
         self.current = next;
         self.deltas = out.deltas.clone();
         let pts = out.points();
-        let check = crate::plan::check::compliance(&pts, p.dt, p.start.vel, p.limits);
+        let mut check = crate::plan::check::compliance(&pts, p.dt, p.start.vel, p.limits);
+        // Between the samples: the same trajectory (its angles fixed) at the finer interval.
+        let between = match p.fine {
+            None => None,
+            Some(b) => {
+                let fixed = join::JoinSettings {
+                    fixed_angles: true,
+                    max_iterations: 1,
+                    ..*p.join
+                };
+                let fine = b
+                    .join(p.start, &self.current, &out.deltas, &fixed)
+                    .map_err(OptimiseError::Join)?
+                    .points();
+                let (h, v0) = (b.dt(), p.start.vel);
+                use crate::plan::check::{between_samples, between_samples_violations};
+                check
+                    .violations
+                    .extend(between_samples_violations(&fine, h, v0, p.limits));
+                check.compliant = check.violations.is_empty();
+                Some(crate::plan::BetweenSamples {
+                    interval: h,
+                    peaks: between_samples(&fine, h, v0, p.limits),
+                    points: fine,
+                })
+            }
+        };
         self.report.angle_change = moved;
         let colliding = self.add_contacts(&out, &pts);
         Ok(Regenerated {
@@ -839,6 +970,7 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
             moved,
             check,
             colliding,
+            between,
         })
     }
 
@@ -884,6 +1016,7 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
             theta: join::theta_of(&self.current),
             report,
             active: self.working,
+            between_samples: step.between,
         }
     }
 
@@ -919,7 +1052,9 @@ const SMALLEST_ROUNDS: usize = 12;
 /// over every sample (a program with fewer constraints has a smaller or equal optimum; once
 /// its solution breaks none, it is the whole program's). The value is the limit a scenario
 /// states (`tau / margin`, so the planner aims at `tau`). None: infeasible whatever its value
-/// (already with a subset of the constraints), or the solver failed.
+/// (already with a subset of the constraints), or the solver failed. Between the output
+/// samples (`lin.fine`) the acceleration cones are added the same way, starting with
+/// `start[3]` (and those of the output samples are left out: they are implied).
 #[allow(clippy::too_many_arguments)]
 fn smallest_limit(
     lin: &Linearisation,
@@ -929,7 +1064,7 @@ fn smallest_limit(
     b: Bounds,
     free: Free,
     st: &OptimiseSettings,
-    start: [&[usize]; 3],
+    start: [&[usize]; 4],
 ) -> Result<Option<(f64, f64)>, OptimiseError> {
     let (map, heads) = (&lin.map, &lin.heads);
     let judged = map.t.len() - 1;
@@ -939,7 +1074,10 @@ fn smallest_limit(
         _ => (b.lon, b.lat),
     };
     let jerk_on = free == Free::Jerk || b.jerk.is_some();
-    let mut cones: Vec<usize> = start[0].iter().copied().filter(|&c| c < judged).collect();
+    let fine = lin.fine.as_ref();
+    // Between the samples, the output samples' cones are implied.
+    let coarse = |c: &usize| *c < judged && fine.is_none();
+    let mut cones: Vec<usize> = start[0].iter().copied().filter(coarse).collect();
     let mut rows: Vec<usize> = start[1].iter().copied().filter(|&c| c < judged).collect();
     let mut jerks: Vec<usize> = if jerk_on {
         start[2]
@@ -952,6 +1090,12 @@ fn smallest_limit(
     };
     let lon_lat_on = lon.is_some() || lat.is_some() || matches!(free, Free::Lon | Free::Lat);
     let cols: Vec<usize> = (0..map.n).collect();
+    let fine_judged = fine.map_or(0, |f| f.map.t.len() - 1);
+    let mut fine_cones: Vec<usize> = start[3]
+        .iter()
+        .copied()
+        .filter(|&c| c < fine_judged)
+        .collect();
     for _ in 0..SMALLEST_ROUNDS {
         let linear: Vec<(Vec<f64>, f64)> = rows
             .iter()
@@ -977,6 +1121,9 @@ fn smallest_limit(
             jerk_bound: b.jerk.unwrap_or(f64::INFINITY),
             tau_rows,
             jerk_tau: free == Free::Jerk,
+            cones: fine.map_or(vec![], |f| {
+                fine_cones.iter().map(|&c| f.cone(v0, c)).collect()
+            }),
         };
         let prog = Program {
             map,
@@ -1014,10 +1161,11 @@ fn smallest_limit(
         };
         let accel_bound = if free == Free::Accel { tau } else { b.accel };
         let n_judged = acc.len().min(judged);
-        let mut added = add_new(
-            &mut cones,
-            (0..n_judged).filter(|&c| over(norm(acc[c][0], acc[c][1]), accel_bound)),
-        );
+        let mut added = fine.is_none()
+            && add_new(
+                &mut cones,
+                (0..n_judged).filter(|&c| over(norm(acc[c][0], acc[c][1]), accel_bound)),
+            );
         if lon_lat_on {
             let lon_b = if free == Free::Lon { Some(tau) } else { lon };
             let lat_b = if free == Free::Lat { Some(tau) } else { lat };
@@ -1039,6 +1187,10 @@ fn smallest_limit(
                 &mut jerks,
                 (0..n_judged.saturating_sub(1)).filter(|&c| over(jerk_of(c), jb)),
             );
+        }
+        if let Some(f) = fine {
+            let norms = accel_norms(&f.map, &y[..map.n], v0, f.dt);
+            added |= add_new(&mut fine_cones, run_peaks(&norms, |a| over(a, accel_bound)));
         }
         if added {
             cones.sort_unstable();

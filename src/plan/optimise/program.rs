@@ -203,6 +203,8 @@ pub(super) enum Key {
     Cone(usize),
     /// The `i`-th row of the goal region's constraints ([`super::EndGoal`]).
     Goal(usize),
+    /// The acceleration cone of sample `c` of the trajectory between the output samples.
+    Fine(usize),
 }
 
 /// Constraints beyond the box and the acceleration cones.
@@ -221,6 +223,21 @@ pub(super) struct Extra {
     pub(super) tau_rows: Vec<(Vec<f64>, f64)>,
     /// The jerk cones' bound is `tau` (the smallest jerk limit), not `jerk_bound`.
     pub(super) jerk_tau: bool,
+    /// Acceleration cones `|a0 + (gx, gy) theta| <= bound` beyond those of the output samples
+    /// (between them), with the program's bound (`tau` where that is free).
+    pub(super) cones: Vec<ExtraCone>,
+}
+
+/// An acceleration cone `|a0 + (gx, gy) theta| <= bound` of [`Extra::cones`].
+pub(super) struct ExtraCone {
+    /// Its name.
+    pub(super) key: Key,
+    /// The acceleration at `theta = 0`.
+    pub(super) a0: [f64; 2],
+    /// Its x row.
+    pub(super) gx: Vec<f64>,
+    /// Its y row.
+    pub(super) gy: Vec<f64>,
 }
 
 impl Extra {
@@ -385,6 +402,17 @@ impl Program<'_> {
                     a0,
                     gx,
                     gy,
+                    b: bound,
+                },
+            ));
+        }
+        for k in &extra.cones {
+            out.push((
+                k.key,
+                Con::Cone {
+                    a0: k.a0,
+                    gx: k.gx.clone(),
+                    gy: k.gy.clone(),
                     b: bound,
                 },
             ));

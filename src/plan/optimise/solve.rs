@@ -173,8 +173,18 @@ pub(super) fn solve_with_duals(
         }
         cones.push(SupportedConeT::SecondOrderConeT(3));
     }
-    for &c in prog.samples {
-        let (a0, gx, gy) = accel_rows(map, v0, dt, c);
+    // The output samples' cones, then those between them.
+    let sample_cones = prog
+        .samples
+        .iter()
+        .map(|&c| accel_rows(map, v0, dt, c))
+        .chain(
+            extra
+                .cones
+                .iter()
+                .map(|k| (k.a0, k.gx.clone(), k.gy.clone())),
+        );
+    for (a0, gx, gy) in sample_cones {
         // (t; a0 + G theta) in SOC: rows [0; -G] theta + s = [bound; a0].
         match bound {
             Some(bd) => b.push(bd),
@@ -258,7 +268,12 @@ fn meets(prog: &Program, bound: f64, theta: &[f64]) -> bool {
         c + 1 < acc.len()
             && norm(acc[c + 1][0] - acc[c][0], acc[c + 1][1] - acc[c][1]) / dt <= extra.jerk_bound
     });
+    let extra_ok = extra.cones.iter().all(|k| {
+        let (ax, ay) = super::program::cone_at(&k.a0, &k.gx, &k.gy, theta);
+        norm(ax, ay) <= bound
+    });
     jerk_ok
+        && extra_ok
         && prog
             .samples
             .iter()
