@@ -100,6 +100,45 @@ fn affine_map_equals_regeneration() {
                 );
                 assert_eq!(joined.deltas, deltas);
             }
+            // The map at the finer interval (0.01 s, the samples between the output samples)
+            // passes through the output samples' map: every tenth row is theirs, so the
+            // output samples' second differences are weighted means of the finer ones (to the
+            // integrator's accuracy on two grids: 1e-8 m is 1e-6 m/s^2 over 0.1 s).
+            let fine = join::affine(&start, &entries, &deltas, 0.01, &settings, &integ).unwrap();
+            assert_eq!(fine.n, map.n);
+            assert_eq!(fine.t.len(), (map.t.len() - 1) * 10 + 1);
+            let mut worst: f64 = 0.0;
+            for i in 0..map.t.len() {
+                let (a, b) = (i * map.n, 10 * i * map.n);
+                for col in 0..map.n {
+                    worst = worst
+                        .max((map.mx[a + col] - fine.mx[b + col]).abs())
+                        .max((map.my[a + col] - fine.my[b + col]).abs());
+                }
+                worst = worst
+                    .max((map.p0[i][0] - fine.p0[10 * i][0]).abs())
+                    .max((map.p0[i][1] - fine.p0[10 * i][1]).abs());
+            }
+            assert!(worst < 1e-8, "sequence {n} {width:?}: {worst:e}");
+            // The finer basis's positions at fixed angles are the direct joining's.
+            let fixed = JoinSettings {
+                fixed_angles: true,
+                max_iterations: 1,
+                ..settings
+            };
+            let basis = join::Basis::new(&entries, 0.01, &settings, &integ).unwrap();
+            let direct = join::join(&start, &entries, &deltas, 0.01, &fixed, &integ).unwrap();
+            let by_basis = basis.positions(&start, &deltas, &join::theta_of(&entries));
+            assert_eq!(by_basis.len(), direct.t.len());
+            let worst = by_basis
+                .iter()
+                .zip(direct.points())
+                .map(|(a, b)| (a[0] - b[0]).abs().max((a[1] - b[1]).abs()))
+                .fold(0.0, f64::max);
+            assert!(
+                worst < 1e-9,
+                "sequence {n} {width:?}: positions {worst:e} m"
+            );
         }
     }
 }

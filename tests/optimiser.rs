@@ -99,17 +99,19 @@ fn longitudinal_and_lateral_limits_are_kept() {
     );
 }
 
+/// Runs the binary from the repository root.
+fn run(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_primo"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .unwrap()
+}
+
 #[test]
 fn check_command_exit_statuses() {
     let dir = std::env::temp_dir().join(format!("primo-check-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let run = |args: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_primo"))
-            .args(args)
-            .current_dir(root())
-            .output()
-            .unwrap()
-    };
     let (good, bad) = (dir.join("good.csv"), dir.join("bad.csv"));
     let sc = "scenarios/turn_then_lane_change.toml";
     assert!(run(&["plan", sc, "--out", good.to_str().unwrap()])
@@ -227,8 +229,8 @@ fn both_solvers_solve_the_same_programs() {
 }
 
 /// The acceleration limit holds between the output samples (`[limits] between_samples`, the
-/// default): on parked_car.toml, whose optimised plan peaks above its 3 m/s^2 between the
-/// samples when only the output samples are judged (3.17 m/s^2 at 4.19 s, measured), the
+/// default): on table2_low_speed.toml, whose optimised plan peaks above its 2 m/s^2 between
+/// the samples when only the output samples are judged (2.37 m/s^2 at 4.46 s, measured), the
 /// trajectory re-integrated every 0.01 s by the joining itself (not the optimiser's basis)
 /// keeps the limit; judged at the output samples only, it does not, and the plan still
 /// passes there.
@@ -236,7 +238,7 @@ fn both_solvers_solve_the_same_programs() {
 fn the_limit_holds_between_the_samples() {
     use primo::plan::planner::Planner;
     let planner = Planner::new(shipped());
-    let mut sc = Scenario::load(&root().join("scenarios/parked_car.toml")).unwrap();
+    let mut sc = Scenario::load(&root().join("scenarios/table2_low_speed.toml")).unwrap();
     let limit = sc.limits.unwrap().accel;
     assert!(sc.limits.unwrap().between_samples, "the default");
     let p = planner.plan(&sc).unwrap();
@@ -246,7 +248,12 @@ fn the_limit_holds_between_the_samples() {
     let again = plan::between_samples_of(&p, planner.library()).unwrap();
     assert_eq!(again.interval, 0.01);
     let peak = again.peaks.iter().find(|k| k.limit == "accel").unwrap();
-    assert!(peak.peak <= limit * (1.0 + 1e-6), "{peak:?}");
+    // The cones keep it there and bind: the peak is the optimiser's aim, margin x limit.
+    let aim = sc.optimiser.margin * limit;
+    assert!(
+        peak.peak <= aim * (1.0 + 1e-6) && peak.peak >= aim * (1.0 - 1e-3),
+        "{peak:?} vs {aim}"
+    );
     assert!(
         (peak.peak - by_optimiser.peaks[0].peak).abs() < 1e-6,
         "{peak:?} vs {by_optimiser:?}"
@@ -258,7 +265,6 @@ fn the_limit_holds_between_the_samples() {
     let over = plan::between_samples_of(&q, planner.library()).unwrap();
     let peak = over.peaks.iter().find(|k| k.limit == "accel").unwrap();
     assert!(peak.peak > limit * 1.02, "{peak:?}");
-    assert!(!over.within());
 }
 
 /// `primo plan --between-out` writes the optimised trajectory re-sampled every 0.01 s, and the
@@ -270,13 +276,6 @@ fn the_limit_holds_between_the_samples() {
 fn the_checker_judges_the_trajectory_between_the_samples() {
     let dir = std::env::temp_dir().join(format!("primo-between-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let run = |args: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_primo"))
-            .args(args)
-            .current_dir(root())
-            .output()
-            .unwrap()
-    };
     let text = std::fs::read_to_string(root().join("scenarios/parked_car.toml")).unwrap();
     let at_samples = dir.join("at_samples.toml");
     std::fs::write(
@@ -290,7 +289,7 @@ fn the_checker_judges_the_trajectory_between_the_samples() {
     let (fine_s, out_s) = (fine.to_str().unwrap(), out.to_str().unwrap());
     let r = run(&["plan", sc, "--between-out", fine_s, "--out", out_s]);
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let r = run(&["--json", "check", fine_s, "--scenario", sc]);
+    let r = run(&["--json", "check", fine_s, "--scenario", sc, "--between"]);
     assert_eq!(r.status.code(), Some(0));
     let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
     assert_eq!(v["compliant"], true);
@@ -308,20 +307,44 @@ fn the_checker_judges_the_trajectory_between_the_samples() {
     let a = at_samples.to_str().unwrap();
     let r = run(&[&["plan", a, "--between-out", fine_s][..], &lib[..]].concat());
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
-    let r = run(&["--json", "check", fine_s, "--scenario", a]);
+    let r = run(&["--json", "check", fine_s, "--scenario", a, "--between"]);
     assert_eq!(r.status.code(), Some(1));
     let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
     assert_eq!(v["violations"][0]["limit"], "accel");
-    // Without limits: an input error, nothing written.
-    let none = dir.join("none.csv");
+    // A re-sampled file is judged against the Euclidean limit alone.
     let r = run(&[
-        "plan",
-        "scenarios/turn_then_lane_change.toml",
-        "--no-optimise",
-        "--between-out",
-        none.to_str().unwrap(),
+        "check",
+        fine_s,
+        "--accel",
+        "3",
+        "--v0",
+        "12,0",
+        "--between",
+        "--lat",
+        "1",
     ]);
     assert_eq!(r.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&r.stderr).contains("--between-out"));
-    assert!(!none.exists());
+    // Without limits, unoptimised, or to a path that is not .csv: an input error naming
+    // --between-out, nothing written.
+    let unlimited = dir.join("unlimited.toml");
+    std::fs::write(
+        &unlimited,
+        text.replace("library = \"../library\"", "")
+            .replace("[limits]\naccel = 3.0", ""),
+    )
+    .unwrap();
+    let none = dir.join("none.csv");
+    let none_s = none.to_str().unwrap();
+    let json = dir.join("none.json");
+    for args in [
+        vec!["plan", unlimited.to_str().unwrap(), "--between-out", none_s],
+        vec!["plan", sc, "--no-optimise", "--between-out", none_s],
+        vec!["plan", sc, "--between-out", json.to_str().unwrap()],
+    ] {
+        let r = run(&[&args[..], &lib[..]].concat());
+        assert_eq!(r.status.code(), Some(2), "{args:?}");
+        let e = String::from_utf8_lossy(&r.stderr);
+        assert!(e.contains("--between-out"), "{args:?}: {e}");
+    }
+    assert!(!none.exists() && !json.exists());
 }

@@ -506,6 +506,10 @@ fn a_plan_beyond_the_comfort_limit_keeps_the_vehicles_own() {
         })
         .fold(0.0, f64::max);
     assert!(peak > 0.8 && peak <= kept + 1e-6, "{peak}");
+    // Between the samples too, against the limit it keeps.
+    let b = p.between_samples.as_ref().unwrap();
+    assert_eq!(b.peaks[0].bound, kept);
+    assert!(b.within() && b.peaks[0].peak > 0.8, "{b:?}");
     // A plan that keeps the comfort limit does not say so.
     let mut easy = sc.clone();
     easy.limits = Some(Limits::accel(4.0));

@@ -66,7 +66,8 @@ pub struct Planned {
     /// Peak lateral acceleration, m/s^2.
     pub a_lat_max: f64,
     /// Peak acceleration between the output samples (the trajectory re-sampled every 0.01
-    /// s), m/s^2, and whether every limit holds there too (measured, not in `success`).
+    /// s), m/s^2, and whether the limit holds there too (in `success` where the scenario judges
+    /// it there, `[limits] between_samples`, as imports do).
     pub between_samples: Option<(f64, bool)>,
     /// The planning time (the optimised plan alone, after the import), s.
     pub plan_time_s: f64,
@@ -220,8 +221,8 @@ pub struct Summary {
     pub success: usize,
     /// `success / problems`.
     pub rate: f64,
-    /// Returned plans that exceed a limit between their output samples (measured every 0.01
-    /// s; not counted against `success`).
+    /// Returned plans that exceed the limit between their output samples (every 0.01 s; such
+    /// a plan is no success where its scenario judges the limit there, as imports do).
     pub over_between_samples: usize,
     /// Median planning time of the imported problems, s.
     pub plan_time_median_s: f64,

@@ -58,12 +58,14 @@ pub const EGO_SIZE: [f64; 2] = [4.508, 1.610];
 pub const EGO_ACCEL: f64 = 11.5;
 
 /// The acceleration limit an imported scenario's plans keep, m/s^2: about half the vehicle's
-/// [`EGO_ACCEL`]. CommonRoad's point-mass check reconstructs one constant input per time step
-/// and needs it to reproduce the next state within 0.02 m and 0.02 m/s, which a plan near the
-/// vehicle's limit fails between samples (measured on the benchmark: a plan peaking at
-/// 11.27 m/s^2 of 11.5). Lower, comfort-level values (3-5 m/s^2, ISO 15622's range) leave
-/// plans that start beside a road boundary unable to clear it: the shipped USA_Peach-4_8 turn
-/// from standstill needs 6. `primo import commonroad --accel` overrides it.
+/// [`EGO_ACCEL`], a level passengers accept. CommonRoad's point-mass check reconstructs one
+/// constant input per time step and needs it to reproduce the next state within 0.02 m and
+/// 0.02 m/s; before the limit held between the samples a plan peaking at 11.27 m/s^2 of 11.5
+/// on its samples failed it (the acceleration peaked above 11.5 between them), while now
+/// DEU_A99-1's plan, kept within 11.5 there, passes. Lower, comfort-level values (3-5 m/s^2,
+/// ISO 15622's range) leave plans that start beside a road boundary unable to clear it: the
+/// shipped USA_Peach-4_8 turn from standstill needs 6. `primo import commonroad --accel`
+/// overrides it.
 pub const IMPORT_ACCEL: f64 = 6.0;
 
 /// The vehicle's own acceleration limit an imported scenario writes (`[vehicle] max_accel`),

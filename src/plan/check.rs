@@ -235,6 +235,25 @@ pub struct Violation {
     pub between_samples: bool,
 }
 
+impl std::fmt::Display for Violation {
+    /// `accel limit 3 exceeded between the samples: 3.0170 at 4.19 s`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} limit {} exceeded{}: {:.4} at {:.2} s",
+            self.limit,
+            self.bound,
+            if self.between_samples {
+                " between the samples"
+            } else {
+                ""
+            },
+            self.worst,
+            self.t
+        )
+    }
+}
+
 /// The interval at which a plan's trajectory is re-sampled to judge its accelerations between
 /// the output samples, s.
 pub const FINE_DT: f64 = 0.01;
@@ -271,20 +290,21 @@ pub fn between_samples(
     limit_peaks(fine, h_fine, v0, &between_limits(limits))
 }
 
-/// Whether `fine` (a trajectory's positions re-sampled every `h_fine` from the same start, as
-/// for [`between_samples`]) exceeds the Euclidean acceleration limit, judged as [`compliance`]
-/// judges the output samples: the violation, marked [`Violation::between_samples`].
-pub fn between_samples_violations(
-    fine: &[[f64; 2]],
-    h_fine: f64,
-    v0: [f64; 2],
-    limits: &Limits,
-) -> Vec<Violation> {
-    let mut v = compliance(fine, h_fine, v0, &between_limits(limits)).violations;
-    for x in &mut v {
-        x.between_samples = true;
-    }
-    v
+/// The peaks between the samples ([`between_samples`]) over their limits, judged as
+/// [`compliance`] judges the output samples (1e-6 relative), as violations marked
+/// [`Violation::between_samples`].
+pub fn between_samples_violations(peaks: &[LimitPeak]) -> Vec<Violation> {
+    peaks
+        .iter()
+        .filter(|k| k.peak.is_nan() || k.peak > k.bound * (1.0 + 1e-6))
+        .map(|k| Violation {
+            limit: k.limit,
+            bound: k.bound,
+            worst: k.peak,
+            t: k.t,
+            between_samples: true,
+        })
+        .collect()
 }
 
 /// Judges positions sampled every `h` with start velocity `v0` against `limits`, from the
@@ -418,9 +438,11 @@ mod tests {
         }
     }
 
-    /// On a circle of radius R at speed v, |a| = v^2 / R; second differences of positions
-    /// every h give 2 (1 - cos(w h)) R / h^2 with w = v / R, the start sample (with the start
-    /// velocity) 2 |(R sin(w h) - v h, R (1 - cos(w h)))| / h^2; the peak is the larger.
+    /// The second difference of samples every m h is the mean of those every h around it with
+    /// the weights (m - |j|) / m^2 (at the first sample, with the start velocity: 1 / m for the
+    /// first and 2 (m - i) / m^2 for the i-th), derived by summing the finer differences: so a
+    /// bound on every finer one bounds it (what the optimiser's cones between the samples rely
+    /// on).
     #[test]
     fn an_output_samples_acceleration_is_a_weighted_mean_of_the_finer_ones() {
         // Positions of a smooth, non-polynomial path every 0.01 s, from a start velocity.
@@ -468,6 +490,9 @@ mod tests {
         }
     }
 
+    /// On a circle of radius R at speed v, |a| = v^2 / R; second differences of positions
+    /// every h give 2 (1 - cos(w h)) R / h^2 with w = v / R, the start sample (with the start
+    /// velocity) 2 |(R sin(w h) - v h, R (1 - cos(w h)))| / h^2; the peak is the larger.
     #[test]
     fn the_peaks_between_samples_on_a_circle_are_its_closed_form() {
         let (r, v) = (50.0, 20.0);

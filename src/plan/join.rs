@@ -853,10 +853,7 @@ impl Basis {
     /// The affine map (positions and velocities `p0 + M theta`) from `start` at the angles
     /// `deltas`.
     pub fn affine(&self, start: &Start, deltas: &[f64]) -> Affine {
-        let kk = self.js.len();
-        let n = self.n;
-        let resp = &self.resp;
-        let nt = self.times.len();
+        let (n, nt) = (self.n, self.times.len());
         let mut a = Affine {
             t: self.times.clone(),
             t0: self.t0.clone(),
@@ -869,41 +866,103 @@ impl Basis {
             mvx: vec![0.0; nt * n],
             mvy: vec![0.0; nt * n],
         };
-        let (p, v) = (start.pos, start.vel);
-        let rot: Vec<(f64, f64)> = deltas.iter().map(|d| (d.cos(), d.sin())).collect();
-        let gc = 2 + kk;
+        let rot = self.rotations(start, deltas);
+        let resp = &self.resp;
         for i in 0..nt {
-            let (xp, xv) = (resp.x(i, 0), resp.x(i, 1));
-            let (vp, vv) = (resp.v(i, 0), resp.v(i, 1));
-            a.p0.push([p[0] * xp + v[0] * xv, p[1] * xp + v[1] * xv]);
-            a.v0.push([p[0] * vp + v[0] * vv, p[1] * vp + v[1] * vv]);
-            let mut ch = gc;
-            for (k, &(c, s)) in rot.iter().enumerate().take(kk) {
-                let j = self.js[k];
-                let o = self.offsets[k];
-                let row = i * n + o;
-                for jj in 0..j {
-                    // s^x_kj rotates the local x forcing: (c, s); s^y_kj the local y: (-s, c).
-                    let (fx, vx) = (resp.x(i, ch + jj), resp.v(i, ch + jj));
-                    let (fy, vy) = (resp.x(i, ch + j + jj), resp.v(i, ch + j + jj));
-                    a.mx[row + jj] = c * fx;
-                    a.my[row + jj] = s * fx;
-                    a.mvx[row + jj] = c * vx;
-                    a.mvy[row + jj] = s * vx;
-                    a.mx[row + j + jj] = -s * fy;
-                    a.my[row + j + jj] = c * fy;
-                    a.mvx[row + j + jj] = -s * vy;
-                    a.mvy[row + j + jj] = c * vy;
-                }
-                ch += 2 * j;
-                let (hx, hv) = (resp.x(i, 2 + k), resp.v(i, 2 + k));
-                a.mx[row + 2 * j] = hx;
-                a.my[row + 2 * j + 1] = hx;
-                a.mvx[row + 2 * j] = hv;
-                a.mvy[row + 2 * j + 1] = hv;
-            }
+            let r = i * n..(i + 1) * n;
+            let (mx, my) = (&mut a.mx[r.clone()], &mut a.my[r.clone()]);
+            a.p0.push(self.row(start, &rot, &|ch| resp.x(i, ch), mx, my));
+            let (mvx, mvy) = (&mut a.mvx[r.clone()], &mut a.mvy[r]);
+            a.v0.push(self.row(start, &rot, &|ch| resp.v(i, ch), mvx, mvy));
         }
         a
+    }
+
+    /// `(cos, sin)` of each primitive's angle (the first is the start heading).
+    fn rotations(&self, start: &Start, deltas: &[f64]) -> Vec<(f64, f64)> {
+        (0..self.js.len())
+            .map(|k| {
+                let d = match k {
+                    0 => start.heading,
+                    _ => deltas.get(k).copied().unwrap_or(start.heading),
+                };
+                (d.cos(), d.sin())
+            })
+            .collect()
+    }
+
+    /// One sample's row of the affine map from the channels' responses `at(channel)` (positions
+    /// or velocities) at the rotations `rot`: its `d / d theta` into `mx`, `my` (zeroed), and
+    /// its value at `theta = 0`.
+    fn row(
+        &self,
+        start: &Start,
+        rot: &[(f64, f64)],
+        at: &dyn Fn(usize) -> f64,
+        mx: &mut [f64],
+        my: &mut [f64],
+    ) -> [f64; 2] {
+        let (p, v) = (start.pos, start.vel);
+        let (xp, xv) = (at(0), at(1));
+        let mut ch = 2 + self.js.len();
+        for (k, &(c, s)) in rot.iter().enumerate() {
+            let (j, o) = (self.js[k], self.offsets[k]);
+            for jj in 0..j {
+                // s^x_kj rotates the local x forcing: (c, s); s^y_kj the local y: (-s, c).
+                let (fx, fy) = (at(ch + jj), at(ch + j + jj));
+                mx[o + jj] = c * fx;
+                my[o + jj] = s * fx;
+                mx[o + j + jj] = -s * fy;
+                my[o + j + jj] = c * fy;
+            }
+            ch += 2 * j;
+            let h = at(2 + k);
+            mx[o + 2 * j] = h;
+            my[o + 2 * j + 1] = h;
+        }
+        [p[0] * xp + v[0] * xv, p[1] * xp + v[1] * xv]
+    }
+
+    /// The affine map's position row at sample `i` (`p0`, `d x / d theta`, `d y / d theta`)
+    /// from `start` at the angles `deltas`, without the rest of the map.
+    pub fn position_row(
+        &self,
+        start: &Start,
+        deltas: &[f64],
+        i: usize,
+    ) -> ([f64; 2], Vec<f64>, Vec<f64>) {
+        let (mut mx, mut my) = (vec![0.0; self.n], vec![0.0; self.n]);
+        let rot = self.rotations(start, deltas);
+        let p0 = self.row(start, &rot, &|ch| self.resp.x(i, ch), &mut mx, &mut my);
+        (p0, mx, my)
+    }
+
+    /// The positions `p0 + M theta` at every sample from `start` at the angles `deltas` held
+    /// fixed, without building the map (the positions of [`Basis::join`] with `fixed_angles`
+    /// for the entries whose `s` and goals `theta` holds).
+    pub fn positions(&self, start: &Start, deltas: &[f64], theta: &[f64]) -> Vec<[f64; 2]> {
+        let rot = self.rotations(start, deltas);
+        let (p, v) = (start.pos, start.vel);
+        (0..self.times.len())
+            .map(|i| {
+                let at = |ch: usize| self.resp.x(i, ch);
+                let mut q = [p[0] * at(0) + v[0] * at(1), p[1] * at(0) + v[1] * at(1)];
+                let mut ch = 2 + self.js.len();
+                for (k, &(c, s)) in rot.iter().enumerate() {
+                    let (j, o) = (self.js[k], self.offsets[k]);
+                    let (mut fx, mut fy) = (0.0, 0.0);
+                    for jj in 0..j {
+                        fx += theta[o + jj] * at(ch + jj);
+                        fy += theta[o + j + jj] * at(ch + j + jj);
+                    }
+                    ch += 2 * j;
+                    let h = at(2 + k);
+                    q[0] += c * fx - s * fy + theta[o + 2 * j] * h;
+                    q[1] += s * fx + c * fy + theta[o + 2 * j + 1] * h;
+                }
+                q
+            })
+            .collect()
     }
 
     /// The proposed joining ([`join`]) of `entries` (their `s` and goals) from `start`, as the

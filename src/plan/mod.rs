@@ -783,18 +783,8 @@ pub(crate) fn plan_with(
         // In the verdict: a peak over its limit there is a violation (the optimiser returns
         // only outputs that keep them, so this holds the checker to its word).
         if let Some(c) = plan.compliance.as_mut() {
-            c.violations.extend(
-                peaks
-                    .iter()
-                    .filter(|k| k.peak > k.bound * (1.0 + 1e-6))
-                    .map(|k| check::Violation {
-                        limit: k.limit,
-                        bound: k.bound,
-                        worst: k.peak,
-                        t: k.t,
-                        between_samples: true,
-                    }),
-            );
+            c.violations
+                .extend(check::between_samples_violations(&peaks));
             c.compliant = c.violations.is_empty();
         }
         plan.between_samples = Some(BetweenSamples {

@@ -19,9 +19,9 @@
 //! the winner is then optimised on to convergence. All candidates share one collision world.
 //! Every candidate is planned: nothing is screened out before planning except candidates
 //! whose primitives cannot reach the goal's side. By callgrind, a candidate of
-//! benches/planner.rs (two primitives, 20 moving cars) costs about 1.5 M instructions with its
-//! basis kept and about 1.5 M more to integrate the basis the first time (0.1-0.2 ms of one
-//! idle core). A candidate that must steer round an obstacle costs more (in
+//! benches/planner.rs (two primitives, 20 moving cars) costs about 3 M instructions with its
+//! bases kept and about 8.5 M more to integrate them the first time (the output samples' and,
+//! for the limit between them, the one every 0.01 s, which is most of it). A candidate that must steer round an obstacle costs more (in
 //! `scenarios/select_lane_change.toml` the ones that pass close behind the truck take several
 //! outer iterations with collision half-planes). README.md has the measured figures.
 //!
@@ -324,7 +324,8 @@ impl Planner {
                 }
             }
         }
-        // The returned plan's accelerations between its samples, measured.
+        // The returned plan's accelerations between its samples (judged by the optimiser
+        // unless the request's limits say otherwise; then measured here).
         if best.or(closest).is_some() {
             if let Some(w) = ranking.first_mut() {
                 w.measure_between_samples(&self.lib);
@@ -353,18 +354,7 @@ fn memory_of(p: &Plan) -> Result<&Arc<plan::Memory>, PlanError> {
 fn verdict(p: &Plan) -> Option<String> {
     if let Some(c) = &p.compliance {
         if let Some(v) = c.violations.first() {
-            return Some(format!(
-                "{} limit {} exceeded{}: {:.3} at {:.2} s",
-                v.limit,
-                v.bound,
-                if v.between_samples {
-                    " between the samples"
-                } else {
-                    ""
-                },
-                v.worst,
-                v.t
-            ));
+            return Some(v.to_string());
         }
     }
     if let Some(h) = &p.collision {

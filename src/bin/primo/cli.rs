@@ -195,8 +195,9 @@ struct PlanArgs {
     /// from `primo import commonroad`).
     #[arg(long)]
     commonroad_solution: Option<PathBuf>,
-    /// Write the optimised trajectory re-sampled between its samples here (CSV t, x, y every
-    /// 0.01 s or the finest equal division of the output interval), for `primo check`.
+    /// Write the optimised trajectory re-sampled between its samples here (CSV t, x, y: the
+    /// output interval divided into the fewest equal steps of at most 0.01 s), for
+    /// `primo check --between`.
     #[arg(long)]
     between_out: Option<PathBuf>,
 }
@@ -224,6 +225,10 @@ struct CheckArgs {
     /// The start velocity VX,VY, m/s (instead of --scenario).
     #[arg(long, value_parser = pair)]
     v0: Option<[f64; 2]>,
+    /// The file is a plan re-sampled between its samples (`primo plan --between-out`): only the
+    /// Euclidean limit is judged (lon, lat and jerk are judged on the output samples).
+    #[arg(long)]
+    between: bool,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -1591,18 +1596,7 @@ fn print_plan_summary(p: &Plan, sc: &Scenario, label: &str) {
                 );
             } else {
                 for v in &c.violations {
-                    println!(
-                        "  limits: {} {} exceeded: {:.3} at {:.2} s{}",
-                        v.limit,
-                        v.bound,
-                        v.worst,
-                        v.t,
-                        if v.between_samples {
-                            " (between the samples)"
-                        } else {
-                            ""
-                        }
-                    );
+                    println!("  limits: {v}");
                 }
             }
         }
@@ -2131,9 +2125,16 @@ fn check_cmd(cli: &Cli, a: &CheckArgs) -> Result<(), Failure> {
         fail("no acceleration limit: give --accel A or a --scenario with [limits]")
     })?;
     let mut limits = primo::scenario::Limits::accel(accel);
-    limits.lon = a.lon.or(base.and_then(|l| l.lon));
-    limits.lat = a.lat.or(base.and_then(|l| l.lat));
-    limits.jerk = a.jerk.or(base.and_then(|l| l.jerk));
+    if a.between && (a.lon.is_some() || a.lat.is_some() || a.jerk.is_some()) {
+        return Err(fail(
+            "--between judges the Euclidean limit alone: drop --lon, --lat and --jerk",
+        ));
+    }
+    if !a.between {
+        limits.lon = a.lon.or(base.and_then(|l| l.lon));
+        limits.lat = a.lat.or(base.and_then(|l| l.lat));
+        limits.jerk = a.jerk.or(base.and_then(|l| l.jerk));
+    }
     for (name, v) in [
         ("--accel", Some(limits.accel)),
         ("--lon", limits.lon),

@@ -285,8 +285,8 @@ pub struct Problem<'p, 'a> {
     /// acceleration limit holds between the output samples too ([`Limits::between_samples`]):
     /// its samples get the acceleration cones instead of the output samples (an output
     /// sample's second difference is a weighted mean of the finer ones, so their cones hold it
-    /// too), screened and added where a solution breaks them as the output samples' are, and
-    /// every output is judged on it as well.
+    /// too), screened and added where a solution breaks them (the largest of each run of
+    /// consecutive samples at a time), and every output is judged on it as well.
     pub fine: Option<&'p Basis>,
 }
 

@@ -6,8 +6,8 @@
 //! feasible value.
 
 use super::program::{
-    accel_rows, dot, lon_lat_rows, objective, plane_row, priors, Extra, ExtraCone, Key, Objective,
-    Priors, Program,
+    dot, lon_lat_rows, objective, plane_row, priors, second_difference, Extra, ExtraCone, Key,
+    Objective, Priors, Program,
 };
 use super::solve::{
     accel_norms, binding_of_duals, direct_solve, infeasible_status, solve, solve_with_duals,
@@ -94,11 +94,7 @@ impl fmt::Display for Unsettled {
                 h.obstacle, h.t, h.depth
             ),
             Unsettled::AnglesMove(moved) => write!(f, "the angles still move by {moved:.2e} rad"),
-            Unsettled::Exceeds(v) => write!(
-                f,
-                "{} {} exceeded: {:.4} at {:.1} s",
-                v.limit, v.bound, v.worst, v.t
-            ),
+            Unsettled::Exceeds(v) => v.fmt(f),
         }
     }
 }
@@ -150,18 +146,37 @@ impl Active {
     }
 }
 
-/// The affine map of the samples between the output samples ([`super::Problem::fine`]) at
-/// one linearisation.
-struct FineLin {
-    map: Affine,
-    /// Its sample step, s.
-    dt: f64,
+/// The samples between the output samples ([`super::Problem::fine`]) at one linearisation:
+/// their rows of the affine map are made only for the samples that get a cone, and their
+/// accelerations at an iterate from the finer basis's positions (no map of every sample).
+struct FineLin<'b> {
+    basis: &'b join::Basis,
+    start: join::Start,
+    /// The linearisation's angles.
+    deltas: Vec<f64>,
 }
 
-impl FineLin {
-    /// The acceleration cone of its sample `c`.
-    fn cone(&self, v0: [f64; 2], c: usize) -> ExtraCone {
-        let (a0, gx, gy) = accel_rows(&self.map, v0, self.dt, c);
+impl FineLin<'_> {
+    /// Its sample step, s.
+    fn dt(&self) -> f64 {
+        self.basis.dt()
+    }
+
+    /// Its samples whose acceleration is judged (all but the last).
+    fn judged(&self) -> usize {
+        self.basis.samples().saturating_sub(1)
+    }
+
+    /// The acceleration cone of its sample `c`: the second difference of the map's rows (at
+    /// the first sample, with the start velocity).
+    fn cone(&self, c: usize) -> ExtraCone {
+        let row = |i: usize| self.basis.position_row(&self.start, &self.deltas, i);
+        let rows: Vec<_> = if c == 0 {
+            vec![row(0), row(1)]
+        } else {
+            vec![row(c - 1), row(c), row(c + 1)]
+        };
+        let (a0, gx, gy) = second_difference(&rows, self.start.vel, self.dt());
         ExtraCone {
             key: Key::Fine(c),
             a0,
@@ -169,11 +184,21 @@ impl FineLin {
             gy,
         }
     }
+
+    /// `|a|` at every judged sample for the iterate `theta`.
+    fn norms(&self, theta: &[f64]) -> Vec<f64> {
+        let pts = self.basis.positions(&self.start, &self.deltas, theta);
+        crate::plan::check::accelerations(&pts, self.dt(), self.start.vel)
+            .a
+            .iter()
+            .map(|a| norm(a[0], a[1]))
+            .collect()
+    }
 }
 
 /// One linearisation: the affine map at the current angles, the objective, the current
 /// iterate and the headings of the longitudinal and lateral limits along it.
-struct Linearisation {
+struct Linearisation<'b> {
     map: Affine,
     obj: Objective,
     /// The current iterate.
@@ -181,7 +206,7 @@ struct Linearisation {
     /// Unit headings per judged sample.
     heads: Vec<[f64; 2]>,
     /// The samples between the output samples, when the limits hold there too.
-    fine: Option<FineLin>,
+    fine: Option<FineLin<'b>>,
 }
 
 /// Headings for the longitudinal and lateral limits at the iterate `theta` (SPEC.md §3: the
@@ -327,7 +352,7 @@ pub(super) fn run<'a>(
             }
             Err(e) => return Err(e),
         };
-        outer.report.cones = outer.working.cones.len();
+        outer.report.cones = outer.working.cones.len() + outer.working.fine_cones.len();
         let step = outer.regenerate(&lin, &theta)?;
         // The next linearisation: the angles read off this output, extrapolated from the
         // last few (the map from linearised to read angles changes when a half-plane is
@@ -479,7 +504,7 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
 
     /// The affine map and objective at the current angles, the current iterate and its
     /// headings.
-    fn linearise(&mut self) -> Linearisation {
+    fn linearise(&mut self) -> Linearisation<'p> {
         let p = self.p;
         let t_setup = Instant::now();
         let map = p.basis.affine(p.start, &self.deltas);
@@ -494,9 +519,10 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
         );
         let theta = join::theta_of(&self.current);
         let heads = headings(&map, &theta, p.start.vel);
-        let fine = p.fine.map(|b| FineLin {
-            map: b.affine(p.start, &self.deltas),
-            dt: b.dt(),
+        let fine = p.fine.map(|basis| FineLin {
+            basis,
+            start: *p.start,
+            deltas: self.deltas.clone(),
         });
         self.report.setup_time += t_setup.elapsed().as_secs_f64();
         Linearisation {
@@ -610,10 +636,9 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
     /// Adds the working set's acceleration cones between the output samples to `extra`.
     fn with_fine(&self, lin: &Linearisation, extra: &mut Extra) {
         if let Some(f) = &lin.fine {
-            let v0 = self.p.start.vel;
             extra
                 .cones
-                .extend(self.working.fine_cones.iter().map(|&c| f.cone(v0, c)));
+                .extend(self.working.fine_cones.iter().map(|&c| f.cone(c)));
         }
     }
 
@@ -621,7 +646,7 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
     /// `fraction` of the bound (the largest of each run).
     fn fine_over(&self, lin: &Linearisation, theta: &[f64], fraction: f64) -> Vec<usize> {
         let Some(f) = &lin.fine else { return vec![] };
-        let norms = accel_norms(&f.map, theta, self.p.start.vel, f.dt);
+        let norms = f.norms(theta);
         run_peaks(&norms, |a| a > fraction * self.bounds.accel)
     }
 
@@ -865,10 +890,9 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
             ..Extra::default()
         };
         if let Some(f) = &lin.fine {
-            let v0 = self.p.start.vel;
             with_fine
                 .cones
-                .extend(self.working.fine_cones.iter().map(|&c| f.cone(v0, c)));
+                .extend(self.working.fine_cones.iter().map(|&c| f.cone(c)));
         }
         let extra = &with_fine;
         let prog = Program {
@@ -941,24 +965,15 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
         let between = match p.fine {
             None => None,
             Some(b) => {
-                let fixed = join::JoinSettings {
-                    fixed_angles: true,
-                    max_iterations: 1,
-                    ..*p.join
-                };
-                let fine = b
-                    .join(p.start, &self.current, &out.deltas, &fixed)
-                    .map_err(OptimiseError::Join)?
-                    .points();
-                let (h, v0) = (b.dt(), p.start.vel);
+                let fine = b.positions(p.start, &out.deltas, theta);
+                let h = b.dt();
                 use crate::plan::check::{between_samples, between_samples_violations};
-                check
-                    .violations
-                    .extend(between_samples_violations(&fine, h, v0, p.limits));
+                let peaks = between_samples(&fine, h, p.start.vel, p.limits);
+                check.violations.extend(between_samples_violations(&peaks));
                 check.compliant = check.violations.is_empty();
                 Some(crate::plan::BetweenSamples {
                     interval: h,
-                    peaks: between_samples(&fine, h, v0, p.limits),
+                    peaks,
                     points: fine,
                 })
             }
@@ -985,9 +1000,23 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
             .map(|i| [out.t[i], out.p[0][i], out.p[1][i], headings[i]])
             .collect();
         let hits = w.contacts(&poses);
+        // One half-plane per sample and obstacle: the deepest of its contacts (the footprint is
+        // checked every 0.1 m of travel between samples, so a sample's contacts with one
+        // obstacle come in runs with nearly one direction, whose deepest asks the most).
+        let mut deepest: Vec<(usize, &Hit)> = vec![];
         for (c, h) in &hits {
-            let reach = h.away[0] * pts[*c][0] + h.away[1] * pts[*c][1] + h.depth + CLEARANCE;
-            self.working.planes.push((*c, h.away, reach));
+            match deepest
+                .iter_mut()
+                .find(|(d, g)| d == c && g.obstacle == h.obstacle)
+            {
+                Some(slot) if slot.1.depth < h.depth => slot.1 = h,
+                Some(_) => {}
+                None => deepest.push((*c, h)),
+            }
+        }
+        for (c, h) in deepest {
+            let reach = h.away[0] * pts[c][0] + h.away[1] * pts[c][1] + h.depth + CLEARANCE;
+            self.working.planes.push((c, h.away, reach));
         }
         if let Some((_, h)) = hits.first() {
             self.last_hit = Some(h.clone());
@@ -1090,7 +1119,7 @@ fn smallest_limit(
     };
     let lon_lat_on = lon.is_some() || lat.is_some() || matches!(free, Free::Lon | Free::Lat);
     let cols: Vec<usize> = (0..map.n).collect();
-    let fine_judged = fine.map_or(0, |f| f.map.t.len() - 1);
+    let fine_judged = fine.map_or(0, |f| f.judged());
     let mut fine_cones: Vec<usize> = start[3]
         .iter()
         .copied()
@@ -1121,9 +1150,7 @@ fn smallest_limit(
             jerk_bound: b.jerk.unwrap_or(f64::INFINITY),
             tau_rows,
             jerk_tau: free == Free::Jerk,
-            cones: fine.map_or(vec![], |f| {
-                fine_cones.iter().map(|&c| f.cone(v0, c)).collect()
-            }),
+            cones: fine.map_or(vec![], |f| fine_cones.iter().map(|&c| f.cone(c)).collect()),
         };
         let prog = Program {
             map,
@@ -1189,7 +1216,7 @@ fn smallest_limit(
             );
         }
         if let Some(f) = fine {
-            let norms = accel_norms(&f.map, &y[..map.n], v0, f.dt);
+            let norms = f.norms(&y[..map.n]);
             added |= add_new(&mut fine_cones, run_peaks(&norms, |a| over(a, accel_bound)));
         }
         if added {
@@ -1209,6 +1236,18 @@ fn smallest_limit(
             .map(|c| (c, value(c)))
             .max_by(|a, b| a.1.total_cmp(&b.1))
             .unwrap_or((0, 0.0));
+        // Between the samples, the acceleration binds where the finer samples peak.
+        if let (Free::Accel, Some(f)) = (free, fine) {
+            let norms = f.norms(&y[..map.n]);
+            if let Some((cf, vf)) = norms
+                .iter()
+                .copied()
+                .enumerate()
+                .max_by(|a, b| a.1.total_cmp(&b.1))
+            {
+                return Ok(Some((vf.max(tau) / st.margin, cf as f64 * f.dt())));
+            }
+        }
         return Ok(Some((v.max(tau) / st.margin, c as f64 * dt)));
     }
     Ok(None)

@@ -20,34 +20,53 @@ pub(super) fn accel_rows(
     c: usize,
 ) -> ([f64; 2], Vec<f64>, Vec<f64>) {
     let n = map.n;
+    let row = |i: usize| {
+        (
+            map.p0[i],
+            &map.mx[i * n..(i + 1) * n],
+            &map.my[i * n..(i + 1) * n],
+        )
+    };
+    if c == 0 {
+        second_difference(&[row(0), row(1)], v0, h)
+    } else {
+        second_difference(&[row(c - 1), row(c), row(c + 1)], v0, h)
+    }
+}
+
+/// The one second-difference formula of the optimiser's rows (SPEC.md §3), from the affine
+/// rows `(p0, d x / d theta, d y / d theta)` of consecutive samples every `h`: three around a
+/// sample, or the first two with the start velocity `v0` (`2 (p_1 - p_0 - v0 h) / h^2`).
+pub(super) fn second_difference<R: AsRef<[f64]>>(
+    rows: &[([f64; 2], R, R)],
+    v0: [f64; 2],
+    h: f64,
+) -> ([f64; 2], Vec<f64>, Vec<f64>) {
     let h2 = h * h;
+    // Weights of the rows and the start velocity's term.
+    let (w, start): (&[f64], [f64; 2]) = match rows.len() {
+        2 => (&[-2.0, 2.0], [-2.0 * v0[0] * h, -2.0 * v0[1] * h]),
+        _ => (&[1.0, -2.0, 1.0], [0.0, 0.0]),
+    };
+    let n = rows[0].1.as_ref().len();
     let mut gx = vec![0.0; n];
     let mut gy = vec![0.0; n];
-    let a0;
-    if c == 0 {
-        for col in 0..n {
-            gx[col] = 2.0 * (map.mx[n + col] - map.mx[col]) / h2;
-            gy[col] = 2.0 * (map.my[n + col] - map.my[col]) / h2;
+    let mut a0 = start;
+    for (wk, (p0, mx, my)) in w.iter().zip(rows) {
+        for (g, m) in [(&mut gx, mx.as_ref()), (&mut gy, my.as_ref())] {
+            for (gc, mc) in g.iter_mut().zip(m) {
+                *gc += wk * mc;
+            }
         }
-        a0 = [
-            2.0 * (map.p0[1][0] - map.p0[0][0] - v0[0] * h) / h2,
-            2.0 * (map.p0[1][1] - map.p0[0][1] - v0[1] * h) / h2,
-        ];
-    } else {
-        for col in 0..n {
-            gx[col] = (map.mx[(c + 1) * n + col] - 2.0 * map.mx[c * n + col]
-                + map.mx[(c - 1) * n + col])
-                / h2;
-            gy[col] = (map.my[(c + 1) * n + col] - 2.0 * map.my[c * n + col]
-                + map.my[(c - 1) * n + col])
-                / h2;
-        }
-        a0 = [
-            (map.p0[c + 1][0] - 2.0 * map.p0[c][0] + map.p0[c - 1][0]) / h2,
-            (map.p0[c + 1][1] - 2.0 * map.p0[c][1] + map.p0[c - 1][1]) / h2,
-        ];
+        a0[0] += wk * p0[0];
+        a0[1] += wk * p0[1];
     }
-    (a0, gx, gy)
+    for g in [&mut gx, &mut gy] {
+        for v in g.iter_mut() {
+            *v /= h2;
+        }
+    }
+    ([a0[0] / h2, a0[1] / h2], gx, gy)
 }
 
 /// Inverse of a small symmetric positive definite matrix (J x J).
@@ -207,7 +226,8 @@ pub(super) enum Key {
     Fine(usize),
 }
 
-/// Constraints beyond the box and the acceleration cones.
+/// Constraints beyond the box and the output samples' acceleration cones (including the cones
+/// between the samples, `cones`).
 #[derive(Default)]
 pub(super) struct Extra {
     /// `r . theta <= rhs`.
@@ -324,7 +344,7 @@ pub(super) fn cone_at(a0: &[f64; 2], gx: &[f64], gy: &[f64], theta: &[f64]) -> (
 /// One convex program at fixed angles: the objective and its trust box (the columns `boxed`
 /// bounded), acceleration cones `|a_c| <= bound` at `samples` (with `bound = None` the smallest
 /// common bound `tau`, an extra variable that is minimised, for the infeasibility report) and
-/// the constraints of `extra`.
+/// the constraints of `extra` (whose cones between the samples share that bound).
 pub(super) struct Program<'p> {
     /// The affine map of the output positions at these angles.
     pub(super) map: &'p Affine,

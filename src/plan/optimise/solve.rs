@@ -248,8 +248,8 @@ fn minimiser(obj: &Objective, n: usize) -> Option<Vec<f64>> {
 }
 
 /// Whether `theta` meets every constraint of the program with the cones' bound `bound`: the
-/// acceleration cones at its samples (`|a_c| <= bound`), the linear rows, the jerk cones and
-/// the trust-box bounds of its boxed columns.
+/// acceleration cones at its samples (`|a_c| <= bound`) and between them (`extra.cones`), the
+/// linear rows, the jerk cones and the trust-box bounds of its boxed columns.
 fn meets(prog: &Program, bound: f64, theta: &[f64]) -> bool {
     let (map, dt, v0, extra, obj) = (prog.map, prog.dt, prog.v0, prog.extra, prog.obj);
     let in_box = prog
