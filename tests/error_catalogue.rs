@@ -210,6 +210,20 @@ fn setup(id: &str, dir: &Path) -> Vec<String> {
             w("plan.csv", "t,x,y\n0,10,2\n0.1,11.2,2\n0.2,12.4,2\n");
             vec!["check", "plan.csv", "--scenario", "scenario.toml"]
         }
+        "check-between-parts" => {
+            w("fine.csv", "t,x,y\n0,0,0\n0.01,0.12,0\n0.02,0.24,0\n");
+            vec![
+                "check",
+                "fine.csv",
+                "--accel",
+                "3",
+                "--v0",
+                "12,0",
+                "--between",
+                "--lat",
+                "1",
+            ]
+        }
         "bad-flag" => vec!["plan", "scenario.toml", "--bogus"],
         "unreadable-file" => vec!["plan", "nothere.toml"],
         "library-format" => {

@@ -12,4 +12,6 @@ while [[ $# -gt 0 && "$1" != "--" ]]; do paths+=("$1"); shift; done
 [[ ${#paths[@]} -eq 0 ]] && paths=(data/commonroad)
 cargo build --release --quiet --bin primo
 py="$(scripts/commonroad/venv.sh)"
-exec "$py" scripts/commonroad/validate.py --primo target/release/primo --library library "$@" "${paths[@]}"
+# cargo's target directory (CARGO_TARGET_DIR when set, as cargo reads it).
+exec "$py" scripts/commonroad/validate.py --primo "${CARGO_TARGET_DIR:-target}/release/primo" \
+    --library library "$@" "${paths[@]}"
