@@ -289,6 +289,10 @@ pub const MIN_PIECE: f64 = 5.0;
 /// How far beyond a bound a probe looks, m.
 pub const PROBE_OUT: f64 = 1.0;
 
+/// The step of the probes that find how deep a boundary's strip may reach before it meets road
+/// beyond (between [`PROBE_OUT`] and [`BOUNDARY_DEPTH`]), m.
+pub const DEPTH_STEP: f64 = 0.25;
+
 /// The most probes along one bound or segment (a bound of absurd length is the map's error).
 pub const MAX_PROBES: usize = 100_000;
 
@@ -311,7 +315,10 @@ pub enum Oncoming {
 /// there. A bound is probed every [`PROBE_STEP`] at [`PROBE_OUT`] beyond it: where the probe
 /// lies in another lanelet (an intersection, a merging lane) the ground beyond is road and that
 /// piece is no boundary, unless that lanelet is oncoming by the rule `oncoming`; where it lies
-/// in no lanelet, it is. Pieces shorter than [`MIN_PIECE`] are dropped.
+/// in no lanelet, it is. Pieces shorter than [`MIN_PIECE`] are dropped. A piece's strip is
+/// [`BOUNDARY_DEPTH`] deep, or shallower where road lies closer beyond it (probed every
+/// [`DEPTH_STEP`] outwards): a lane past a narrow band that no lanelet covers is road, not
+/// boundary (the band itself is one of [`gaps`]' pieces).
 pub fn boundaries(lanelets: &[Lanelet], road: &[usize], oncoming: Oncoming) -> Vec<Obstacle> {
     let mut out = vec![];
     for &i in road {
@@ -331,35 +338,57 @@ pub fn boundaries(lanelets: &[Lanelet], road: &[usize], oncoming: Oncoming) -> V
             // the scenario's validation names).
             let n = ((length / PROBE_STEP).ceil().min(MAX_PROBES as f64) as usize).max(1) + 1;
             let pts = resample(bound, n);
-            let edge: Vec<bool> = (0..n)
+            // Whether the ground at `q` beyond this bound is road (another lanelet that is not
+            // oncoming by the rule `oncoming`).
+            let road_at = |q: [f64; 2], dir: f64| {
+                lanelets.iter().enumerate().any(|(m, o)| {
+                    m != i
+                        && o.contains(q)
+                        && match oncoming {
+                            Oncoming::ByDirection => {
+                                let diff = o.direction_at(q) - dir;
+                                diff.sin().atan2(diff.cos()).abs() < 0.75 * std::f64::consts::PI
+                            }
+                            Oncoming::Declared => {
+                                !l.oncoming.contains(&o.id) && !o.oncoming.contains(&l.id)
+                            }
+                        }
+                })
+            };
+            // Per probe: None where the ground PROBE_OUT beyond is road (no edge), else how
+            // deep the edge's strip may reach before it meets road (at most BOUNDARY_DEPTH).
+            let free: Vec<Option<f64>> = (0..n)
                 .map(|k| {
                     let (a, b) = (pts[k.saturating_sub(1)], pts[(k + 1).min(n - 1)]);
                     let d = [b[0] - a[0], b[1] - a[1]];
                     let len = d[0].hypot(d[1]);
                     if len == 0.0 {
-                        return true;
+                        return Some(BOUNDARY_DEPTH);
                     }
                     let dir = d[1].atan2(d[0]);
-                    // Left normal times the side's sign.
-                    let q = [
-                        pts[k][0] - outward * PROBE_OUT * d[1] / len,
-                        pts[k][1] + outward * PROBE_OUT * d[0] / len,
-                    ];
-                    !lanelets.iter().enumerate().any(|(m, o)| {
-                        m != i
-                            && o.contains(q)
-                            && match oncoming {
-                                Oncoming::ByDirection => {
-                                    let diff = o.direction_at(q) - dir;
-                                    diff.sin().atan2(diff.cos()).abs() < 0.75 * std::f64::consts::PI
-                                }
-                                Oncoming::Declared => {
-                                    !l.oncoming.contains(&o.id) && !o.oncoming.contains(&l.id)
-                                }
-                            }
-                    })
+                    // Left normal times the side's sign, `r` beyond the bound.
+                    let out = |r: f64| {
+                        [
+                            pts[k][0] - outward * r * d[1] / len,
+                            pts[k][1] + outward * r * d[0] / len,
+                        ]
+                    };
+                    if road_at(out(PROBE_OUT), dir) {
+                        return None;
+                    }
+                    let steps = ((BOUNDARY_DEPTH - PROBE_OUT) / DEPTH_STEP).ceil() as usize;
+                    let mut reach = PROBE_OUT;
+                    for j in 1..=steps {
+                        let r = (PROBE_OUT + j as f64 * DEPTH_STEP).min(BOUNDARY_DEPTH);
+                        if road_at(out(r), dir) {
+                            break;
+                        }
+                        reach = r;
+                    }
+                    Some(reach)
                 })
                 .collect();
+            let edge: Vec<bool> = free.iter().map(Option::is_some).collect();
             // Runs of edge probes (an edge piece spans from the probe before the run to the
             // one after it).
             let mut k = 0;
@@ -376,11 +405,17 @@ pub fn boundaries(lanelets: &[Lanelet], road: &[usize], oncoming: Oncoming) -> V
                 let points = simplified(&pts[start..k]);
                 if (k - start - 1) as f64 * length / (n - 1) as f64 >= MIN_PIECE {
                     piece += 1;
+                    // The strip stops short of the road beyond (another lane past a
+                    // narrow uncovered band, which `gaps` covers): it must not cover road.
+                    let depth = free[start..k]
+                        .iter()
+                        .flatten()
+                        .fold(BOUNDARY_DEPTH, |a, &b| a.min(b));
                     out.push(Obstacle::polyline(
                         format!("lanelet {} {side} bound {piece}", l.id),
                         points,
                         free_side,
-                        Some(BOUNDARY_DEPTH),
+                        Some(depth),
                     ));
                 }
             }
@@ -1188,6 +1223,26 @@ pub(crate) mod tests {
         for x in [0.5, 10.0, 50.0, 50.18] {
             assert!(hit([x, 2.2]), "x = {x}");
         }
+    }
+
+    #[test]
+    fn a_boundary_strip_stops_short_of_a_lane_beyond_a_narrow_band() {
+        // Lane 1 (y -1.75..1.75) and, 1.2 m beyond its left bound, lane 2 (not its
+        // neighbour): both facing bounds are edges (the ground 1 m beyond is no lanelet), but
+        // their strips must not cover the other lane; lane 1's right bound has nothing beyond.
+        let a = straight(1, 0.0, 100.0, -1.75, 1.75);
+        let b = straight(2, 0.0, 100.0, 2.95, 6.45);
+        let edges = boundaries(&[a, b], &[0, 1], Oncoming::Declared);
+        let depth = |id: &str| match edges.iter().find(|o| o.id() == id) {
+            Some(Obstacle::Polyline { depth, .. }) => depth.unwrap(),
+            other => panic!("{id}: {other:?}"),
+        };
+        for id in ["lanelet 1 left bound 1", "lanelet 2 right bound 1"] {
+            let d = depth(id);
+            assert!((PROBE_OUT..=1.2).contains(&d), "{id}: {d}");
+        }
+        assert_eq!(depth("lanelet 1 right bound 1"), BOUNDARY_DEPTH);
+        assert_eq!(depth("lanelet 2 left bound 1"), BOUNDARY_DEPTH);
     }
 
     #[test]
