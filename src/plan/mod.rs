@@ -618,6 +618,9 @@ pub(crate) struct PlanWith<'a> {
     /// The collision world the caller built from the request's obstacles and vehicle
     /// ([`crate::plan::collision::World::new`]), so that requests sharing them build it once.
     pub world: Option<&'a std::sync::Arc<crate::plan::collision::World>>,
+    /// An earlier plan of this request found no plan within its comfort limit (it is
+    /// [`Plan::beyond_comfort`]): plan within the vehicle's own limit from the start.
+    pub beyond_comfort: bool,
 }
 
 /// Plans `sc` with bases from `bases`: the optimiser under the scenario's limits (else the
@@ -634,6 +637,7 @@ pub(crate) fn plan_with(
         with_proposed: unoptimised,
         first_compliant: quick,
         world,
+        beyond_comfort: known_beyond,
     } = how;
     let r = resolve_in(sc, lib, world)?;
     let js = join_settings(sc);
@@ -704,7 +708,7 @@ pub(crate) fn plan_with(
     let end_goal = targets
         .last()
         .and_then(|&t| goal::end_goal(&sc.goal, t, basis.samples(), sc.dt));
-    let optimise = |goal: Option<&crate::plan::optimise::EndGoal>, limits: &Limits| {
+    let optimise = |goal: Option<&crate::plan::optimise::EndGoal>, limits: &Limits, diagnose| {
         crate::plan::optimise::optimise_with(
             &crate::plan::optimise::Problem {
                 basis: &basis,
@@ -718,6 +722,7 @@ pub(crate) fn plan_with(
                 world: (!r.world.is_empty()).then_some(&r.world),
                 goal,
                 fine: fine.as_deref(),
+                diagnose,
             },
             &crate::plan::optimise::Warm {
                 entries: &init_entries,
@@ -727,32 +732,48 @@ pub(crate) fn plan_with(
             },
         )
     };
-    let attempt = |limits: &Limits| match optimise(end_goal.as_ref(), limits) {
-        // No plan of this sequence meets the goal's conditions within the limits: the best
-        // plan without them, whose verdict says how far it misses the goal, or why there is
-        // no plan at all (the limits or an obstacle, not the goal).
-        Err(e)
-            if end_goal.is_some()
-                && !matches!(e, crate::plan::optimise::OptimiseError::TimeLimit { .. }) =>
-        {
-            optimise(None, limits)
-        }
-        other => other,
+    // The vehicle's own limit, when a plan that keeps no plan within the comfort limit is
+    // tried within it.
+    let vehicle = sc.vehicle.max_accel.filter(|m| *m > limits.accel);
+    // `last`: no other attempt follows a failure, so its error is the one reported (only
+    // then is an infeasible program diagnosed, which takes more solves).
+    let attempt = |limits: &Limits, last: bool| match end_goal.as_ref() {
+        None => optimise(None, limits, last),
+        Some(g) => match optimise(Some(g), limits, false) {
+            // No plan of this sequence meets the goal's conditions within the limits: the
+            // best plan without them, whose verdict says how far it misses the goal, or why
+            // there is no plan at all (the limits or an obstacle, not the goal).
+            Err(e) if !matches!(e, crate::plan::optimise::OptimiseError::TimeLimit { .. }) => {
+                optimise(None, limits, last)
+            }
+            other => other,
+        },
     };
     // No plan keeps the comfort limit (proven infeasible, or an obstacle that every plan
     // within it touches): within the vehicle's own limit, when it has a higher one.
     let mut beyond_comfort = None;
-    let opt = match attempt(limits) {
+    let first = match vehicle.filter(|_| known_beyond) {
+        // Known: the comfort limit's attempt would fail as it did before.
+        Some(m) => Err(crate::plan::optimise::OptimiseError::Infeasible {
+            limit: "accel",
+            bound: m,
+            smallest: None,
+            at: None,
+            likely_causes: vec![],
+        }),
+        None => attempt(limits, vehicle.is_none()),
+    };
+    let opt = match first {
         Err(
             e @ (crate::plan::optimise::OptimiseError::Infeasible { .. }
             | crate::plan::optimise::OptimiseError::Collision { .. }),
-        ) => match sc.vehicle.max_accel.filter(|m| *m > limits.accel) {
+        ) => match vehicle {
             Some(m) => {
                 beyond_comfort = Some(Limits {
                     accel: m,
                     ..*limits
                 });
-                attempt(beyond_comfort.as_ref().unwrap_or(limits))
+                attempt(beyond_comfort.as_ref().unwrap_or(limits), true)
             }
             None => Err(e),
         },

@@ -296,6 +296,7 @@ impl Planner {
                 let refine = PlanWith {
                     warm: Some(&m),
                     world: Some(&world),
+                    beyond_comfort: w.plan().is_some_and(|p| p.beyond_comfort.is_some()),
                     ..PlanWith::default()
                 };
                 if let Ok((p, _)) = plan::plan_with(&m.request, &self.lib, &bases, refine) {

@@ -288,6 +288,10 @@ pub struct Problem<'p, 'a> {
     /// too), screened and added where a solution breaks them (the largest of each run of
     /// consecutive samples at a time), and every output is judged on it as well.
     pub fine: Option<&'p Basis>,
+    /// Whether an infeasible program's error names the smallest feasible value of the limit
+    /// that makes it so (some more solves); false for a caller that discards that error (it
+    /// tries again within other limits or without the goal).
+    pub diagnose: bool,
 }
 
 /// Linear constraints on the plan's state at one sample, from a goal region

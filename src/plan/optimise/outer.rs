@@ -807,6 +807,15 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
     /// that makes it so with its smallest feasible value. Err: a solve failed meanwhile.
     fn infeasibility(&self, lin: &Linearisation) -> Result<OptimiseError, OptimiseError> {
         let limits = self.p.limits;
+        if !self.p.diagnose {
+            return Ok(OptimiseError::Infeasible {
+                limit: "accel",
+                bound: limits.accel,
+                smallest: None,
+                at: None,
+                likely_causes: vec![],
+            });
+        }
         if !self.working.planes.is_empty() {
             if let Some(h) = &self.last_hit {
                 return Ok(OptimiseError::Collision {

@@ -55,6 +55,10 @@ const NEWTON_STEP_TOL: f64 = 1e-10;
 /// ... and the KKT residual below this relative to the program's scale.
 const NEWTON_RESIDUAL_TOL: f64 = 1e-6;
 
+/// A KKT residual below this relative to the program's scale is converged without a further
+/// step (round-off of an exact solve).
+const NEWTON_EXACT_TOL: f64 = 1e-12;
+
 /// Solves the program with clarabel within `time_limit`: `theta` (and `tau` last when the
 /// program has it), clarabel's status and its solve time, s.
 pub(super) fn solve(
@@ -425,8 +429,13 @@ fn meets_relaxed(cons: &[Con], x: &[f64]) -> bool {
 
 /// Newton's method on the KKT system of `min f` subject to the working constraints as
 /// equalities (a cone as `(|a|^2 - b^2) / 2 = 0`), from `x`: the point and its multipliers,
-/// None when it does not converge ([`NEWTON_STEP_TOL`], [`NEWTON_RESIDUAL_TOL`]) in
-/// [`NEWTON_STEPS`] steps.
+/// None when it does not converge in [`NEWTON_STEPS`] steps. Converged: the residual at the
+/// point below [`NEWTON_EXACT_TOL`] (a linear working set after its one step), or below
+/// [`NEWTON_RESIDUAL_TOL`] with a step from it below [`NEWTON_STEP_TOL`] (that step taken).
+/// Each step solves the KKT system by the Schur complement of the Lagrangian's Hessian `W`
+/// (Cholesky of `W`, then of `A W^-1 A^T`), else, where `W` is indefinite (a negative
+/// multiplier on the way) or the working constraints depend on each other, by LU of the
+/// whole system ([`kkt_step_lu`]).
 fn equality_solve(
     obj: &Objective,
     n: usize,
@@ -434,82 +443,145 @@ fn equality_solve(
     working: &[usize],
     x: &[f64],
 ) -> Option<(Vec<f64>, Vec<f64>)> {
+    use nalgebra::{DMatrix, DVector, DVectorView};
     let m = working.len();
-    let mut x = x.to_vec();
-    let mut lambda = vec![0.0; m];
+    let mut x = DVector::from_column_slice(x);
+    let mut lambda = DVector::<f64>::zeros(m);
+    let h2 = DMatrix::from_row_slice(n, n, &obj.h) * 2.0;
+    let g2 = DVector::from_column_slice(&obj.g) * 2.0;
+    let mut a = DMatrix::<f64>::zeros(m, n);
+    let mut c = DVector::<f64>::zeros(m);
     for _ in 0..NEWTON_STEPS {
-        let mut jac = nalgebra::DMatrix::<f64>::zeros(n + m, n + m);
-        let mut f = nalgebra::DVector::<f64>::zeros(n + m);
-        for a in 0..n {
-            let mut grad = 2.0 * obj.g[a];
-            for b in 0..n {
-                jac[(a, b)] = 2.0 * obj.h[a * n + b];
-                grad += 2.0 * obj.h[a * n + b] * x[b];
-            }
-            f[a] = grad;
-        }
-        let mut size = f.amax().max(1.0);
+        // The working constraints' gradients (rows of `a`) and values at `x`.
+        let grad = &h2 * &x + &g2;
+        let mut size = grad.amax().max(1.0);
         for (k, &i) in working.iter().enumerate() {
-            let l = lambda[k];
             match &cons[i] {
                 Con::Cone { a0, gx, gy, b } => {
-                    let (ax, ay) = cone_at(a0, gx, gy, &x);
-                    for a in 0..n {
-                        let da = gx[a] * ax + gy[a] * ay;
-                        f[a] += l * da;
-                        jac[(a, n + k)] = da;
-                        jac[(n + k, a)] = da;
-                        if l != 0.0 {
-                            for c in 0..n {
-                                jac[(a, c)] += l * (gx[a] * gx[c] + gy[a] * gy[c]);
-                            }
-                        }
+                    let (ax, ay) = cone_at(a0, gx, gy, x.as_slice());
+                    for j in 0..n {
+                        a[(k, j)] = gx[j] * ax + gy[j] * ay;
                     }
-                    f[n + k] = 0.5 * (ax * ax + ay * ay - b * b);
+                    c[k] = 0.5 * (ax * ax + ay * ay - b * b);
                     size = size.max(b * b);
                 }
                 Con::Row { r, rhs } => {
-                    for a in 0..n {
-                        f[a] += l * r[a];
-                        jac[(a, n + k)] = r[a];
-                        jac[(n + k, a)] = r[a];
+                    for j in 0..n {
+                        a[(k, j)] = r[j];
                     }
-                    f[n + k] = dot(r, &x) - rhs;
+                    c[k] = dot(r, x.as_slice()) - rhs;
                     size = size.max(rhs.abs());
                 }
             }
         }
-        // Working constraints that depend on each other (three limits on one sample's
-        // two-dimensional acceleration, neighbouring jerk cones) make the Jacobian singular:
-        // then a small regularisation of the multipliers' block picks one of the multiplier
-        // vectors (the residual is the exact one, so the point still meets the equations).
-        let reg =
-            DEPENDENT_REGULARISATION * (0..n).fold(1e-300f64, |m, a| m.max(jac[(a, a)].abs()));
-        let step = match jac.clone().lu().solve(&(-&f)) {
-            Some(s) if s.iter().all(|v| v.is_finite()) => s,
-            _ => {
-                for k in 0..m {
-                    jac[(n + k, n + k)] = -reg;
+        let f = grad + a.tr_mul(&lambda);
+        let residual = f.amax().max(c.amax());
+        if residual <= NEWTON_EXACT_TOL * size {
+            return Some((x.as_slice().to_vec(), lambda.as_slice().to_vec()));
+        }
+        // The Lagrangian's Hessian: the objective's plus each cone's multiplier times its
+        // curvature `gx gx^T + gy gy^T`.
+        let mut w = h2.clone();
+        for (k, &i) in working.iter().enumerate() {
+            if let Con::Cone { gx, gy, .. } = &cons[i] {
+                let l = lambda[k];
+                if l != 0.0 {
+                    let (gx, gy) = (
+                        DVectorView::from_slice(gx, n),
+                        DVectorView::from_slice(gy, n),
+                    );
+                    w.ger(l, &gx, &gx, 1.0);
+                    w.ger(l, &gy, &gy, 1.0);
                 }
-                jac.lu().solve(&(-&f))?
             }
+        }
+        let (dx, dl) = match kkt_step_schur(&w, &a, &f, &c) {
+            Some(s) => s,
+            None => kkt_step_lu(&w, &a, &f, &c)?,
         };
-        if !step.iter().all(|v| v.is_finite()) {
+        if !(dx.iter().all(|v| v.is_finite()) && dl.iter().all(|v| v.is_finite())) {
             return None;
         }
-        for a in 0..n {
-            x[a] += step[a];
-        }
-        for k in 0..m {
-            lambda[k] += step[n + k];
-        }
+        x += &dx;
+        lambda += &dl;
         let xs = x.iter().fold(1.0f64, |s, v| s.max(v.abs()));
-        let dx = step.rows(0, n).amax();
-        if dx <= NEWTON_STEP_TOL * xs && f.amax() <= NEWTON_RESIDUAL_TOL * size {
-            return Some((x, lambda));
+        if dx.amax() <= NEWTON_STEP_TOL * xs && residual <= NEWTON_RESIDUAL_TOL * size {
+            return Some((x.as_slice().to_vec(), lambda.as_slice().to_vec()));
         }
     }
     None
+}
+
+/// The smallest pivot of the Schur complement's Cholesky factor, squared, relative to its
+/// largest diagonal entry, below which the working constraints count as dependent.
+const SCHUR_PIVOT_TOL: f64 = 1e-12;
+
+/// The Newton step `(dx, dl)` of `[[W, A^T], [A, 0]] (dx, dl) = -(f, c)` by the Schur
+/// complement: with `W = L L^T`, `B = L^-1 A^T` and `u = L^-1 f`, `S = B^T B`,
+/// `S dl = c - B^T u` and `dx = -L^-T (u + B dl)`. None where `W` is not positive definite or
+/// `S` is (nearly) singular.
+fn kkt_step_schur(
+    w: &nalgebra::DMatrix<f64>,
+    a: &nalgebra::DMatrix<f64>,
+    f: &nalgebra::DVector<f64>,
+    c: &nalgebra::DVector<f64>,
+) -> Option<(nalgebra::DVector<f64>, nalgebra::DVector<f64>)> {
+    let cw = w.clone().cholesky()?;
+    let l = cw.l_dirty();
+    let u = l.solve_lower_triangular(f)?;
+    if a.nrows() == 0 {
+        return Some((
+            -l.tr_solve_lower_triangular(&u)?,
+            nalgebra::DVector::zeros(0),
+        ));
+    }
+    let b = l.solve_lower_triangular(&a.transpose())?;
+    let s = b.tr_mul(&b);
+    let top = s.diagonal().amax();
+    let cs = s.cholesky()?;
+    let pivot = cs
+        .l_dirty()
+        .diagonal()
+        .iter()
+        .fold(f64::INFINITY, |m, v| m.min(v * v));
+    if !(top > 0.0 && pivot > SCHUR_PIVOT_TOL * top) {
+        return None;
+    }
+    let dl = cs.solve(&(c - b.tr_mul(&u)));
+    let dx = -l.tr_solve_lower_triangular(&(u + &b * &dl))?;
+    Some((dx, dl))
+}
+
+/// The Newton step of [`kkt_step_schur`]'s system by LU of the whole matrix. Working
+/// constraints that depend on each other (three limits on one sample's two-dimensional
+/// acceleration, neighbouring jerk cones) make it singular: then a small regularisation of
+/// the multipliers' block picks one of the multiplier vectors (the residual is the exact one,
+/// so the point still meets the equations).
+fn kkt_step_lu(
+    w: &nalgebra::DMatrix<f64>,
+    a: &nalgebra::DMatrix<f64>,
+    f: &nalgebra::DVector<f64>,
+    c: &nalgebra::DVector<f64>,
+) -> Option<(nalgebra::DVector<f64>, nalgebra::DVector<f64>)> {
+    let (n, m) = (w.nrows(), a.nrows());
+    let mut jac = nalgebra::DMatrix::<f64>::zeros(n + m, n + m);
+    jac.view_mut((0, 0), (n, n)).copy_from(w);
+    jac.view_mut((n, 0), (m, n)).copy_from(a);
+    jac.view_mut((0, n), (n, m)).copy_from(&a.transpose());
+    let mut rhs = nalgebra::DVector::<f64>::zeros(n + m);
+    rhs.rows_mut(0, n).copy_from(&(-f));
+    rhs.rows_mut(n, m).copy_from(&(-c));
+    let reg = DEPENDENT_REGULARISATION * (0..n).fold(1e-300f64, |mx, k| mx.max(w[(k, k)].abs()));
+    let step = match jac.clone().lu().solve(&rhs) {
+        Some(s) if s.iter().all(|v| v.is_finite()) => s,
+        _ => {
+            for k in 0..m {
+                jac[(n + k, n + k)] = -reg;
+            }
+            jac.lu().solve(&rhs)?
+        }
+    };
+    Some((step.rows(0, n).into_owned(), step.rows(n, m).into_owned()))
 }
 
 /// Accelerations `|a_c|` of `theta` at every judged sample (from the affine map).
@@ -539,6 +611,41 @@ pub(super) fn infeasible_status(s: SolverStatus) -> bool {
 mod tests {
     use super::super::program::Extra;
     use super::*;
+
+    #[test]
+    fn the_schur_complement_step_is_the_whole_systems_step() {
+        // A positive definite W (n = 6) and m = 3 independent constraint rows, filled by a
+        // fixed linear congruential sequence: the Schur complement's step solves the same
+        // KKT system as LU of the whole matrix; dependent rows are left to LU.
+        let mut seed = 12345u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let (n, m) = (6, 3);
+        let g = nalgebra::DMatrix::from_fn(n, n, |_, _| next());
+        let w = &g * g.transpose() + nalgebra::DMatrix::identity(n, n) * 0.5;
+        let a = nalgebra::DMatrix::from_fn(m, n, |_, _| next());
+        let f = nalgebra::DVector::from_fn(n, |_, _| next());
+        let c = nalgebra::DVector::from_fn(m, |_, _| next());
+        let (dx, dl) = kkt_step_schur(&w, &a, &f, &c).expect("positive definite, independent");
+        let (ex, el) = kkt_step_lu(&w, &a, &f, &c).unwrap();
+        assert!((&dx - &ex).amax() < 1e-10 && (&dl - &el).amax() < 1e-10);
+        // The step meets the system: W dx + A^T dl = -f, A dx = -c.
+        assert!((&w * &dx + a.transpose() * &dl + &f).amax() < 1e-10);
+        assert!((&a * &dx + &c).amax() < 1e-10);
+        // A row repeated: the Schur complement is singular, and the step is LU's.
+        let mut dep = a.clone().insert_row(m, 0.0);
+        let first = a.row(0).into_owned();
+        dep.row_mut(m).copy_from(&first);
+        let c2 = c.clone().insert_row(m, c[0]);
+        assert!(kkt_step_schur(&w, &dep, &f, &c2).is_none());
+        // An indefinite W: not its case either.
+        let neg = -&w;
+        assert!(kkt_step_schur(&neg, &a, &f, &c).is_none());
+    }
 
     /// A program of `map` and `obj` with the cones at `samples` and the box on `boxed`.
     fn program<'p>(
