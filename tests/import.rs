@@ -770,3 +770,58 @@ fn commonroad_occupancy_sets_are_obstacles_over_their_times() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The wide search: its first stage is the default import's candidates, in order; its second
+/// stage adds others only (none of the first), every one ending within the goal's time
+/// interval (or at the search's shortest plan) and within reach: the path through its targets
+/// no longer than the start speed and CommonRoad's vehicle limit cover in its duration
+/// (computed here from the written candidates).
+#[test]
+fn the_wide_search_adds_a_second_stage_within_reach() {
+    use primo::import::commonroad::{Search, EGO_ACCEL, MAX_IMPORT_CANDIDATES};
+    let lib = lib();
+    let file = root().join("data/commonroad/USA_US101-3_3_T-1.xml.gz");
+    let narrow = commonroad::import(&file, None, None, &lib).unwrap();
+    let wide = commonroad::import_with(&file, None, None, Search::Wide, &lib).unwrap();
+    let (n, w) = (narrow.select.unwrap(), wide.select.clone().unwrap());
+    let first: Vec<_> = w.candidates.iter().filter(|c| c.stage == 0).collect();
+    assert_eq!(first.len(), n.candidates.len());
+    for (a, b) in first.iter().zip(&n.candidates) {
+        assert_eq!(*a, b);
+    }
+    let second: Vec<_> = w.candidates.iter().filter(|c| c.stage == 1).collect();
+    assert!(!second.is_empty() && w.candidates.len() <= MAX_IMPORT_CANDIDATES);
+    let time = wide.goal[0].time.unwrap();
+    let (p0, v0) = ([wide.start.x, wide.start.y], wide.start.speed);
+    for c in &second {
+        assert!(!n.candidates.contains(c), "{c:?}");
+        let total: f64 = c.durations.iter().map(|d| d[0]).sum();
+        assert!(
+            (total >= time[0] - 1e-9 && total <= time[1] + 1e-9) || (total - 1.0).abs() < 1e-9,
+            "{total} s against {time:?}"
+        );
+        let targets = c.targets.as_ref().unwrap();
+        let mut at = p0;
+        let mut length = 0.0;
+        for t in targets {
+            length += (t[0] - at[0]).hypot(t[1] - at[1]);
+            at = *t;
+        }
+        assert!(length <= v0 * total + 0.5 * EGO_ACCEL * total * total + 1e-9);
+    }
+    // And the selection plans them only when the first stage has no accepted candidate.
+    let planner = primo::plan::planner::Planner::new(lib);
+    let sel = planner.select(&wide).unwrap();
+    let accepted_first = sel
+        .ranking
+        .iter()
+        .any(|r| r.cost().is_some() && w.candidates[r.index].stage == 0);
+    for r in &sel.ranking {
+        let planned = !matches!(r.outcome, primo::plan::planner::Outcome::NotPlanned { .. });
+        if w.candidates[r.index].stage == 1 {
+            assert_eq!(planned, !accepted_first, "candidate {}", r.index);
+        } else {
+            assert!(planned);
+        }
+    }
+}

@@ -521,3 +521,67 @@ fn a_plan_beyond_the_comfort_limit_keeps_the_vehicles_own() {
     let e = sc.validate().unwrap_err().to_string();
     assert!(e.contains("vehicle.max_accel"), "{e}");
 }
+
+/// A selection in stages: a later stage is planned only when no candidate of an earlier one is
+/// accepted; its candidates are then listed as not planned, after every planned one. Which
+/// stage-0 candidate meets the goal is judged here from the plan's own end sample.
+#[test]
+fn a_later_stage_is_planned_only_without_an_accepted_candidate() {
+    use primo::plan::planner::Outcome;
+    use primo::scenario::{GoalState, Region};
+    let mut sc = Scenario::new(start(0.0, 14.0), vec![]);
+    sc.limits = limits(3.0);
+    let keep = Candidate::new(vec!["lane_keep_high".into()], vec![vec![4.0]])
+        .with_targets(vec![[56.0, 0.0]]);
+    let change = Candidate::new(vec!["lane_change_left".into()], vec![vec![4.0]])
+        .with_targets(vec![[56.0, 3.5]])
+        .in_stage(1);
+    sc.select = Some(Select::new(0.0, vec![keep, change]));
+    // Stage 0 meets a goal in the ego lane: the lane change is not planned.
+    sc.goal = vec![GoalState::new().with_region(Region::Circle {
+        center: [56.0, 0.0],
+        radius: 1.0,
+    })];
+    let planner = Planner::new(lib());
+    let sel = planner.select(&sc).unwrap();
+    assert_eq!(sel.best, Some(0));
+    let end = sel.best_plan().unwrap().samples.last().unwrap();
+    assert!(end.x.hypot(end.y) > 0.0 && (end.x - 56.0).hypot(end.y) <= 1.0 + 1e-9);
+    let skipped = sel.ranking.iter().find(|r| r.index == 1).unwrap();
+    assert!(
+        matches!(&skipped.outcome, Outcome::NotPlanned { why } if why.contains("candidate 0")),
+        "{:?}",
+        skipped.rejected()
+    );
+    assert!(skipped.plan().is_none() && skipped.cost().is_none());
+    assert_eq!(sel.ranking.last().unwrap().index, 1);
+    // A goal 56 m ahead in the left lane and a stage-0 candidate of 1 s, which cannot reach
+    // it: stage 1 is planned and wins.
+    sc.goal = vec![GoalState::new().with_region(Region::Circle {
+        center: [56.0, 3.5],
+        radius: 1.0,
+    })];
+    let sel_of = sc.select.as_mut().unwrap();
+    sel_of.candidates[0] = Candidate::new(vec!["lane_keep_high".into()], vec![vec![1.0]])
+        .with_targets(vec![[14.0, 0.0]]);
+    let sel = planner.select(&sc).unwrap();
+    let short = sel.ranking.iter().find(|r| r.index == 0).unwrap();
+    assert!(
+        short.plan().is_some() && short.cost().is_none(),
+        "{:?}",
+        short.rejected()
+    );
+    let best = &sel.ranking[sel.best.expect("the lane change meets the goal")];
+    assert_eq!(best.index, 1);
+    let end = best.plan().unwrap().samples.last().unwrap();
+    assert!((end.x - 56.0).hypot(end.y - 3.5) <= 1.0 + 1e-9);
+    assert!(sel
+        .ranking
+        .iter()
+        .all(|r| !matches!(r.outcome, Outcome::NotPlanned { .. })));
+    // The stage reads back from a scenario file.
+    let text = sc.to_toml();
+    assert!(text.contains("stage = 1"), "{text}");
+    let again = Scenario::from_toml("staged.toml", &text).unwrap();
+    assert_eq!(again.select.unwrap().candidates[1].stage, 1);
+}

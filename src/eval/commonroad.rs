@@ -107,6 +107,11 @@ pub fn files_of(paths: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
 /// Every planning problem of `file`, imported and planned. A file that cannot be read counts
 /// as one problem not imported.
 pub fn evaluate_file(file: &Path, lib: &Library) -> Vec<Problem> {
+    evaluate_file_with(file, lib, commonroad::Search::Proposals)
+}
+
+/// [`evaluate_file`] with the import's search `search`.
+pub fn evaluate_file_with(file: &Path, lib: &Library, search: commonroad::Search) -> Vec<Problem> {
     let name = file
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
@@ -136,13 +141,13 @@ pub fn evaluate_file(file: &Path, lib: &Library) -> Vec<Problem> {
         .map(|id| Problem {
             file: name.clone(),
             problem: id,
-            outcome: evaluate_problem(file, id, lib),
+            outcome: evaluate_problem(file, id, lib, search),
         })
         .collect()
 }
 
-fn evaluate_problem(file: &Path, id: u64, lib: &Library) -> Outcome {
-    let sc = match commonroad::import(file, None, Some(id), lib) {
+fn evaluate_problem(file: &Path, id: u64, lib: &Library, search: commonroad::Search) -> Outcome {
+    let sc = match commonroad::import_with(file, None, Some(id), search, lib) {
         Ok(sc) => sc,
         Err(e) => {
             return Outcome::NotImported {

@@ -530,6 +530,33 @@ pub fn import(
     problem: Option<u64>,
     lib: &Library,
 ) -> Result<Scenario, ImportError> {
+    import_with(file, sequence, problem, Search::Proposals, lib)
+}
+
+/// How widely an import searches for the sequence (without a user sequence).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Search {
+    /// The proposals along the route and the one seen from the start (one stage): what the
+    /// 10 Hz budget affords (the benchmark's slowest problem 141-158 ms).
+    #[default]
+    Proposals,
+    /// The proposals, then, when none of them is accepted, a second stage (the route
+    /// proposals at more durations and end speeds, lane changes to either side), pruned by
+    /// reachability (the targets within reach of [`IMPORT_MAX_ACCEL`]), at
+    /// most [`MAX_IMPORT_CANDIDATES`] in all. A problem that no proposal solves then plans
+    /// every candidate of the second stage (on the benchmark up to 678 ms, DEU_Ffb-2_2_S-1).
+    Wide,
+}
+
+/// [`import`] with the search `search`.
+pub fn import_with(
+    file: &Path,
+    sequence: Option<&[(String, f64)]>,
+    problem: Option<u64>,
+    search: Search,
+    lib: &Library,
+) -> Result<Scenario, ImportError> {
     let name = file.display().to_string();
     let text = read_text(file)?;
     let doc = roxmltree::Document::parse(&text).map_err(|e| not_xml(&name, e))?;
@@ -838,6 +865,7 @@ pub fn import(
                     dt,
                     piece,
                     split_turns,
+                    None,
                     lib,
                 )
             })
@@ -947,11 +975,45 @@ pub fn import(
     }
     obstacles.extend(edges);
 
-    // The candidates: the routed proposals, then the one seen from the start, each once.
+    // The candidates: the routed proposals, then the one seen from the start, each once
+    // (stage 0); then the wider search (stage 1, planned only when no stage-0 candidate is
+    // accepted), without the ones stage 0 has, pruned by reachability and capped.
     let mut proposals: Vec<Vec<SequenceEntry>> = vec![];
     for p in routed.into_iter().chain(std::iter::once(entries)) {
         if !proposals.contains(&p) {
             proposals.push(p);
+        }
+    }
+    let first_stage = proposals.len();
+    if sequence.is_none() && search == Search::Wide {
+        let wider = wider_search(
+            &lanelets,
+            &goal,
+            goal_states.first(),
+            [p0[0], p0[1], heading],
+            speed,
+            t0,
+            dt,
+            lib,
+        );
+        let mut pruned = 0usize;
+        for (p, v_end) in wider {
+            if proposals.len() >= MAX_IMPORT_CANDIDATES {
+                break;
+            }
+            if proposals.contains(&p) {
+                continue;
+            }
+            if !reachable(&p, [p0[0], p0[1]], speed, v_end) {
+                pruned += 1;
+                continue;
+            }
+            proposals.push(p);
+        }
+        if pruned > 0 {
+            r.note(format!(
+                "search: {pruned} candidates beyond reach within {IMPORT_MAX_ACCEL} m/s^2 (left out)"
+            ));
         }
     }
     let start = StartState::new([p0[0], p0[1]], heading, speed);
@@ -963,12 +1025,14 @@ pub fn import(
         let offset = -(end[0] - p0[0]) * s + (end[1] - p0[1]) * c;
         let candidates = proposals
             .iter()
-            .map(|p| {
+            .enumerate()
+            .map(|(k, p)| {
                 Candidate::new(
                     p.iter().map(|e| e.primitive.clone()).collect(),
                     p.iter().map(|e| vec![e.duration]).collect(),
                 )
                 .with_targets(p.iter().map(|e| e.target).collect())
+                .in_stage(u32::from(k >= first_stage))
             })
             .collect();
         let mut sc = Scenario::new(start, vec![]);
@@ -1002,6 +1066,136 @@ pub fn import(
         ImportError::Unusable(format!("{name}: the imported scenario is not valid: {inv}"))
     })?;
     Ok(sc)
+}
+
+/// The most candidates an import writes (both stages of the search).
+pub const MAX_IMPORT_CANDIDATES: usize = 200;
+
+/// The wider search's end speeds without a goal speed interval: the start speed this fraction
+/// slower and faster.
+pub const SPEED_CHANGE: f64 = 0.3;
+
+/// The wider search's shortest plan, s.
+pub const MIN_SEARCH_DURATION: f64 = 1.0;
+
+/// The wider search (stage 1 of an import's selection), each with the end speed its targets
+/// assume (None: the start speed within the goal's speed interval): the route proposals
+/// ending at the start (plus a tenth), the middle and [`LATE_FRACTION`] of the goal's time
+/// interval (at least [`MIN_SEARCH_DURATION`]), as pieces of at most [`PIECE_DURATION`], one
+/// piece, and turns split after a straight stretch; their end speeds a tenth inside the
+/// bounds and at the middle of the goal's speed interval, or without one [`SPEED_CHANGE`]
+/// slower and faster than the start; and, where the goal has no position, lane changes to
+/// each same-direction neighbour of the start lanelet (a route to it). Stage 0's proposals
+/// and duplicates are left out by the caller, which also prunes ([`reachable`]).
+#[allow(clippy::too_many_arguments)]
+fn wider_search(
+    lanelets: &[Lanelet],
+    goal: &Goal,
+    first: Option<&GoalState>,
+    start: [f64; 3],
+    speed: f64,
+    t0: f64,
+    dt: f64,
+    lib: &Library,
+) -> Vec<(Vec<SequenceEntry>, Option<f64>)> {
+    let round = |t: f64| ((t / dt).round() * dt * 1e9).round() / 1e9;
+    let [lo, hi] = goal.steps;
+    let width = hi - lo;
+    let mut ends: Vec<f64> = [0.1, 0.5, LATE_FRACTION]
+        .iter()
+        .map(|f| round(((lo + f * width - t0) * dt).max(MIN_SEARCH_DURATION)))
+        .filter(|t| t.is_finite() && *t <= crate::scenario::MAX_DURATION)
+        .collect();
+    ends.dedup();
+    let speeds: Vec<Option<f64>> = match first.and_then(|g| g.velocity) {
+        Some([a, b]) if a <= b => {
+            let w = b - a;
+            vec![
+                None,
+                Some((a + 0.1 * w).max(0.0)),
+                Some(((a + b) / 2.0).max(0.0)),
+                Some((b - 0.1 * w).max(0.0)),
+            ]
+        }
+        _ => vec![
+            None,
+            Some(speed * (1.0 - SPEED_CHANGE)),
+            Some(speed * (1.0 + SPEED_CHANGE)),
+        ],
+    };
+    let mut out = vec![];
+    for &t_end in &ends {
+        for &v in &speeds {
+            for (piece, split) in [
+                (PIECE_DURATION, false),
+                (f64::INFINITY, false),
+                (PIECE_DURATION, true),
+            ] {
+                if let Some(p) = proposal_on_route(
+                    lanelets, goal, first, start, speed, t_end, dt, piece, split, v, lib,
+                ) {
+                    out.push((p, v));
+                }
+            }
+        }
+    }
+    // Lane changes to either side, where the goal does not say where to be.
+    if goal.centre.is_none() && goal.lanelets.is_empty() {
+        let here: Vec<&Lanelet> = lanelets
+            .iter()
+            .filter(|l| l.contains([start[0], start[1]]))
+            .filter(|l| {
+                let d = l.direction_at([start[0], start[1]]) - start[2];
+                d.sin().atan2(d.cos()).abs() < road::ON_LANELET
+            })
+            .collect();
+        let sides: Vec<i64> = here
+            .iter()
+            .flat_map(|l| [l.left_same, l.right_same])
+            .flatten()
+            .collect();
+        for id in sides {
+            let side = Goal {
+                steps: goal.steps,
+                centre: None,
+                lanelets: vec![id],
+            };
+            for &t_end in &ends {
+                if let Some(p) = proposal_on_route(
+                    lanelets,
+                    &side,
+                    first,
+                    start,
+                    speed,
+                    t_end,
+                    dt,
+                    PIECE_DURATION,
+                    false,
+                    None,
+                    lib,
+                ) {
+                    out.push((p, None));
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Whether a candidate's targets are within reach: the path through them from `start` no
+/// longer than the start speed and [`IMPORT_MAX_ACCEL`] cover in its duration, and its end
+/// speed `v_end` (when it assumes one) within that limit's change of the start speed.
+fn reachable(p: &[SequenceEntry], start: [f64; 2], speed: f64, v_end: Option<f64>) -> bool {
+    let total: f64 = p.iter().map(|e| e.duration).sum();
+    let mut at = start;
+    let mut length = 0.0;
+    for e in p {
+        length += (e.target[0] - at[0]).hypot(e.target[1] - at[1]);
+        at = e.target;
+    }
+    let a = IMPORT_MAX_ACCEL;
+    length <= speed * total + 0.5 * a * total * total
+        && v_end.is_none_or(|v| (v - speed).abs() <= a * total)
 }
 
 /// The course change of a type's nominal primitive (its mean goal, `s` and start velocity), rad.
@@ -1100,10 +1294,12 @@ fn proposal_on_route(
     dt: f64,
     max_piece: f64,
     split_turns: bool,
+    v_end: Option<f64>,
     lib: &Library,
 ) -> Option<Vec<SequenceEntry>> {
-    let v_end = match first.and_then(|g| g.velocity) {
-        Some([lo, hi]) if lo <= hi => speed.clamp(lo, hi),
+    let v_end = match (v_end, first.and_then(|g| g.velocity)) {
+        (Some(v), _) => v,
+        (None, Some([lo, hi])) if lo <= hi => speed.clamp(lo, hi),
         _ => speed,
     };
     let natural = (speed + v_end) / 2.0 * t_goal;
@@ -1342,6 +1538,7 @@ mod tests {
                 0.1,
                 PIECE_DURATION,
                 false,
+                None,
                 &lib,
             )
             .unwrap()
@@ -1403,6 +1600,7 @@ mod tests {
                 0.1,
                 PIECE_DURATION,
                 split,
+                None,
                 &lib,
             )
             .unwrap()
@@ -1447,6 +1645,7 @@ mod tests {
             0.1,
             PIECE_DURATION,
             false,
+            None,
             &lib,
         )
         .unwrap();
@@ -1481,6 +1680,7 @@ mod tests {
             0.1,
             f64::INFINITY,
             false,
+            None,
             &lib,
         )
         .unwrap();

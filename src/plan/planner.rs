@@ -229,7 +229,16 @@ impl Planner {
             world: Some(&world),
             ..PlanWith::default()
         };
-        let run = |(index, (seq, req)): (usize, (Vec<SequenceEntry>, Result<Scenario, String>))| {
+        let choices = |seq: &[SequenceEntry]| -> Vec<Choice> {
+            seq.iter()
+                .map(|e| Choice {
+                    primitive: e.primitive.clone(),
+                    duration: e.duration,
+                    target: e.target,
+                })
+                .collect()
+        };
+        let run = |(index, (seq, req, _)): (usize, CandidateRequest)| {
             let outcome = match req {
                 Err(why) => Outcome::Failed { why },
                 Ok(r) => match plan::plan_with(&r, &self.lib, &bases, screen) {
@@ -245,33 +254,52 @@ impl Planner {
             };
             Ranked {
                 index,
-                sequence: seq
-                    .iter()
-                    .map(|e| Choice {
-                        primitive: e.primitive.clone(),
-                        duration: e.duration,
-                        target: e.target,
-                    })
-                    .collect(),
+                sequence: choices(&seq),
                 outcome,
             }
         };
-        // In parallel with the `parallel` feature (rayon keeps the order); one after the other
-        // without it: the same results in the same order.
-        #[cfg(feature = "parallel")]
-        let mut ranking: Vec<Ranked> = if self.settings.parallel {
-            reqs.into_par_iter().enumerate().map(run).collect()
-        } else {
-            reqs.into_iter().enumerate().map(run).collect()
-        };
-        #[cfg(not(feature = "parallel"))]
-        let mut ranking: Vec<Ranked> = reqs.into_iter().enumerate().map(run).collect();
+        // Stage by stage (in order of their numbers); a stage with an accepted candidate ends
+        // the search, and the later stages' candidates are listed as not planned.
+        let mut stages: Vec<u32> = reqs.iter().map(|r| r.2).collect();
+        stages.sort_unstable();
+        stages.dedup();
+        let mut pending: Vec<(usize, CandidateRequest)> = reqs.into_iter().enumerate().collect();
+        let mut ranking: Vec<Ranked> = vec![];
+        for stage in stages {
+            if let Some(won) = ranking.iter().find(|r| r.cost().is_some()) {
+                let why = format!(
+                    "not planned: candidate {} of an earlier stage is accepted",
+                    won.index
+                );
+                ranking.extend(pending.drain(..).map(|(index, (seq, _, _))| Ranked {
+                    index,
+                    sequence: choices(&seq),
+                    outcome: Outcome::NotPlanned { why: why.clone() },
+                }));
+                break;
+            }
+            let (now, later): (Vec<_>, Vec<_>) =
+                pending.into_iter().partition(|(_, r)| r.2 == stage);
+            pending = later;
+            // In parallel with the `parallel` feature (rayon keeps the order); one after the
+            // other without it: the same results in the same order.
+            #[cfg(feature = "parallel")]
+            let planned: Vec<Ranked> = if self.settings.parallel {
+                now.into_par_iter().map(run).collect()
+            } else {
+                now.into_iter().map(run).collect()
+            };
+            #[cfg(not(feature = "parallel"))]
+            let planned: Vec<Ranked> = now.into_iter().map(run).collect();
+            ranking.extend(planned);
+        }
         // Compliant ones by cost (ties by index), then those that miss only the goal by how
         // far they miss it, then the others in candidate order.
-        let key = |r: &Ranked| match (r.cost(), r.goal_miss()) {
-            (Some(c), _) => (0, c),
-            (None, Some(m)) => (1, m),
-            (None, None) => (2, 0.0),
+        let key = |r: &Ranked| match (r.cost(), r.goal_miss(), &r.outcome) {
+            (Some(c), _, _) => (0, c),
+            (None, Some(m), _) => (1, m),
+            (None, None, Outcome::NotPlanned { .. }) => (3, 0.0),
+            (None, None, _) => (2, 0.0),
         };
         ranking.sort_by(|a, b| {
             let (ka, kb) = (key(a), key(b));
@@ -424,6 +452,12 @@ pub enum Outcome {
         /// The error.
         why: String,
     },
+    /// Not planned: a candidate of an earlier stage of the search is accepted
+    /// ([`crate::scenario::Candidate::stage`]).
+    NotPlanned {
+        /// Which one.
+        why: String,
+    },
 }
 
 /// In JSON a candidate is `{index, sequence, cost, rejected}` (`cost` of an accepted one,
@@ -479,7 +513,7 @@ impl Ranked {
     pub fn cost(&self) -> Option<f64> {
         match &self.outcome {
             Outcome::Accepted { cost, .. } => Some(*cost),
-            Outcome::Rejected { .. } | Outcome::Failed { .. } => None,
+            Outcome::Rejected { .. } | Outcome::Failed { .. } | Outcome::NotPlanned { .. } => None,
         }
     }
 
@@ -487,7 +521,9 @@ impl Ranked {
     pub fn rejected(&self) -> Option<&str> {
         match &self.outcome {
             Outcome::Accepted { .. } => None,
-            Outcome::Rejected { why, .. } | Outcome::Failed { why } => Some(why),
+            Outcome::Rejected { why, .. }
+            | Outcome::Failed { why }
+            | Outcome::NotPlanned { why } => Some(why),
         }
     }
 
@@ -517,7 +553,7 @@ impl Ranked {
     pub fn plan(&self) -> Option<&Plan> {
         match &self.outcome {
             Outcome::Accepted { plan, .. } | Outcome::Rejected { plan, .. } => Some(plan),
-            Outcome::Failed { .. } => None,
+            Outcome::Failed { .. } | Outcome::NotPlanned { .. } => None,
         }
     }
 
@@ -546,7 +582,8 @@ impl Selection {
 /// heading's line, m.
 const SIDEWAYS: f64 = 1.0;
 
-type CandidateRequest = (Vec<SequenceEntry>, Result<Scenario, String>);
+/// A candidate's sequence, its request (or why it has none) and its stage.
+type CandidateRequest = (Vec<SequenceEntry>, Result<Scenario, String>, u32);
 
 /// Every candidate's request: the sequence of one combination of durations, with targets from
 /// the goal. The last target lies `distance` (default: start speed times the total duration)
@@ -635,7 +672,7 @@ fn candidates(sc: &Scenario, lib: &Library) -> Result<Vec<CandidateRequest>, Pla
                         .map_err(|inv| PlanError::Scenario(inv).to_string())
                 }
             };
-            out.push((seq, req));
+            out.push((seq, req, c.stage));
         }
     }
     Ok(out)

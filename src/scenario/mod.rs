@@ -207,6 +207,14 @@ pub struct Candidate {
     /// given, the selection's offset and distance do not apply to this candidate.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub targets: Option<Vec<[f64; 2]>>,
+    /// The stage of the search it belongs to (default 0): the candidates of a stage are planned
+    /// only when no candidate of an earlier stage is accepted.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub stage: u32,
+}
+
+fn is_zero(v: &u32) -> bool {
+    *v == 0
 }
 
 impl Candidate {
@@ -216,7 +224,15 @@ impl Candidate {
             primitives,
             durations,
             targets: None,
+            stage: 0,
         }
+    }
+
+    /// In stage `stage` of the search (planned only when no earlier stage has an accepted
+    /// candidate).
+    pub fn in_stage(mut self, stage: u32) -> Self {
+        self.stage = stage;
+        self
     }
 
     /// With each entry's own target, scenario frame, m.

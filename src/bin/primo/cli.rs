@@ -172,7 +172,28 @@ enum ImportCmd {
         /// vehicle limit 11.5, which is the most it takes).
         #[arg(long)]
         accel: Option<f64>,
+        /// How widely to search for the sequence (without --sequence).
+        #[arg(long, value_enum, default_value = "proposals")]
+        search: SearchArg,
     },
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum SearchArg {
+    /// The proposals along the route and the one seen from the start.
+    Proposals,
+    /// Then, when no proposal is accepted, a second stage: durations across the goal's time
+    /// interval, end speeds, lane changes to either side (at most 200 candidates in all).
+    Wide,
+}
+
+impl From<SearchArg> for primo::import::commonroad::Search {
+    fn from(s: SearchArg) -> Self {
+        match s {
+            SearchArg::Proposals => primo::import::commonroad::Search::Proposals,
+            SearchArg::Wide => primo::import::commonroad::Search::Wide,
+        }
+    }
 }
 
 #[derive(Args, Debug)]
@@ -402,6 +423,9 @@ enum EvalCmd {
         /// CommonRoad files, or folders of them (*.xml, *.xml.gz).
         #[arg(required = true)]
         paths: Vec<PathBuf>,
+        /// How widely the import searches for each problem's sequence.
+        #[arg(long, value_enum, default_value = "proposals")]
+        search: SearchArg,
     },
 }
 
@@ -666,7 +690,9 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
             accel,
         }) => eval_joining(&cli, scenarios, *paper_gate, *kernel_width, *accel),
         Command::Eval(EvalCmd::Replay { scenarios }) => eval_replay(&cli, scenarios),
-        Command::Eval(EvalCmd::Commonroad { paths }) => eval_commonroad(&cli, paths),
+        Command::Eval(EvalCmd::Commonroad { paths, search }) => {
+            eval_commonroad(&cli, paths, (*search).into())
+        }
         Command::Import(ImportCmd::Ngsim {
             scenario,
             ego,
@@ -685,6 +711,7 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
             sequence,
             planning_problem,
             accel,
+            search,
         }) => {
             check_output(out)?;
             if let Some(a) = accel {
@@ -702,8 +729,13 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
                 .transpose()
                 .map_err(fail)?;
             let lib = Library::load(&cli.library_dir())?;
-            let mut sc =
-                primo::import::commonroad::import(file, seq.as_deref(), *planning_problem, &lib)?;
+            let mut sc = primo::import::commonroad::import_with(
+                file,
+                seq.as_deref(),
+                *planning_problem,
+                (*search).into(),
+                &lib,
+            )?;
             if let (Some(a), Some(l)) = (accel, sc.limits.as_mut()) {
                 l.accel = *a;
                 // The vehicle's own limit stays at least the comfort limit given.
@@ -808,14 +840,18 @@ fn write_imported(
     Ok(())
 }
 
-fn eval_commonroad(cli: &Cli, paths: &[PathBuf]) -> Result<(), Failure> {
+fn eval_commonroad(
+    cli: &Cli,
+    paths: &[PathBuf],
+    search: primo::import::commonroad::Search,
+) -> Result<(), Failure> {
     use primo::eval::commonroad::{self, Outcome};
     let files = commonroad::files_of(paths).map_err(fail)?;
     let lib = Library::load(&cli.library_dir())?;
     let mut rows = vec![];
     for f in &files {
         eprintln!("planning {}", f.display());
-        rows.extend(commonroad::evaluate_file(f, &lib));
+        rows.extend(commonroad::evaluate_file_with(f, &lib, search));
     }
     let sum = commonroad::summary(&rows);
     if cli.json {
@@ -1913,9 +1949,12 @@ fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(),
                 .iter()
                 .map(|c| format!("{} {} s", c.primitive, c.duration))
                 .collect();
-            match r.cost() {
-                Some(c) => println!("{:>4}  {:<10.4}  {}", i + 1, c, seq.join(", ")),
-                None => println!(
+            match (r.cost(), &r.outcome) {
+                (Some(c), _) => println!("{:>4}  {:<10.4}  {}", i + 1, c, seq.join(", ")),
+                (None, primo::plan::planner::Outcome::NotPlanned { why }) => {
+                    println!("   -  skipped     {}: {why}", seq.join(", "))
+                }
+                (None, _) => println!(
                     "   -  rejected    {}: {}",
                     seq.join(", "),
                     r.rejected().unwrap_or("")
