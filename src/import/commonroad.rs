@@ -31,6 +31,10 @@
 //!   more, a lane change where the goal lies [`LANE_CHANGE_OFFSET`] or more to a side, lane
 //!   keeping otherwise (the library's speed class by the start speed).
 //!
+//! With [`Search::Wide`] ([`import_with`]) a second stage of candidates follows, planned only
+//! when no proposal is accepted: more durations and end speeds along the route and lane changes
+//! to either side, pruned by reachability, at most [`MAX_IMPORT_CANDIDATES`] in all.
+//!
 //! Intermediate targets of a user sequence follow the chain of the types' mean goals
 //! (along-track part scaled to the duration and start speed), shifted linearly in time so
 //! that the chain ends at the final target.
@@ -538,14 +542,14 @@ pub fn import(
 #[non_exhaustive]
 pub enum Search {
     /// The proposals along the route and the one seen from the start (one stage): what the
-    /// 10 Hz budget affords (the benchmark's slowest problem 141-158 ms).
+    /// 10 Hz budget affords (the benchmark's slowest problem 148-167 ms).
     #[default]
     Proposals,
     /// The proposals, then, when none of them is accepted, a second stage (the route
     /// proposals at more durations and end speeds, lane changes to either side), pruned by
     /// reachability (the targets within reach of [`IMPORT_MAX_ACCEL`]), at
     /// most [`MAX_IMPORT_CANDIDATES`] in all. A problem that no proposal solves then plans
-    /// every candidate of the second stage (on the benchmark up to 678 ms, DEU_Ffb-2_2_S-1).
+    /// every candidate of the second stage (on the benchmark up to 583 ms, DEU_Ffb-2_2_S-1).
     Wide,
 }
 

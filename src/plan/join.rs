@@ -851,7 +851,8 @@ impl Basis {
     }
 
     /// The affine map (positions and velocities `p0 + M theta`) from `start` at the angles
-    /// `deltas`.
+    /// `deltas` (one per entry; the first entry's angle is always `start.heading`, so
+    /// `deltas[0]` is not read).
     pub fn affine(&self, start: &Start, deltas: &[f64]) -> Affine {
         let (n, nt) = (self.n, self.times.len());
         let mut a = Affine {
