@@ -321,6 +321,28 @@ pub enum Oncoming {
 /// boundary (the band itself is one of [`gaps`]' pieces).
 pub fn boundaries(lanelets: &[Lanelet], road: &[usize], oncoming: Oncoming) -> Vec<Obstacle> {
     let mut out = vec![];
+    // Each lanelet's bounding box `[x_min, y_min, x_max, y_max]`: most probes lie in none.
+    let boxes: Vec<[f64; 4]> = lanelets
+        .iter()
+        .map(|l| {
+            l.left.iter().chain(&l.right).fold(
+                [
+                    f64::INFINITY,
+                    f64::INFINITY,
+                    f64::NEG_INFINITY,
+                    f64::NEG_INFINITY,
+                ],
+                |b, p| {
+                    [
+                        b[0].min(p[0]),
+                        b[1].min(p[1]),
+                        b[2].max(p[0]),
+                        b[3].max(p[1]),
+                    ]
+                },
+            )
+        })
+        .collect();
     for &i in road {
         let l = &lanelets[i];
         for (bound, neighbour, side, free_side, outward) in [
@@ -339,10 +361,14 @@ pub fn boundaries(lanelets: &[Lanelet], road: &[usize], oncoming: Oncoming) -> V
             let n = ((length / PROBE_STEP).ceil().min(MAX_PROBES as f64) as usize).max(1) + 1;
             let pts = resample(bound, n);
             // Whether the ground at `q` beyond this bound is road (another lanelet that is not
-            // oncoming by the rule `oncoming`).
+            // oncoming by the rule `oncoming`; its bounding box first).
             let road_at = |q: [f64; 2], dir: f64| {
-                lanelets.iter().enumerate().any(|(m, o)| {
+                lanelets.iter().zip(&boxes).enumerate().any(|(m, (o, bx))| {
                     m != i
+                        && q[0] >= bx[0]
+                        && q[0] <= bx[2]
+                        && q[1] >= bx[1]
+                        && q[1] <= bx[3]
                         && o.contains(q)
                         && match oncoming {
                             Oncoming::ByDirection => {
@@ -355,40 +381,45 @@ pub fn boundaries(lanelets: &[Lanelet], road: &[usize], oncoming: Oncoming) -> V
                         }
                 })
             };
-            // Per probe: None where the ground PROBE_OUT beyond is road (no edge), else how
-            // deep the edge's strip may reach before it meets road (at most BOUNDARY_DEPTH).
-            let free: Vec<Option<f64>> = (0..n)
-                .map(|k| {
-                    let (a, b) = (pts[k.saturating_sub(1)], pts[(k + 1).min(n - 1)]);
-                    let d = [b[0] - a[0], b[1] - a[1]];
-                    let len = d[0].hypot(d[1]);
-                    if len == 0.0 {
-                        return Some(BOUNDARY_DEPTH);
-                    }
+            // Probe `k`'s direction along the bound and its point `r` beyond it (left normal
+            // times the side's sign); None where two probes coincide.
+            let probe = |k: usize| {
+                let (a, b) = (pts[k.saturating_sub(1)], pts[(k + 1).min(n - 1)]);
+                let d = [b[0] - a[0], b[1] - a[1]];
+                let len = d[0].hypot(d[1]);
+                let pk = pts[k];
+                (len > 0.0).then(|| {
                     let dir = d[1].atan2(d[0]);
-                    // Left normal times the side's sign, `r` beyond the bound.
-                    let out = |r: f64| {
+                    let at = move |r: f64| {
                         [
-                            pts[k][0] - outward * r * d[1] / len,
-                            pts[k][1] + outward * r * d[0] / len,
+                            pk[0] - outward * r * d[1] / len,
+                            pk[1] + outward * r * d[0] / len,
                         ]
                     };
-                    if road_at(out(PROBE_OUT), dir) {
-                        return None;
-                    }
-                    let steps = ((BOUNDARY_DEPTH - PROBE_OUT) / DEPTH_STEP).ceil() as usize;
-                    let mut reach = PROBE_OUT;
-                    for j in 1..=steps {
-                        let r = (PROBE_OUT + j as f64 * DEPTH_STEP).min(BOUNDARY_DEPTH);
-                        if road_at(out(r), dir) {
-                            break;
-                        }
-                        reach = r;
-                    }
-                    Some(reach)
+                    (dir, at)
                 })
+            };
+            // An edge where the ground PROBE_OUT beyond is no road.
+            let edge: Vec<bool> = (0..n)
+                .map(|k| probe(k).is_none_or(|(dir, at)| !road_at(at(PROBE_OUT), dir)))
                 .collect();
-            let edge: Vec<bool> = free.iter().map(Option::is_some).collect();
+            // How deep an edge probe's strip may reach before it meets road (at most
+            // BOUNDARY_DEPTH, probed every DEPTH_STEP beyond PROBE_OUT).
+            let free = |k: usize| -> f64 {
+                let Some((dir, at)) = probe(k) else {
+                    return BOUNDARY_DEPTH;
+                };
+                let steps = ((BOUNDARY_DEPTH - PROBE_OUT) / DEPTH_STEP).ceil() as usize;
+                let mut reach = PROBE_OUT;
+                for j in 1..=steps {
+                    let r = (PROBE_OUT + j as f64 * DEPTH_STEP).min(BOUNDARY_DEPTH);
+                    if road_at(at(r), dir) {
+                        break;
+                    }
+                    reach = r;
+                }
+                reach
+            };
             // Runs of edge probes (an edge piece spans from the probe before the run to the
             // one after it).
             let mut k = 0;
@@ -407,10 +438,13 @@ pub fn boundaries(lanelets: &[Lanelet], road: &[usize], oncoming: Oncoming) -> V
                     piece += 1;
                     // The strip stops short of the road beyond (another lane past a
                     // narrow uncovered band, which `gaps` covers): it must not cover road.
-                    let depth = free[start..k]
-                        .iter()
-                        .flatten()
-                        .fold(BOUNDARY_DEPTH, |a, &b| a.min(b));
+                    let mut depth = BOUNDARY_DEPTH;
+                    for q in start..k {
+                        depth = depth.min(free(q));
+                        if depth <= PROBE_OUT {
+                            break;
+                        }
+                    }
                     out.push(Obstacle::polyline(
                         format!("lanelet {} {side} bound {piece}", l.id),
                         points,
