@@ -1000,11 +1000,8 @@ pub fn import_with(
             dt,
             lib,
         );
-        let mut pruned = 0usize;
+        let (mut pruned, mut capped) = (0usize, 0usize);
         for (p, v_end) in wider {
-            if proposals.len() >= MAX_IMPORT_CANDIDATES {
-                break;
-            }
             if proposals.contains(&p) {
                 continue;
             }
@@ -1012,11 +1009,20 @@ pub fn import_with(
                 pruned += 1;
                 continue;
             }
+            if proposals.len() >= MAX_IMPORT_CANDIDATES {
+                capped += 1;
+                continue;
+            }
             proposals.push(p);
         }
         if pruned > 0 {
             r.note(format!(
                 "search: {pruned} candidates beyond reach within {IMPORT_MAX_ACCEL} m/s^2 (left out)"
+            ));
+        }
+        if capped > 0 {
+            r.note(format!(
+                "search: {capped} candidates beyond the first {MAX_IMPORT_CANDIDATES} (left out)"
             ));
         }
     }

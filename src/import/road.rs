@@ -316,9 +316,10 @@ pub enum Oncoming {
 /// lies in another lanelet (an intersection, a merging lane) the ground beyond is road and that
 /// piece is no boundary, unless that lanelet is oncoming by the rule `oncoming`; where it lies
 /// in no lanelet, it is. Pieces shorter than [`MIN_PIECE`] are dropped. A piece's strip is
-/// [`BOUNDARY_DEPTH`] deep, or shallower where road lies closer beyond it (probed every
-/// [`DEPTH_STEP`] outwards): a lane past a narrow band that no lanelet covers is road, not
-/// boundary (the band itself is one of [`gaps`]' pieces).
+/// [`BOUNDARY_DEPTH`] deep, or, where road lies closer beyond any of its probes (probed every
+/// [`DEPTH_STEP`] outwards), as deep as the least free distance over the whole piece: a lane
+/// past a narrow band that no lanelet covers is road, not boundary (the band itself is one of
+/// [`gaps`]' pieces).
 pub fn boundaries(lanelets: &[Lanelet], road: &[usize], oncoming: Oncoming) -> Vec<Obstacle> {
     let mut out = vec![];
     // Each lanelet's bounding box `[x_min, y_min, x_max, y_max]`: most probes lie in none.
@@ -420,8 +421,7 @@ pub fn boundaries(lanelets: &[Lanelet], road: &[usize], oncoming: Oncoming) -> V
                 }
                 reach
             };
-            // Runs of edge probes (an edge piece spans from the probe before the run to the
-            // one after it).
+            // Runs of edge probes (a piece is its run's probes).
             let mut k = 0;
             let mut piece = 0;
             while k < n {

@@ -753,7 +753,9 @@ pub(crate) fn plan_with(
     // within it touches): within the vehicle's own limit, when it has a higher one.
     let mut beyond_comfort = None;
     let first = match vehicle.filter(|_| known_beyond) {
-        // Known: the comfort limit's attempt would fail as it did before.
+        // An earlier plan of this request found none within the comfort limit: not tried
+        // again (from that plan's angles it might, rarely, find one; the refinement keeps
+        // the screening's limit instead).
         Some(m) => Err(crate::plan::optimise::OptimiseError::Infeasible {
             limit: "accel",
             bound: m,

@@ -202,9 +202,11 @@ impl Planner {
         }
     }
 
-    /// Chooses the sequence of a `sequence = "auto"` request: every candidate of its
-    /// `[select]` table is planned (in parallel), and the compliant, collision-free ones are
-    /// ranked by [`cost`]; the others say why they failed. Candidates are screened with the
+    /// Chooses the sequence of a `sequence = "auto"` request: the candidates of its `[select]`
+    /// table are planned (in parallel) stage by stage ([`crate::scenario::Candidate::stage`]),
+    /// a later stage only when no earlier one has an accepted candidate (its candidates are
+    /// then [`Outcome::NotPlanned`]), and the compliant, collision-free ones are ranked by
+    /// [`cost`]; the others say why they failed. Candidates are screened with the
     /// optimiser's first compliant, collision-free output (one linearisation of the angles
     /// when that passes, [`crate::plan::optimise::Warm::first_compliant`]); the winner is then
     /// optimised on to convergence. Errors only when the request
@@ -266,10 +268,13 @@ impl Planner {
         let mut pending: Vec<(usize, CandidateRequest)> = reqs.into_iter().enumerate().collect();
         let mut ranking: Vec<Ranked> = vec![];
         for stage in stages {
-            if let Some(won) = ranking.iter().find(|r| r.cost().is_some()) {
+            let won = ranking
+                .iter()
+                .filter_map(|r| r.cost().map(|c| (c, r.index)))
+                .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            if let Some((_, won)) = won {
                 let why = format!(
-                    "not planned: candidate {} of an earlier stage is accepted",
-                    won.index
+                    "not planned: candidate {won} (0-based, in [select] order) of an earlier stage is accepted"
                 );
                 ranking.extend(pending.drain(..).map(|(index, (seq, _, _))| Ranked {
                     index,
@@ -294,7 +299,7 @@ impl Planner {
             ranking.extend(planned);
         }
         // Compliant ones by cost (ties by index), then those that miss only the goal by how
-        // far they miss it, then the others in candidate order.
+        // far they miss it, then the others in candidate order, those not planned last.
         let key = |r: &Ranked| match (r.cost(), r.goal_miss(), &r.outcome) {
             (Some(c), _, _) => (0, c),
             (None, Some(m), _) => (1, m),
@@ -416,7 +421,7 @@ pub struct Choice {
     pub target: [f64; 2],
 }
 
-/// One planned candidate.
+/// One candidate of a selection: planned, or why not.
 #[derive(Clone, Debug, PartialEq)]
 #[non_exhaustive]
 pub struct Ranked {

@@ -1896,6 +1896,12 @@ fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(),
         }
         write_outputs(outputs)?;
     }
+    // The candidates planned (not those a later stage of the search left unplanned).
+    let planned = sel
+        .ranking
+        .iter()
+        .filter(|r| !matches!(r.outcome, primo::plan::planner::Outcome::NotPlanned { .. }))
+        .count();
     let no_candidate = || {
         Failure::new(
             status::NO_PLAN,
@@ -1909,6 +1915,7 @@ fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(),
             "scenario": a.scenario.display().to_string(),
             "library": library,
             "candidates": sel.ranking.len(),
+            "planned": planned,
             "ranking": sel.ranking,
         });
         if let Some(w) = best {
@@ -1967,7 +1974,7 @@ fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(),
             print_plan_summary(p, &w.request(&sc), what);
         }
         eprintln!(
-            "planned {} candidates in {:.2} ms",
+            "planned {planned} of {} candidates in {:.2} ms",
             sel.ranking.len(),
             run_time * 1e3
         );

@@ -289,8 +289,10 @@ pub struct Problem<'p, 'a> {
     /// consecutive samples at a time), and every output is judged on it as well.
     pub fine: Option<&'p Basis>,
     /// Whether an infeasible program's error names the smallest feasible value of the limit
-    /// that makes it so (some more solves); false for a caller that discards that error (it
-    /// tries again within other limits or without the goal).
+    /// that makes it so, or the obstacle last touched (some more solves); false for a caller
+    /// that discards that error (it tries again within other limits or without the goal):
+    /// then the error is `Infeasible` for the acceleration limit without a smallest value,
+    /// and no solve of the diagnosis can fail.
     pub diagnose: bool,
 }
 

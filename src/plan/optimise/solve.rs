@@ -518,8 +518,8 @@ const SCHUR_PIVOT_TOL: f64 = 1e-12;
 
 /// The Newton step `(dx, dl)` of `[[W, A^T], [A, 0]] (dx, dl) = -(f, c)` by the Schur
 /// complement: with `W = L L^T`, `B = L^-1 A^T` and `u = L^-1 f`, `S = B^T B`,
-/// `S dl = c - B^T u` and `dx = -L^-T (u + B dl)`. None where `W` is not positive definite or
-/// `S` is (nearly) singular.
+/// `S dl = c - B^T u` and `dx = -L^-T (u + B dl)`. None where `W` is not positive definite,
+/// `S` is (nearly) singular or the step is not finite.
 fn kkt_step_schur(
     w: &nalgebra::DMatrix<f64>,
     a: &nalgebra::DMatrix<f64>,
@@ -549,7 +549,8 @@ fn kkt_step_schur(
     }
     let dl = cs.solve(&(c - b.tr_mul(&u)));
     let dx = -l.tr_solve_lower_triangular(&(u + &b * &dl))?;
-    Some((dx, dl))
+    // A tiny pivot of W that Cholesky accepted can still overflow: then LU decides.
+    (dx.iter().chain(dl.iter()).all(|v| v.is_finite())).then_some((dx, dl))
 }
 
 /// The Newton step of [`kkt_step_schur`]'s system by LU of the whole matrix. Working
