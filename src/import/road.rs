@@ -322,28 +322,8 @@ pub enum Oncoming {
 /// [`gaps`]' pieces).
 pub fn boundaries(lanelets: &[Lanelet], road: &[usize], oncoming: Oncoming) -> Vec<Obstacle> {
     let mut out = vec![];
-    // Each lanelet's bounding box `[x_min, y_min, x_max, y_max]`: most probes lie in none.
-    let boxes: Vec<[f64; 4]> = lanelets
-        .iter()
-        .map(|l| {
-            l.left.iter().chain(&l.right).fold(
-                [
-                    f64::INFINITY,
-                    f64::INFINITY,
-                    f64::NEG_INFINITY,
-                    f64::NEG_INFINITY,
-                ],
-                |b, p| {
-                    [
-                        b[0].min(p[0]),
-                        b[1].min(p[1]),
-                        b[2].max(p[0]),
-                        b[3].max(p[1]),
-                    ]
-                },
-            )
-        })
-        .collect();
+    // Most probes lie in no lanelet's bounding box.
+    let boxes = bounding_boxes(lanelets);
     for &i in road {
         let l = &lanelets[i];
         for (bound, neighbour, side, free_side, outward) in [
@@ -458,6 +438,32 @@ pub fn boundaries(lanelets: &[Lanelet], road: &[usize], oncoming: Oncoming) -> V
     out
 }
 
+/// Each lanelet's bounding box `[x_min, y_min, x_max, y_max]` over both its bounds, so that
+/// a point is tested only against the lanelets near it.
+fn bounding_boxes(lanelets: &[Lanelet]) -> Vec<[f64; 4]> {
+    lanelets
+        .iter()
+        .map(|l| {
+            l.left.iter().chain(&l.right).fold(
+                [
+                    f64::INFINITY,
+                    f64::INFINITY,
+                    f64::NEG_INFINITY,
+                    f64::NEG_INFINITY,
+                ],
+                |b, p| {
+                    [
+                        b[0].min(p[0]),
+                        b[1].min(p[1]),
+                        b[2].max(p[0]),
+                        b[3].max(p[1]),
+                    ]
+                },
+            )
+        })
+        .collect()
+}
+
 /// Spacing of the samples along a bound where [`gaps`] looks for a gap, m.
 pub const GAP_STEP: f64 = 0.5;
 
@@ -494,28 +500,7 @@ const CORNER: f64 = 1e-3;
 /// [`PROBE_OUT`] deep; consecutive pieces merged into their convex hull where it adds at most
 /// [`GAP_SLACK`] of width on average, up to [`GAP_PIECE`] long).
 pub fn gaps(lanelets: &[Lanelet], road: &[usize]) -> Vec<Obstacle> {
-    // Bounding boxes, to test only the lanelets near a point.
-    let boxes: Vec<[f64; 4]> = lanelets
-        .iter()
-        .map(|l| {
-            l.left.iter().chain(&l.right).fold(
-                [
-                    f64::INFINITY,
-                    f64::INFINITY,
-                    f64::NEG_INFINITY,
-                    f64::NEG_INFINITY,
-                ],
-                |b, p| {
-                    [
-                        b[0].min(p[0]),
-                        b[1].min(p[1]),
-                        b[2].max(p[0]),
-                        b[3].max(p[1]),
-                    ]
-                },
-            )
-        })
-        .collect();
+    let boxes = bounding_boxes(lanelets);
     let covered = |i: usize, q: [f64; 2]| {
         lanelets.iter().enumerate().any(|(m, o)| {
             let b = boxes[m];
