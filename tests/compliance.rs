@@ -226,3 +226,47 @@ fn compliance_grid() {
         "{infeasible_ok} infeasible requests ended in the infeasible error"
     );
 }
+
+/// The checker's `backwards` on positions whose steps are known in closed form: 2 m/s along
+/// +x for 1 s, then 1 m/s back (1.0 m/s backwards, from the step at 1.0 s); a circle of
+/// radius 5 m at 3 m/s, once round (a sharp but forward turn: none); from a standstill, the
+/// first step at 0.5 m/s or more sets the direction (1 m/s along -y, then 0.25 m/s along +y:
+/// 0.25 m/s backwards).
+#[test]
+fn backwards_steps_are_measured_against_the_direction_of_travel() {
+    use primo::plan::check::backwards;
+    let h = 0.1;
+    let mut p = vec![[0.0, 0.0]];
+    for k in 1..=20 {
+        let x = if k <= 10 {
+            0.2 * k as f64
+        } else {
+            2.0 - 0.1 * (k - 10) as f64
+        };
+        p.push([x, 0.0]);
+    }
+    let (w, t) = backwards(&p, h, [2.0, 0.0]);
+    assert!(
+        (w - 1.0).abs() < 1e-9 && (t - 1.0).abs() < 1e-9,
+        "{w} at {t}"
+    );
+    let circle: Vec<[f64; 2]> = (0..=105)
+        .map(|k| {
+            let a = 3.0 / 5.0 * k as f64 * h;
+            [5.0 * a.sin(), 5.0 - 5.0 * a.cos()]
+        })
+        .collect();
+    assert_eq!(backwards(&circle, h, [3.0, 0.0]).0, 0.0);
+    let mut q = vec![[0.0, 0.0]];
+    for k in 1..=5 {
+        q.push([0.0, -0.1 * k as f64]);
+    }
+    for k in 1..=5 {
+        q.push([0.0, -0.5 + 0.025 * k as f64]);
+    }
+    let (w, t) = backwards(&q, h, [0.0, 0.0]);
+    assert!(
+        (w - 0.25).abs() < 1e-9 && (t - 0.5).abs() < 1e-9,
+        "{w} at {t}"
+    );
+}

@@ -43,6 +43,26 @@ fn plan_import(sc: &Scenario, lib: &Library) -> (primo::plan::Plan, Scenario) {
     }
 }
 
+/// The `pmState`s of a CommonRoad solution: x, y, xVelocity, yVelocity, time.
+fn pm_states(xml: &str) -> Vec<[f64; 5]> {
+    let doc = roxmltree::Document::parse(xml).unwrap();
+    doc.descendants()
+        .filter(|n| n.has_tag_name("pmState"))
+        .map(|s| {
+            let f = |tag: &str| -> f64 {
+                s.children()
+                    .find(|n| n.has_tag_name(tag))
+                    .unwrap()
+                    .text()
+                    .unwrap()
+                    .parse()
+                    .unwrap()
+            };
+            [f("x"), f("y"), f("xVelocity"), f("yVelocity"), f("time")]
+        })
+        .collect()
+}
+
 fn shipped_replays() -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(root().join("scenarios/ngsim"))
         .unwrap()
@@ -458,25 +478,14 @@ fn commonroad_user_sequence_and_solution() {
         .find(|n| n.has_tag_name("pmTrajectory"))
         .unwrap();
     assert_eq!(traj.attribute("planningProblem"), Some("396"));
-    let states: Vec<[f64; 5]> = traj
-        .children()
-        .filter(|n| n.has_tag_name("pmState"))
-        .map(|s| {
-            let f = |tag: &str| -> f64 {
-                s.children()
-                    .find(|n| n.has_tag_name(tag))
-                    .unwrap()
-                    .text()
-                    .unwrap()
-                    .parse()
-                    .unwrap()
-            };
-            [f("x"), f("y"), f("xVelocity"), f("yVelocity"), f("time")]
-        })
-        .collect();
+    let states = pm_states(&xml);
     assert_eq!(states.len(), p.samples.len());
     let h = 0.1;
     for (k, (st, s)) in states.iter().zip(&p.samples).enumerate() {
+        assert!(
+            s.speed > primo::plan::join::STANDING,
+            "no standing sample here"
+        );
         assert_eq!(
             st[..4],
             [s.x, s.y, s.vx, s.vy],
@@ -717,6 +726,7 @@ fn commonroad_occupancy_sets_are_obstacles_over_their_times() {
 <occupancySet>
 <occupancy><shape><polygon>{l_shape}</polygon></shape><time><intervalStart>0</intervalStart><intervalEnd>10</intervalEnd></time></occupancy>
 <occupancy><shape><rectangle><length>4</length><width>2</width><orientation>0</orientation><center>{c}</center></rectangle></shape><time><exact>15</exact></time></occupancy>
+<occupancy><shape><rectangle><length>4</length><width>2</width><orientation>0</orientation><center>{c}</center></rectangle><rectangle><length>4</length><width>2</width><orientation>0</orientation><center><x>70</x><y>0</y></center></rectangle></shape><time><exact>20</exact></time></occupancy>
 </occupancySet></dynamicObstacle>
 <planningProblem id="1"><initialState><position>{p0}</position><orientation><exact>0</exact></orientation><time><exact>0</exact></time><velocity><exact>10</exact></velocity><yawRate><exact>0</exact></yawRate><slipAngle><exact>0</exact></slipAngle></initialState>
 <goalState><time><intervalStart>20</intervalStart><intervalEnd>30</intervalEnd></time></goalState></planningProblem>
@@ -733,25 +743,56 @@ fn commonroad_occupancy_sets_are_obstacles_over_their_times() {
             .find(|o| o.id() == id)
             .unwrap_or_else(|| panic!("{id}"))
     };
-    match find("car 7 occupancy 0") {
-        Obstacle::Polygon {
-            points, trajectory, ..
-        } => {
-            let hull = [
-                [40.0, -1.0],
-                [45.0, -1.0],
-                [45.0, 0.0],
-                [41.0, 2.0],
-                [40.0, 2.0],
-            ];
-            assert_eq!(points.len(), hull.len(), "{points:?}");
-            for h in hull {
-                assert!(points.contains(&h), "{points:?}");
+    // The L (not convex) as convex pieces that cover exactly it: their areas sum to the L's
+    // (7 m^2), their corners are the L's, each holds the same time interval.
+    let area = |p: &[[f64; 2]]| {
+        (0..p.len())
+            .map(|i| {
+                let (a, b) = (p[i], p[(i + 1) % p.len()]);
+                a[0] * b[1] - b[0] * a[1]
+            })
+            .sum::<f64>()
+            / 2.0
+    };
+    let l_corners = [
+        [40.0, -1.0],
+        [45.0, -1.0],
+        [45.0, 0.0],
+        [41.0, 0.0],
+        [41.0, 2.0],
+        [40.0, 2.0],
+    ];
+    let pieces: Vec<&Obstacle> = sc
+        .obstacles
+        .iter()
+        .filter(|o| o.id() == "car 7 occupancy 0" || o.id().starts_with("car 7 occupancy 0 piece "))
+        .collect();
+    assert_eq!(pieces.len(), 2, "{pieces:?}");
+    let mut total = 0.0;
+    for o in pieces {
+        match o {
+            Obstacle::Polygon {
+                points, trajectory, ..
+            } => {
+                assert!(primo::scenario::is_convex(points), "{points:?}");
+                assert!(points.iter().all(|q| l_corners.contains(q)), "{points:?}");
+                total += area(points);
+                assert_eq!(trajectory.first().unwrap()[0], 0.0);
+                assert!((trajectory.last().unwrap()[0] - 1.0).abs() < 1e-9);
             }
-            assert_eq!(trajectory.first().unwrap()[0], 0.0);
-            assert!((trajectory.last().unwrap()[0] - 1.0).abs() < 1e-9);
+            other => panic!("{other:?}"),
         }
-        other => panic!("{other:?}"),
+    }
+    assert!((total - 7.0).abs() < 1e-9, "{total}");
+    // A shape group: every member, over the same interval.
+    for id in ["car 7 occupancy 2", "car 7 occupancy 2 part 2"] {
+        match find(id) {
+            Obstacle::Box { trajectory, .. } => {
+                assert!((trajectory[0][0] - 1.95).abs() < 1e-9);
+                assert!((trajectory[1][0] - 2.05).abs() < 1e-9);
+            }
+            other => panic!("{other:?}"),
+        }
     }
     match find("car 7 occupancy 1") {
         Obstacle::Box {
@@ -824,4 +865,109 @@ fn the_wide_search_adds_a_second_stage_within_reach() {
             assert!(planned);
         }
     }
+}
+
+/// A goal without a position is proposed stops (stage 1, planned only when no stage-0
+/// candidate is accepted): lane keeping to the point straight on (no lanelets here) at the
+/// distances `v^2 / (2 a)` for the import's two decelerations (4.8 and 9.2 m/s^2 at 10 m/s:
+/// 10.42 m and 5.43 m), each standing there till the goal time. With a wall 15.5 m ahead the
+/// proposal seen from the start (25 m in 2.5 s) hits it and the stop wins: a plan that never
+/// steps backwards (the checker's `backwards`, positions alone) and ends before the wall. A
+/// goal with a position gets no stop, nor does a standing start (a stop there has no length).
+/// A standing sample is written to the CommonRoad solution
+/// at 1e-9 m/s along its heading, every other state bit for bit.
+#[test]
+fn a_goal_without_a_position_is_proposed_stops() {
+    let dir = std::env::temp_dir().join(format!("primo-stops-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let point = |x: f64, y: f64| format!("<point><x>{x}</x><y>{y}</y></point>");
+    let h: f64 = 0.5;
+    let (c, s) = (h.cos(), h.sin());
+    let at = |d: f64| [100.0 + d * c, 50.0 + d * s];
+    let file = |speed: f64, goal_position: Option<[f64; 2]>| {
+        let wall = at(16.0);
+        let text = format!(
+            r#"<commonRoad commonRoadVersion="2020a" benchmarkID="X" timeStepSize="0.1">
+<staticObstacle id="9"><type>parkedVehicle</type>
+<shape><rectangle><length>1</length><width>8</width></rectangle></shape>
+<initialState><position>{w}</position><orientation><exact>{h}</exact></orientation><time><exact>0</exact></time></initialState>
+</staticObstacle>
+<planningProblem id="1"><initialState><position>{p0}</position><orientation><exact>{h}</exact></orientation><time><exact>0</exact></time><velocity><exact>{speed}</exact></velocity><yawRate><exact>0</exact></yawRate><slipAngle><exact>0</exact></slipAngle></initialState>
+<goalState><time><intervalStart>24</intervalStart><intervalEnd>26</intervalEnd></time>{g}</goalState></planningProblem>
+</commonRoad>"#,
+            w = point(wall[0], wall[1]),
+            p0 = point(100.0, 50.0),
+            g = match goal_position {
+                Some(q) => format!(
+                    "<position><circle><radius>2</radius><center><x>{}</x><y>{}</y></center></circle></position>",
+                    q[0], q[1]
+                ),
+                None => String::new(),
+            },
+        );
+        let f = dir.join(format!("stops_{speed}_{}.xml", goal_position.is_some()));
+        std::fs::write(&f, text).unwrap();
+        f
+    };
+    let lib = lib();
+    let sc = commonroad::import(&file(10.0, None), None, None, &lib).unwrap();
+    assert!(sc.limits.unwrap().forward, "an import keeps plans forwards");
+    let cands = &sc.select.as_ref().expect("a selection").candidates;
+    let stops: Vec<_> = cands.iter().filter(|k| k.stage == 1).collect();
+    assert_eq!(stops.len(), 2, "{cands:?}");
+    for (k, decel) in stops.iter().zip([4.8, 9.2]) {
+        assert!(k.primitives.iter().all(|p| p == "lane_keep_low"), "{k:?}");
+        let want = at(100.0 / (2.0 * decel));
+        for t in k.targets.as_ref().unwrap() {
+            assert!(
+                (t[0] - want[0]).hypot(t[1] - want[1]) < 1e-9,
+                "{t:?} vs {want:?}"
+            );
+        }
+        let total: f64 = k.durations.iter().map(|d| d[0]).sum();
+        assert!((total - 2.5).abs() < 1e-9, "{total}");
+    }
+    let sel = primo::plan::planner::Planner::new(lib.clone())
+        .select(&sc)
+        .unwrap();
+    let best = &sel.ranking[sel.best.expect("a stop is accepted")];
+    assert_eq!(cands[best.index].stage, 1, "{:?}", best.sequence);
+    let p = best.plan().unwrap();
+    let pts: Vec<[f64; 2]> = p.samples.iter().map(|q| [q.x, q.y]).collect();
+    let (back, _) = primo::plan::check::backwards(&pts, 0.1, [10.0 * c, 10.0 * s]);
+    assert!(back <= primo::plan::check::BACKWARDS_TOL, "{back}");
+    let end = pts.last().unwrap();
+    let along = (end[0] - 100.0) * c + (end[1] - 50.0) * s;
+    assert!(along + 2.254 < 15.5, "the front {} m ahead", along + 2.254);
+
+    let with_goal = commonroad::import(&file(10.0, Some(at(-20.0))), None, None, &lib).unwrap();
+    let none = with_goal
+        .select
+        .as_ref()
+        .map_or(0, |k| k.candidates.iter().filter(|k| k.stage == 1).count());
+    assert_eq!(none, 0);
+
+    // A standing start (towards a goal 8 m ahead): the initial state is written along the
+    // start heading.
+    let standing = commonroad::import(&file(0.0, Some(at(8.0))), None, None, &lib).unwrap();
+    let (p, proposed) = plan_import(&standing, &lib);
+    let xml = primo::output::commonroad::solution(&proposed, &p, 0.001).unwrap();
+    let states: Vec<[f64; 2]> = pm_states(&xml).iter().map(|q| [q[2], q[3]]).collect();
+    assert_eq!(states.len(), p.samples.len());
+    let mut standing_samples = 0;
+    for (st, q) in states.iter().zip(&p.samples) {
+        if q.vx.hypot(q.vy) <= primo::plan::join::STANDING {
+            standing_samples += 1;
+            let want = [1e-9 * q.heading.cos(), 1e-9 * q.heading.sin()];
+            assert!(
+                (st[0] - want[0]).abs() < 1e-24 && (st[1] - want[1]).abs() < 1e-24,
+                "{st:?}"
+            );
+        } else {
+            assert_eq!(*st, [q.vx, q.vy]);
+        }
+    }
+    assert!(standing_samples > 0);
+    assert!((p.samples[0].heading - h).abs() < 1e-12);
+    std::fs::remove_dir_all(&dir).ok();
 }

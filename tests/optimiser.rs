@@ -348,3 +348,64 @@ fn the_checker_judges_the_trajectory_between_the_samples() {
     }
     assert!(!none.exists() && !json.exists());
 }
+
+/// `[limits] forward`: a lane-keeping primitive brought to a stop (14 m/s, 12 m ahead in 3 s,
+/// within 11.5 m/s^2)
+/// backs up round its end without it (the checker's `backwards`, from positions alone, finds
+/// a step backwards faster than 0.3 m/s); with it the plan stands: no step backwards beyond
+/// the tolerance, the checker passes it, and every slow sample's velocity points within the
+/// optimiser's standing wedge (0.3 rad) of the last direction moved at 0.5 m/s or more,
+/// computed here from the samples' velocities (what a point-mass reader such as CommonRoad
+/// takes the orientation from).
+#[test]
+fn a_plan_kept_forwards_stands_instead_of_backing_up() {
+    use primo::plan::check::{backwards, BACKWARDS_TOL, MOVING};
+    use primo::plan::join::STANDING;
+    use primo::scenario::{Limits, SequenceEntry, StartState, Vehicle};
+    let lib = shipped();
+    let mut sc = Scenario::new(
+        StartState::new([0.0, 0.0], 0.3, 14.0),
+        vec![SequenceEntry::new(
+            "lane_keep_low",
+            3.0,
+            [12.0 * 0.3f64.cos(), 12.0 * 0.3f64.sin()],
+        )],
+    );
+    sc.dt = 0.1;
+    sc.vehicle = Vehicle::new(4.5, 1.8);
+    sc.limits = Some(Limits::accel(11.5));
+    let loose = plan::plan(&sc, &lib, JoinMode::Optimised).unwrap();
+    let pts = |p: &plan::Plan| -> Vec<[f64; 2]> { p.samples.iter().map(|s| [s.x, s.y]).collect() };
+    let v0 = [14.0 * 0.3f64.cos(), 14.0 * 0.3f64.sin()];
+    let (back, _) = backwards(&pts(&loose), 0.1, v0);
+    assert!(back > 0.3, "without forward it backs up: {back} m/s");
+
+    sc.limits = Some(Limits::accel(11.5).forwards_only());
+    let p = plan::plan(&sc, &lib, JoinMode::Optimised).unwrap();
+    let c = p.compliance.as_ref().unwrap();
+    assert!(c.compliant, "{c:?}");
+    let (back, _) = backwards(&pts(&p), 0.1, v0);
+    assert!(back <= BACKWARDS_TOL, "{back} m/s backwards");
+    let mut dir = 0.3f64;
+    let mut slow = 0;
+    for s in &p.samples[1..] {
+        let v = s.vx.hypot(s.vy);
+        if v >= MOVING {
+            dir = s.vy.atan2(s.vx);
+        } else if v > STANDING {
+            slow += 1;
+            let off = (s.vy.atan2(s.vx) - dir)
+                .sin()
+                .atan2((s.vy.atan2(s.vx) - dir).cos());
+            assert!(off.abs() <= 0.3 + 1e-6, "t = {}: {off} rad off", s.t);
+        }
+    }
+    assert!(slow > 0, "the plan comes to a stop");
+    // Judged by the checker as a limit: the loose plan breaks it.
+    let judged =
+        primo::plan::check::compliance(&pts(&loose), 0.1, v0, &Limits::accel(11.5).forwards_only());
+    assert!(
+        judged.violations.iter().any(|v| v.limit == "forward"),
+        "{judged:?}"
+    );
+}

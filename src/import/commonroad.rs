@@ -4,9 +4,10 @@
 //! Import: lanelets become road boundaries ([`super::road`]: same-direction neighbours from
 //! `adjacentLeft` / `adjacentRight` with `drivingDir="same"`), static obstacles fixed shapes,
 //! dynamic obstacles moving shapes with their state lists (2018b `<obstacle>` with `<role>`,
-//! 2020a `<staticObstacle>` / `<dynamicObstacle>`; rectangles, circles, convex polygons; a
-//! set-based prediction's `<occupancySet>` as one obstacle per occupancy over its time
-//! interval, a non-convex occupancy polygon by its convex hull), the
+//! 2020a `<staticObstacle>` / `<dynamicObstacle>`; rectangles, circles, polygons, a
+//! non-convex polygon as the convex pieces that cover exactly it, a shape group as its every
+//! member; a set-based prediction's `<occupancySet>` as one obstacle per occupancy over its
+//! time interval), the
 //! planning problem's initial state the start, every goal state an alternative of the
 //! scenario's `[[goal]]` (lanelet goals as the lanelets' outlines; times as s after the initial
 //! time step) and the first goal's region the final target. Road boundaries are the edges of
@@ -31,7 +32,11 @@
 //!   more, a lane change where the goal lies [`LANE_CHANGE_OFFSET`] or more to a side, lane
 //!   keeping otherwise (the library's speed class by the start speed).
 //!
-//! With [`Search::Wide`] ([`import_with`]) a second stage of candidates follows, planned only
+//! Where the goal has no position, stops (lane keeping to a point of the lane ahead, standing
+//! there till the goal time) follow as a second stage, planned only when no proposal is
+//! accepted (`stop_on_route`: [`STOP_DECELERATIONS`]); the import writes [`Limits::forward`].
+//!
+//! With [`Search::Wide`] ([`import_with`]) the second stage has more candidates, planned only
 //! when no proposal is accepted: more durations and end speeds along the route and lane changes
 //! to either side, pruned by reachability, at most [`MAX_IMPORT_CANDIDATES`] in all.
 //!
@@ -369,19 +374,34 @@ impl Reader {
         })
     }
 
-    /// An obstacle's shape in its own frame; `None` (noted) where it cannot be imported.
-    fn shape(&mut self, n: Node, id: &str, at: &str) -> Result<Option<Obstacle>, ImportError> {
+    /// An obstacle's shapes in its own frame (a shape group's every member, the second and
+    /// later named `"{id} part {k}"`; a non-convex polygon as convex pieces, the second and
+    /// later named `"... piece {k}"`); empty (noted) where none can be imported.
+    fn shapes(&mut self, n: Node, id: &str, at: &str) -> Result<Vec<Obstacle>, ImportError> {
         let Some(shape) = child(n, "shape") else {
             return Err(self.error(at, "no <shape>"));
         };
-        let shapes: Vec<Node> = children(shape).collect();
-        if shapes.len() > 1 {
-            self.note("obstacle/shape (more than one shape: the first is used)".into());
-        }
-        let Some(s) = shapes.first().copied() else {
+        let members: Vec<Node> = children(shape).collect();
+        if members.is_empty() {
             return Err(self.error(at, "an empty <shape>"));
-        };
-        let sat = format!("{at}/shape/{}", s.tag_name().name());
+        }
+        let mut out = vec![];
+        for (k, s) in members.into_iter().enumerate() {
+            let id = if k == 0 {
+                id.to_string()
+            } else {
+                format!("{id} part {}", k + 1)
+            };
+            let sat = format!("{at}/shape/{}", s.tag_name().name());
+            out.extend(self.one_shape(s, &id, &sat)?);
+        }
+        Ok(out)
+    }
+
+    /// One member of a `<shape>`: a rectangle, circle or polygon, a non-convex polygon as the
+    /// convex pieces that cover exactly it ([`road::convex_pieces`]; one that is not simple by
+    /// its convex hull, which holds it, noted); empty (noted) where it cannot be imported.
+    fn one_shape(&mut self, s: Node, id: &str, sat: &str) -> Result<Vec<Obstacle>, ImportError> {
         let centre = |r: &Self| -> Result<[f64; 2], ImportError> {
             match child(s, "center") {
                 Some(c) => r.point(c, &format!("{sat}/center")),
@@ -389,59 +409,56 @@ impl Reader {
             }
         };
         Ok(match s.tag_name().name() {
-            "rectangle" => Some(Obstacle::oriented_box(
+            "rectangle" => vec![Obstacle::oriented_box(
                 id,
                 centre(self)?,
-                [
-                    self.field(s, "length", &sat)?,
-                    self.field(s, "width", &sat)?,
-                ],
+                [self.field(s, "length", sat)?, self.field(s, "width", sat)?],
                 match child(s, "orientation") {
                     Some(o) => self.number(o, &format!("{sat}/orientation"))?,
                     None => 0.0,
                 },
-            )),
-            "circle" => Some(Obstacle::circle(
+            )],
+            "circle" => vec![Obstacle::circle(
                 id,
                 centre(self)?,
-                self.field(s, "radius", &sat)?,
-            )),
+                self.field(s, "radius", sat)?,
+            )],
             "polygon" => {
-                let points = self.points(s, &sat)?;
+                let points = self.points(s, sat)?;
                 if crate::scenario::is_convex(&points) {
-                    Some(Obstacle::polygon(id, points))
-                } else {
-                    self.note("obstacle/shape/polygon (not convex)".into());
-                    None
+                    return Ok(vec![Obstacle::polygon(id, points)]);
                 }
+                let pieces = match road::convex_pieces(&points) {
+                    Some(p) => p,
+                    None => {
+                        let hull = road::convex_hull(&points);
+                        if hull.len() < 3 {
+                            return Err(self.error(sat, "a polygon without area"));
+                        }
+                        self.note(
+                            "obstacle/shape/polygon (not simple: its convex hull is used)".into(),
+                        );
+                        vec![hull]
+                    }
+                };
+                pieces
+                    .into_iter()
+                    .enumerate()
+                    .map(|(k, q)| {
+                        let id = if k == 0 {
+                            id.to_string()
+                        } else {
+                            format!("{id} piece {}", k + 1)
+                        };
+                        Obstacle::polygon(id, q)
+                    })
+                    .collect()
             }
             other => {
                 self.note(format!("obstacle/shape/{other}"));
-                None
+                vec![]
             }
         })
-    }
-
-    /// An occupancy's shape (scenario frame): a rectangle, circle or polygon, a non-convex
-    /// polygon by its convex hull.
-    fn occupancy_shape(
-        &mut self,
-        n: Node,
-        id: &str,
-        at: &str,
-    ) -> Result<Option<Obstacle>, ImportError> {
-        if let Some(p) = child(n, "shape")
-            .and_then(|s| children(s).next())
-            .filter(|s| s.tag_name().name() == "polygon")
-        {
-            let points = self.points(p, &format!("{at}/shape/polygon"))?;
-            let hull = road::convex_hull(&points);
-            if hull.len() < 3 {
-                return Err(self.error(at, "an occupancy polygon without area"));
-            }
-            return Ok(Some(Obstacle::polygon(id, hull)));
-        }
-        self.shape(n, id, at)
     }
 }
 
@@ -541,7 +558,7 @@ pub fn import(
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum Search {
-    /// The proposals along the route and the one seen from the start (one stage): what the
+    /// The proposals along the route and the one seen from the start, then the stops: what the
     /// 10 Hz budget affords (the benchmark's slowest problem 148-167 ms).
     #[default]
     Proposals,
@@ -739,9 +756,10 @@ pub fn import_with(
                     .trim()
                     .to_string();
                 let id = format!("{kind} {oid}");
-                let Some(shape) = r.shape(n, &id, &at)? else {
+                let shapes = r.shapes(n, &id, &at)?;
+                if shapes.is_empty() {
                     continue;
-                };
+                }
                 let init =
                     child(n, "initialState").ok_or_else(|| r.error(&at, "no <initialState>"))?;
                 r.note_unknown_why(
@@ -752,7 +770,7 @@ pub fn import_with(
                 );
                 let (p, h, t) = r.state(init, &format!("{at}/initialState"))?;
                 if !dynamic {
-                    obstacles.push(placed(shape, p, h));
+                    obstacles.extend(shapes.into_iter().map(|o| placed(o, p, h)));
                     continue;
                 }
                 let mut traj = vec![[(t - t0) * dt, p[0], p[1], h]];
@@ -770,18 +788,13 @@ pub fn import_with(
                 } else if let Some(set) = child(n, "occupancySet") {
                     // A set-based prediction: each occupancy is an obstacle of its own, in the
                     // scenario frame, that exists over its time interval (an exact step: the
-                    // half step either side); a non-convex polygon by its convex hull (it holds
-                    // the occupancy: a plan clear of it is clear of the occupancy).
+                    // half step either side), as exactly as the obstacles' own shapes.
                     for (k, o) in children(set)
                         .filter(|c| c.tag_name().name() == "occupancy")
                         .enumerate()
                     {
                         let oat = format!("{at}/occupancySet/occupancy[{k}]");
-                        let Some(shape) =
-                            r.occupancy_shape(o, &format!("{id} occupancy {k}"), &oat)?
-                        else {
-                            continue;
-                        };
+                        let parts = r.shapes(o, &format!("{id} occupancy {k}"), &oat)?;
                         let time = child(o, "time").ok_or_else(|| r.error(&oat, "no <time>"))?;
                         let [a, b] = r.interval(time, &format!("{oat}/time"))?;
                         let (a, b) = if a == b { (a - 0.5, b + 0.5) } else { (a, b) };
@@ -796,10 +809,11 @@ pub fn import_with(
                         if s(b) <= s(a) {
                             continue;
                         }
-                        let mut shape = shape;
-                        *shape.trajectory_mut() =
-                            vec![[s(a), 0.0, 0.0, 0.0], [s(b), 0.0, 0.0, 0.0]];
-                        obstacles.push(shape);
+                        for mut part in parts {
+                            *part.trajectory_mut() =
+                                vec![[s(a), 0.0, 0.0, 0.0], [s(b), 0.0, 0.0, 0.0]];
+                            obstacles.push(part);
+                        }
                     }
                 }
                 traj.sort_by(|a, b| a[0].total_cmp(&b[0]));
@@ -808,9 +822,10 @@ pub fn import_with(
                 for q in &mut traj {
                     q[0] = (q[0] * 1e9).round() / 1e9;
                 }
-                let mut shape = shape;
-                *shape.trajectory_mut() = traj;
-                obstacles.push(shape);
+                for mut part in shapes {
+                    *part.trajectory_mut() = traj.clone();
+                    obstacles.push(part);
+                }
             }
             other => r.note(other.to_string()),
         }
@@ -980,8 +995,9 @@ pub fn import_with(
     obstacles.extend(edges);
 
     // The candidates: the routed proposals, then the one seen from the start, each once
-    // (stage 0); then the wider search (stage 1, planned only when no stage-0 candidate is
-    // accepted), without the ones stage 0 has, pruned by reachability and capped.
+    // (stage 0); then the stops and the wider search (stage 1, planned only when no stage-0
+    // candidate is accepted), without the ones stage 0 has, the wider search pruned by
+    // reachability and capped.
     let mut proposals: Vec<Vec<SequenceEntry>> = vec![];
     for p in routed.into_iter().chain(std::iter::once(entries)) {
         if !proposals.contains(&p) {
@@ -989,6 +1005,29 @@ pub fn import_with(
         }
     }
     let first_stage = proposals.len();
+    // Stops (stage 1): where the goal has no position and admits standing.
+    let standing_ok = goal.centre.is_none()
+        && goal.lanelets.is_empty()
+        && goal_states
+            .first()
+            .and_then(|g| g.velocity)
+            .is_none_or(|v| v[0] <= STOP_GOAL_SPEED);
+    if sequence.is_none() && standing_ok {
+        for decel in STOP_DECELERATIONS {
+            let stop = stop_on_route(
+                &lanelets,
+                [p0[0], p0[1], heading],
+                speed,
+                t_goal,
+                dt,
+                decel,
+                lib,
+            );
+            if let Some(p) = stop.filter(|p| !proposals.contains(p)) {
+                proposals.push(p);
+            }
+        }
+    }
     if sequence.is_none() && search == Search::Wide {
         let wider = wider_search(
             &lanelets,
@@ -1051,7 +1090,7 @@ pub fn import_with(
     };
     sc.dt = dt;
     sc.vehicle = Vehicle::new(EGO_SIZE[0], EGO_SIZE[1]).with_max_accel(IMPORT_MAX_ACCEL);
-    sc.limits = Some(Limits::accel(IMPORT_ACCEL));
+    sc.limits = Some(Limits::accel(IMPORT_ACCEL).forwards_only());
     sc.obstacles = obstacles;
     sc.goal = goal_states;
     sc.source = Some(Source {
@@ -1076,6 +1115,70 @@ pub fn import_with(
         ImportError::Unusable(format!("{name}: the imported scenario is not valid: {inv}"))
     })?;
     Ok(sc)
+}
+
+/// The mean decelerations of an import's stops (`stop_on_route`), m/s^2: 80 % of the comfort
+/// limit [`IMPORT_ACCEL`] and of the vehicle's [`IMPORT_MAX_ACCEL`] (a primitive's deceleration
+/// is not constant: its peak lies above the mean).
+pub const STOP_DECELERATIONS: [f64; 2] = [0.8 * IMPORT_ACCEL, 0.8 * IMPORT_MAX_ACCEL];
+
+/// The shortest stop an import proposes (`stop_on_route`), m.
+pub const MIN_STOP: f64 = 0.5;
+
+/// A goal without a position whose speed interval starts at or below this (m/s), or that has
+/// none, is proposed stops too.
+pub const STOP_GOAL_SPEED: f64 = 0.5;
+
+/// A stop along the road ahead (stage 1 of an import's selection, after the proposals): lane
+/// keeping (the slow class) to the point of the lane ahead ([`road::route`] without a goal;
+/// straight on along the start heading without one) at the distance a constant deceleration
+/// `decel` stops the start speed in, `speed^2 / (2 decel)` (none shorter than [`MIN_STOP`]:
+/// a primitive needs a segment of some length, and a vehicle that stands already has no stop
+/// to make), in pieces of at most [`PIECE_DURATION`] that end at the goal time `t_goal`, the
+/// first reaching the point and the others standing there. The import writes
+/// [`Limits::forward`], so that the plan stands instead of backing up round its end.
+#[allow(clippy::too_many_arguments)]
+fn stop_on_route(
+    lanelets: &[Lanelet],
+    start: [f64; 3],
+    speed: f64,
+    t_goal: f64,
+    dt: f64,
+    decel: f64,
+    lib: &Library,
+) -> Option<Vec<SequenceEntry>> {
+    let ty = lane_keep_type(lib, 0.0)?;
+    let d = speed * speed / (2.0 * decel);
+    if d < MIN_STOP {
+        return None;
+    }
+    let ahead = [start[0] + d * start[2].cos(), start[1] + d * start[2].sin()];
+    let target = match road::route(lanelets, start, &[], d + 10.0) {
+        Some(r) if r.length() >= d => r.point_at(d),
+        _ => ahead,
+    };
+    let count = ((t_goal / PIECE_DURATION).ceil() as usize).clamp(1, MAX_PIECES);
+    let durations = piece_durations(t_goal, count, dt)?;
+    Some(
+        durations
+            .into_iter()
+            .map(|d| SequenceEntry::new(ty.to_string(), d, target))
+            .collect(),
+    )
+}
+
+/// `t_goal` in `count` pieces on the step grid `dt`, equal but for the last, which takes what is
+/// left; None where a piece would be shorter than half a step or longer than
+/// [`crate::scenario::MAX_DURATION`].
+fn piece_durations(t_goal: f64, count: usize, dt: f64) -> Option<Vec<f64>> {
+    let step = |t: f64| ((t / dt).round() * dt * 1e9).round() / 1e9;
+    let mut durations = vec![step(t_goal / count as f64); count];
+    let rest = t_goal - durations[..count - 1].iter().sum::<f64>();
+    durations[count - 1] = step(rest).max(dt);
+    (!durations
+        .iter()
+        .any(|d| *d < dt / 2.0 || *d > crate::scenario::MAX_DURATION))
+    .then_some(durations)
 }
 
 /// The most candidates an import writes (both stages of the search).
@@ -1389,15 +1492,7 @@ fn proposal_on_route(
         return None;
     }
     let step = |t: f64| ((t / dt).round() * dt * 1e9).round() / 1e9;
-    let mut durations = vec![step(t_goal / count as f64); count];
-    let rest = t_goal - durations[..count - 1].iter().sum::<f64>();
-    durations[count - 1] = step(rest).max(dt);
-    if durations
-        .iter()
-        .any(|d| *d < dt / 2.0 || *d > crate::scenario::MAX_DURATION)
-    {
-        return None;
-    }
+    let durations = piece_durations(t_goal, count, dt)?;
     let total: f64 = durations.iter().sum();
     let travel = |t: f64| speed * t + (v_end - speed) * t * t / (2.0 * total);
     let scale = if travel(total) > 1e-9 {

@@ -694,6 +694,137 @@ pub fn convex_hull(p: &[[f64; 2]]) -> Vec<[f64; 2]> {
     hull
 }
 
+/// Points closer than this are one vertex in [`convex_pieces`], m.
+const PIECE_EPS: f64 = 1e-6;
+
+/// A simple polygon `p` (either orientation, not closed) as convex pieces that cover exactly
+/// it: ear clipping into triangles, then Hertel-Mehlhorn merging of neighbouring pieces while
+/// the union stays convex (at most four times the fewest pieces). Coincident and collinear
+/// vertices are dropped first. `None` when `p` is not simple (no ear is left to clip) or has
+/// no area; a convex `p` is one piece. Each piece is counter-clockwise.
+pub fn convex_pieces(p: &[[f64; 2]]) -> Option<Vec<Vec<[f64; 2]>>> {
+    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+    };
+    // Clean: no repeated vertex, no closing duplicate, no collinear vertex; counter-clockwise.
+    let mut pts: Vec<[f64; 2]> = vec![];
+    for &q in p {
+        if pts
+            .last()
+            .is_none_or(|l: &[f64; 2]| (q[0] - l[0]).hypot(q[1] - l[1]) > PIECE_EPS)
+        {
+            pts.push(q);
+        }
+    }
+    while pts.len() > 1 {
+        let (f, l) = (pts[0], pts[pts.len() - 1]);
+        if (f[0] - l[0]).hypot(f[1] - l[1]) > PIECE_EPS {
+            break;
+        }
+        pts.pop();
+    }
+    loop {
+        let n = pts.len();
+        if n < 3 {
+            return None;
+        }
+        let flat = (0..n).find(|&i| {
+            let (a, b, c) = (pts[(i + n - 1) % n], pts[i], pts[(i + 1) % n]);
+            let scale = (b[0] - a[0]).hypot(b[1] - a[1]) * (c[0] - b[0]).hypot(c[1] - b[1]);
+            cross(a, b, c).abs() <= 1e-12 * scale.max(1e-300)
+        });
+        match flat {
+            Some(i) => {
+                pts.remove(i);
+            }
+            None => break,
+        }
+    }
+    let area2: f64 = (0..pts.len())
+        .map(|i| {
+            let (a, b) = (pts[i], pts[(i + 1) % pts.len()]);
+            a[0] * b[1] - b[0] * a[1]
+        })
+        .sum();
+    if area2.abs() <= 1e-12 {
+        return None;
+    }
+    if area2 < 0.0 {
+        pts.reverse();
+    }
+    let n = pts.len();
+    if (0..n).all(|i| cross(pts[i], pts[(i + 1) % n], pts[(i + 2) % n]) > 0.0) {
+        return Some(vec![pts]);
+    }
+    // Ear clipping: triangles of vertex indices.
+    let inside = |q: [f64; 2], a: [f64; 2], b: [f64; 2], c: [f64; 2]| {
+        cross(a, b, q) >= 0.0 && cross(b, c, q) >= 0.0 && cross(c, a, q) >= 0.0
+    };
+    let mut left: Vec<usize> = (0..n).collect();
+    let mut pieces: Vec<Vec<usize>> = vec![];
+    while left.len() > 3 {
+        let m = left.len();
+        let ear = (0..m).find(|&k| {
+            let (ia, ib, ic) = (left[(k + m - 1) % m], left[k], left[(k + 1) % m]);
+            let (a, b, c) = (pts[ia], pts[ib], pts[ic]);
+            cross(a, b, c) > 0.0
+                && left.iter().all(|&j| {
+                    j == ia || j == ib || j == ic || {
+                        let q = pts[j];
+                        let same = |r: [f64; 2]| (q[0] - r[0]).hypot(q[1] - r[1]) <= PIECE_EPS;
+                        same(a) || same(b) || same(c) || !inside(q, a, b, c)
+                    }
+                })
+        })?;
+        pieces.push(vec![
+            left[(ear + m - 1) % m],
+            left[ear],
+            left[(ear + 1) % m],
+        ]);
+        left.remove(ear);
+    }
+    if cross(pts[left[0]], pts[left[1]], pts[left[2]]) <= 0.0 {
+        return None;
+    }
+    pieces.push(left);
+    // Hertel-Mehlhorn: merge two pieces across their shared edge while the union is convex.
+    let convex = |idx: &[usize]| {
+        let m = idx.len();
+        (0..m).all(|i| cross(pts[idx[i]], pts[idx[(i + 1) % m]], pts[idx[(i + 2) % m]]) > 0.0)
+    };
+    'merge: loop {
+        for i in 0..pieces.len() {
+            for j in i + 1..pieces.len() {
+                let (a, b) = (&pieces[i], &pieces[j]);
+                // An edge u -> v of `a` that `b` has as v -> u.
+                for ka in 0..a.len() {
+                    let (u, v) = (a[ka], a[(ka + 1) % a.len()]);
+                    let Some(kb) = (0..b.len()).find(|&k| b[k] == v && b[(k + 1) % b.len()] == u)
+                    else {
+                        continue;
+                    };
+                    // a from v round to u, then b from u (exclusive) round to v (exclusive).
+                    let mut merged: Vec<usize> =
+                        (0..a.len()).map(|k| a[(ka + 1 + k) % a.len()]).collect();
+                    merged.extend((1..b.len() - 1).map(|k| b[(kb + 1 + k) % b.len()]));
+                    if convex(&merged) {
+                        pieces[i] = merged;
+                        pieces.remove(j);
+                        continue 'merge;
+                    }
+                }
+            }
+        }
+        break;
+    }
+    Some(
+        pieces
+            .into_iter()
+            .map(|idx| idx.into_iter().map(|k| pts[k]).collect())
+            .collect(),
+    )
+}
+
 /// The boundaries of `boundaries` that a vehicle of `size` (length, width) at the pose
 /// `(x, y, heading)` does not already cross, and the ids of those it does: a lanelet bound
 /// that the start footprint touches, or that its centre is beyond within the boundary's
@@ -1144,6 +1275,118 @@ pub fn route(lanelets: &[Lanelet], start: [f64; 3], goal: &[i64], reach: f64) ->
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+
+    /// Whether `q` is inside the polygon `p` (even-odd ray casting: a second method, not the
+    /// pieces' half-planes).
+    fn in_polygon(p: &[[f64; 2]], q: [f64; 2]) -> bool {
+        let mut inside = false;
+        for i in 0..p.len() {
+            let (a, b) = (p[i], p[(i + 1) % p.len()]);
+            if (a[1] > q[1]) != (b[1] > q[1])
+                && q[0] < a[0] + (q[1] - a[1]) / (b[1] - a[1]) * (b[0] - a[0])
+            {
+                inside = !inside;
+            }
+        }
+        inside
+    }
+
+    #[test]
+    fn convex_pieces_cover_a_non_convex_polygon_exactly() {
+        // A curved band (an occupancy along a turn, clockwise as CommonRoad files may have
+        // them), an L, a comb with a repeated and a collinear vertex; each against ray
+        // casting on a grid and by area.
+        let band: Vec<[f64; 2]> = (0..=10)
+            .map(|k| {
+                let a = k as f64 * 0.15;
+                [10.0 * a.cos(), 10.0 * a.sin()]
+            })
+            .chain((0..=10).rev().map(|k| {
+                let a = k as f64 * 0.15;
+                [6.0 * a.cos(), 6.0 * a.sin()]
+            }))
+            .rev()
+            .collect();
+        let ell = vec![
+            [0.0, 0.0],
+            [4.0, 0.0],
+            [4.0, 1.0],
+            [1.0, 1.0],
+            [1.0, 3.0],
+            [0.0, 3.0],
+        ];
+        let comb = vec![
+            [0.0, 0.0],
+            [5.0, 0.0],
+            [5.0, 3.0],
+            [4.0, 3.0],
+            [4.0, 1.0],
+            [3.0, 1.0],
+            [3.0, 3.0],
+            [2.0, 3.0],
+            [2.0, 3.0],
+            [2.0, 1.0],
+            [1.0, 1.0],
+            [1.0, 2.0],
+            [1.0, 3.0],
+            [0.0, 3.0],
+        ];
+        for poly in [band, ell, comb] {
+            let pieces = convex_pieces(&poly).expect("a simple polygon");
+            assert!(pieces.len() > 1);
+            let area = |p: &[[f64; 2]]| {
+                (0..p.len())
+                    .map(|i| {
+                        let (a, b) = (p[i], p[(i + 1) % p.len()]);
+                        a[0] * b[1] - b[0] * a[1]
+                    })
+                    .sum::<f64>()
+                    / 2.0
+            };
+            let total: f64 = pieces.iter().map(|q| area(q)).sum();
+            assert!(
+                (total - area(&poly).abs()).abs() < 1e-9,
+                "{total} vs {}",
+                area(&poly)
+            );
+            for q in &pieces {
+                assert!(crate::scenario::is_convex(q) && area(q) > 0.0, "{q:?}");
+            }
+            let (lo, hi) =
+                poly.iter()
+                    .fold(([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]), |(l, h), p| {
+                        (
+                            [l[0].min(p[0]), l[1].min(p[1])],
+                            [h[0].max(p[0]), h[1].max(p[1])],
+                        )
+                    });
+            for i in 0..=57 {
+                for j in 0..=53 {
+                    let q = [
+                        lo[0] + (hi[0] - lo[0]) * (i as f64 + 0.31) / 58.0,
+                        lo[1] + (hi[1] - lo[1]) * (j as f64 + 0.27) / 54.0,
+                    ];
+                    let in_piece = pieces.iter().any(|p| {
+                        (0..p.len()).all(|k| {
+                            let (a, b) = (p[k], p[(k + 1) % p.len()]);
+                            (b[0] - a[0]) * (q[1] - a[1]) - (b[1] - a[1]) * (q[0] - a[0]) >= 0.0
+                        })
+                    });
+                    assert_eq!(in_piece, in_polygon(&poly, q), "{q:?}");
+                }
+            }
+        }
+        // Convex: itself; a bow tie (not simple) and a line: none.
+        assert_eq!(
+            convex_pieces(&[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]).map(|p| p.len()),
+            Some(1)
+        );
+        assert_eq!(
+            convex_pieces(&[[0.0, 0.0], [2.0, 2.0], [2.0, 0.0], [0.0, 2.0]]),
+            None
+        );
+        assert_eq!(convex_pieces(&[[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]), None);
+    }
 
     /// A straight lanelet from x0 to x1 between y = lo (right bound) and y = hi (left bound).
     pub(crate) fn straight(id: i64, x0: f64, x1: f64, lo: f64, hi: f64) -> Lanelet {

@@ -11,6 +11,14 @@ use std::fmt;
 /// JB1 weighs acceleration and jerk, which is what primo's plans are shaped by.
 pub const SOLUTION_VEHICLE_COST: &str = "PM2:JB1";
 
+/// The speed a standing sample (slower than [`crate::plan::join::STANDING`], where the plan
+/// keeps its heading) is written with, m/s, along the plan's heading (the direction of travel
+/// carried over the standstill, which primo's collision check turns the footprint to): a
+/// point-mass state has no orientation, and CommonRoad reads it as `atan2(vy, vx)`, which for
+/// a velocity of zero or of a millimetre per second is 0 or any angle, turning the vehicle's
+/// footprint on the spot in its collision checks and its start check. No position changes.
+pub const STANDING_SPEED: f64 = 1e-9;
+
 /// Why a plan cannot be written as a CommonRoad solution (the message says what to change).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SolutionError(pub String);
@@ -23,7 +31,8 @@ impl fmt::Display for SolutionError {
 
 impl std::error::Error for SolutionError {}
 
-/// The plan as a CommonRoad solution (point-mass model states: position, velocity, time step),
+/// The plan as a CommonRoad solution (point-mass model states: position, velocity, time step;
+/// a standing sample's velocity [`STANDING_SPEED`] along its heading),
 /// for the scenario it was planned from, which must have been imported from CommonRoad with
 /// the file's time step as its `dt`. `computation_time` is in seconds.
 pub fn solution(
@@ -64,12 +73,20 @@ pub fn solution(
     ));
     out.push_str(&format!("  <pmTrajectory planningProblem=\"{pp}\">\n"));
     for (k, s) in plan.samples.iter().enumerate() {
+        let (vx, vy) = if s.vx.hypot(s.vy) <= crate::plan::join::STANDING {
+            (
+                STANDING_SPEED * s.heading.cos(),
+                STANDING_SPEED * s.heading.sin(),
+            )
+        } else {
+            (s.vx, s.vy)
+        };
         out.push_str(&format!(
             "    <pmState>\n      <x>{:?}</x>\n      <y>{:?}</y>\n      <xVelocity>{:?}</xVelocity>\n      <yVelocity>{:?}</yVelocity>\n      <time>{}</time>\n    </pmState>\n",
             s.x,
             s.y,
-            s.vx,
-            s.vy,
+            vx,
+            vy,
             t0 + k as i64
         ));
     }

@@ -222,7 +222,8 @@ pub struct Compliance {
 /// One exceeded limit.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Violation {
-    /// `accel`, `lon`, `lat` or `jerk`.
+    /// `accel`, `lon`, `lat`, `jerk` or `forward` ([`Limits::forward`]: the plan moves
+    /// backwards; `bound` is [`BACKWARDS_TOL`] and `worst` the fastest step backwards, m/s).
     pub limit: &'static str,
     /// The limit, in its unit.
     pub bound: f64,
@@ -238,6 +239,13 @@ pub struct Violation {
 impl std::fmt::Display for Violation {
     /// `accel limit 3 exceeded between the samples: 3.0170 at 4.19 s`.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.limit == "forward" {
+            return write!(
+                f,
+                "moves backwards (limits.forward): {:.4} m/s against the direction of travel at {:.2} s",
+                self.worst, self.t
+            );
+        }
         write!(
             f,
             "{} limit {} exceeded{}: {:.4} at {:.2} s",
@@ -252,6 +260,47 @@ impl std::fmt::Display for Violation {
             self.t
         )
     }
+}
+
+/// The speed from which a step's direction is the direction of travel ([`backwards`]), m/s:
+/// slower steps carry the direction before them.
+pub const MOVING: f64 = 0.5;
+
+/// The fastest step backwards [`Limits::forward`] allows ([`backwards`]), m/s: round-off of a
+/// plan standing still.
+pub const BACKWARDS_TOL: f64 = 0.01;
+
+/// The fastest step backwards of positions `p` every `h` from the start velocity `v0`, m/s,
+/// and the time of the step's start: each step's mean velocity `(p[k+1] - p[k]) / h` against
+/// the direction of travel, which is the start velocity's (none at a standstill) and then each
+/// step's at [`MOVING`] or faster that turns less than a right angle from it (a sharp turn
+/// therefore stays forwards, and a step backwards never becomes the direction). `(0, 0)`
+/// when no step moves against it.
+pub fn backwards(p: &[[f64; 2]], h: f64, v0: [f64; 2]) -> (f64, f64) {
+    let unit = |v: [f64; 2]| {
+        let l = norm(v[0], v[1]);
+        (l >= MOVING).then(|| [v[0] / l, v[1] / l])
+    };
+    let mut dir = unit(v0);
+    let mut worst = (0.0, 0.0);
+    for (k, w) in p.windows(2).enumerate() {
+        let v = [(w[1][0] - w[0][0]) / h, (w[1][1] - w[0][1]) / h];
+        match dir {
+            Some(u) => {
+                let along = u[0] * v[0] + u[1] * v[1];
+                if -along > worst.0 || along.is_nan() {
+                    worst = (-along, k as f64 * h);
+                }
+                if along > 0.0 {
+                    if let Some(n) = unit(v) {
+                        dir = Some(n);
+                    }
+                }
+            }
+            None => dir = unit(v),
+        }
+    }
+    worst
 }
 
 /// The interval at which a plan's trajectory is re-sampled to judge its accelerations between
@@ -334,6 +383,18 @@ pub fn compliance(p: &[[f64; 2]], h: f64, v0: [f64; 2], limits: &Limits) -> Comp
                     between_samples: false,
                 });
             }
+        }
+    }
+    if limits.forward {
+        let (w, t) = backwards(p, h, v0);
+        if w.is_nan() || w > BACKWARDS_TOL {
+            violations.push(Violation {
+                limit: "forward",
+                bound: BACKWARDS_TOL,
+                worst: w,
+                t,
+                between_samples: false,
+            });
         }
     }
     Compliance {

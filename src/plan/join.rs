@@ -727,6 +727,26 @@ impl Affine {
             })
             .collect()
     }
+
+    /// Velocities `v0 + M_v theta` at every output.
+    pub fn velocities(&self, theta: &[f64]) -> Vec<[f64; 2]> {
+        let n = self.n;
+        let dot = |m: &[f64], i: usize| -> f64 {
+            m[i * n..(i + 1) * n]
+                .iter()
+                .zip(theta)
+                .map(|(a, b)| a * b)
+                .sum()
+        };
+        (0..self.t.len())
+            .map(|i| {
+                [
+                    self.v0[i][0] + dot(&self.mvx, i),
+                    self.v0[i][1] + dot(&self.mvy, i),
+                ]
+            })
+            .collect()
+    }
 }
 
 /// The decision vector of a sequence's entries (their `s` and goals).

@@ -476,6 +476,18 @@ pub struct Limits {
     /// on the output samples.
     #[serde(default = "yes", skip_serializing_if = "is_yes")]
     pub between_samples: bool,
+    /// Whether the plan must keep moving forwards (default false): the checker judges every
+    /// output step's displacement against the direction of travel (the start velocity's, then
+    /// the last step's at [`crate::plan::check::MOVING`] or more), a step backwards faster than
+    /// [`crate::plan::check::BACKWARDS_TOL`] a violation; the optimiser keeps the velocity of
+    /// every slow sample within a wedge about that direction, so that a plan brought to a stop
+    /// stands instead of backing up or turning on the spot.
+    #[serde(default, skip_serializing_if = "is_no")]
+    pub forward: bool,
+}
+
+fn is_no(v: &bool) -> bool {
+    !*v
 }
 
 fn yes() -> bool {
@@ -496,7 +508,14 @@ impl Limits {
             lat: None,
             jerk: None,
             between_samples: true,
+            forward: false,
         }
+    }
+
+    /// The plan must keep moving forwards ([`Limits::forward`]).
+    pub fn forwards_only(mut self) -> Self {
+        self.forward = true;
+        self
     }
 
     /// Judged at the output samples only ([`Limits::between_samples`] false).

@@ -236,6 +236,9 @@ pub struct Active {
     pub planes: Vec<(usize, [f64; 2], f64)>,
     /// Samples between the output samples (of [`Problem::fine`]) with an acceleration cone.
     pub fine_cones: Vec<usize>,
+    /// Output samples whose velocity is kept within the forward wedge
+    /// ([`crate::scenario::Limits::forward`]).
+    pub forward: Vec<usize>,
 }
 
 /// Where an optimisation starts: the entries whose `s` and goals are the first iterate, the

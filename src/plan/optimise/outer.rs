@@ -6,15 +6,15 @@
 //! feasible value.
 
 use super::program::{
-    dot, lon_lat_rows, objective, plane_row, priors, second_difference, Extra, ExtraCone, Key,
-    Objective, Priors, Program,
+    dot, forward_rows, lon_lat_rows, objective, plane_row, priors, second_difference, Extra,
+    ExtraCone, Key, Objective, Priors, Program,
 };
 use super::solve::{
     accel_norms, binding_of_duals, direct_solve, infeasible_status, solve, solve_with_duals,
     status_ok, Hint,
 };
 use super::{Active, OptimiseError, OptimiseSettings, Optimised, Problem, Report, Warm};
-use crate::plan::check::{norm, Compliance, Violation};
+use crate::plan::check::{norm, Compliance, Violation, MOVING};
 use crate::plan::collision::Hit;
 use crate::plan::join::{self, Affine, Entry, Joined};
 use crate::scenario::settings::{Solver, TimeLimit};
@@ -36,6 +36,25 @@ const CONE_TOL: f64 = 1e-9;
 /// A solution crosses a trust-box bound when it is beyond it by more than this (absolute, in
 /// `theta`'s units): round-off of a binding bound must not add it again.
 const BOX_TOL: f64 = 1e-9;
+
+/// The forward wedge's half-angle at a standstill ([`crate::scenario::Limits::forward`]), rad:
+/// the velocity and step of a sample that stands at the iterate (slower than [`MOVING`]) point
+/// within this of the direction of travel carried over the standstill, so that a plan slowing
+/// to a stop neither backs up nor turns on the spot (a point-mass reader such as CommonRoad's
+/// takes the vehicle's orientation from the velocity's direction).
+const STANDING_WEDGE: f64 = 0.3;
+
+/// The forward wedge's half-angle at a sample that moves at the iterate ([`MOVING`] or
+/// faster), rad, about its own direction: a trust region on the direction, which a small
+/// velocity turns far for a small change of `theta` (a sharper turn comes over the outer
+/// iterations). Measured on the CommonRoad benchmark: 0.3 lost a tight turn at 1 m/s to its
+/// goal direction (USA_Lanker-1_4), a half-plane (no step backwards only) lost a stop to a
+/// sideways drift (DEU_Ffb-2_2_S-1).
+const MOVING_WEDGE: f64 = 0.6;
+
+/// Output samples slower than this (m/s) at the iterate get the forward rows; faster ones only
+/// where a solution breaks them.
+const FORWARD_SCREEN: f64 = 2.0;
 
 /// Each collision half-plane asks for this much beyond the contact, m, so that the next iterate
 /// clears the obstacle instead of grazing it.
@@ -80,6 +99,8 @@ enum Unsettled {
     Touches(Hit),
     /// The output passes but the angles still move by this much, rad.
     AnglesMove(f64),
+    /// A slow sample of a forward plan still turns from the direction of travel (its time).
+    Turns(f64),
     /// The output breaks a limit (the first violation).
     Exceeds(Violation),
 }
@@ -94,6 +115,10 @@ impl fmt::Display for Unsettled {
                 h.obstacle, h.t, h.depth
             ),
             Unsettled::AnglesMove(moved) => write!(f, "the angles still move by {moved:.2e} rad"),
+            Unsettled::Turns(t) => write!(
+                f,
+                "a slow sample still turns from the direction of travel at {t:.1} s (limits.forward)"
+            ),
             Unsettled::Exceeds(v) => v.fmt(f),
         }
     }
@@ -143,6 +168,7 @@ impl Active {
         self.planes.retain(|p| p.0 < samples);
         let fine_judged = fine.unwrap_or(0).saturating_sub(1);
         self.fine_cones.retain(|&c| c < fine_judged);
+        self.forward.retain(|&c| c > 0 && c < samples);
     }
 }
 
@@ -205,6 +231,9 @@ struct Linearisation<'b> {
     theta: Vec<f64>,
     /// Unit headings per judged sample.
     heads: Vec<[f64; 2]>,
+    /// The direction of travel at every output sample and the half-angle of its forward wedge
+    /// (with [`crate::scenario::Limits::forward`]; else empty).
+    travel: Vec<([f64; 2], f64)>,
     /// The samples between the output samples, when the limits hold there too.
     fine: Option<FineLin<'b>>,
 }
@@ -231,6 +260,67 @@ fn headings(map: &Affine, theta: &[f64], v0: [f64; 2]) -> Vec<[f64; 2]> {
             }
         })
         .collect()
+}
+
+/// The direction of travel at every output sample of the velocities `vel` (unit vectors) and
+/// the half-angle of its forward wedge: the start velocity's (at a standstill the start
+/// heading's), then each sample's velocity at [`MOVING`] or faster that points less than a
+/// right angle from the direction before, within [`MOVING_WEDGE`]; slower or reversing samples
+/// carry the direction before them, within [`STANDING_WEDGE`]. The first sample is the start's.
+fn travel(vel: &[[f64; 2]], v0: [f64; 2], heading: f64) -> Vec<([f64; 2], f64)> {
+    let unit = |v: [f64; 2]| {
+        let l = norm(v[0], v[1]);
+        (l >= MOVING).then(|| [v[0] / l, v[1] / l])
+    };
+    let mut u = unit(v0).unwrap_or([heading.cos(), heading.sin()]);
+    let mut out = Vec::with_capacity(vel.len());
+    for (c, v) in vel.iter().enumerate() {
+        let own = (c > 0 && u[0] * v[0] + u[1] * v[1] > 0.0)
+            .then(|| unit(*v))
+            .flatten();
+        if let Some(d) = own {
+            u = d;
+        }
+        out.push((
+            u,
+            if own.is_some() {
+                MOVING_WEDGE
+            } else {
+                STANDING_WEDGE
+            },
+        ));
+    }
+    out
+}
+
+/// A forward plan's output is settled when every sample that neither stands
+/// ([`join::STANDING`]) nor moves ([`MOVING`]) points within [`STANDING_WEDGE`] of the direction
+/// of travel of the output itself ([`travel`]), up to this fraction of its speed (the rows hold
+/// about the directions of the iterate they were linearised at).
+const FORWARD_SETTLED: f64 = 1e-2;
+
+/// The time of the first sample of the output velocities `vel` (every `dt`) that is not settled
+/// ([`FORWARD_SETTLED`]), if any.
+fn forward_unsettled(vel: &[[f64; 2]], v0: [f64; 2], heading: f64, dt: f64) -> Option<f64> {
+    travel(vel, v0, heading)
+        .iter()
+        .zip(vel)
+        .enumerate()
+        .skip(1)
+        .find(|(_, (&(u, wedge), v))| {
+            let speed = norm(v[0], v[1]);
+            speed > join::STANDING && forward_excess(u, **v, wedge) > FORWARD_SETTLED * speed
+        })
+        .map(|(c, _)| c as f64 * dt)
+}
+
+/// How far the velocity `v` lies outside the forward wedge of half-angle `half_angle` about
+/// `u` (<= 0: inside), m/s: the larger of its two sides' shortfalls ([`forward_rows`]).
+fn forward_excess(u: [f64; 2], v: [f64; 2], half_angle: f64) -> f64 {
+    let along = u[0] * v[0] + u[1] * v[1];
+    let k = half_angle.tan();
+    let across = -u[1] * v[0] + u[0] * v[1];
+    (across.abs() - k * along) / (1.0 + k * k).sqrt()
 }
 
 /// The goal region's rows ([`super::EndGoal`]) at the affine map `map`: `n . p_c <= d` as
@@ -296,6 +386,9 @@ struct Regenerated {
     colliding: bool,
     /// The output between its samples: the interval, the acceleration's peak, the positions.
     between: Option<crate::plan::BetweenSamples>,
+    /// With [`crate::scenario::Limits::forward`], the time of the first sample that is not
+    /// settled ([`forward_unsettled`]).
+    turning: Option<f64>,
 }
 
 /// The outer loop's state.
@@ -365,6 +458,7 @@ pub(super) fn run<'a>(
         // joining of its theta whatever the angles did, so only optimality is at stake).
         if step.check.compliant
             && !step.colliding
+            && step.turning.is_none()
             && (step.moved <= st.angle_tol || k + 1 == st.max_outer || from.first_compliant)
         {
             return Ok(outer.finish(step));
@@ -519,6 +613,11 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
         );
         let theta = join::theta_of(&self.current);
         let heads = headings(&map, &theta, p.start.vel);
+        let travel = if p.limits.forward {
+            travel(&map.velocities(&theta), p.start.vel, p.start.heading)
+        } else {
+            vec![]
+        };
         let fine = p.fine.map(|basis| FineLin {
             basis,
             start: *p.start,
@@ -530,6 +629,7 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
             obj,
             theta,
             heads,
+            travel,
             fine,
         }
     }
@@ -548,6 +648,9 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
                 .lon_lat
                 .retain(|&c| (0..4).any(|j| binds(Key::LonLat(c, j))));
             self.working.fine_cones.retain(|&c| binds(Key::Fine(c)));
+            self.working
+                .forward
+                .retain(|&c| (0..4).any(|j| binds(Key::Forward(c, j))));
         }
         if lin.fine.is_some() {
             // Every output sample's acceleration is a weighted mean of those between
@@ -568,6 +671,44 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
         let (ll0, jk0) = self.near_lon_lat_jerk(lin, &lin.theta);
         add_new(&mut self.working.lon_lat, ll0);
         add_new(&mut self.working.jerk, jk0);
+        let slow = self.outside_wedge(lin, &lin.theta, true);
+        add_new(&mut self.working.forward, slow);
+        self.working.forward.sort_unstable();
+    }
+
+    /// With [`crate::scenario::Limits::forward`], the output samples (after the first, which is
+    /// the start's) whose velocity or step at `theta` breaks their forward rows
+    /// ([`forward_rows`]); with `screening`, also every one slower than [`FORWARD_SCREEN`].
+    fn outside_wedge(&self, lin: &Linearisation, theta: &[f64], screening: bool) -> Vec<usize> {
+        if lin.travel.is_empty() {
+            return vec![];
+        }
+        let vel = lin.map.velocities(theta);
+        let pts = lin.map.positions(theta);
+        let dt = self.p.dt;
+        (1..vel.len())
+            .filter(|&c| !self.goal_directs(c))
+            .filter(|&c| {
+                let (u, wedge) = lin.travel[c];
+                let outside = |v: [f64; 2]| {
+                    forward_excess(u, v, wedge) > CONE_TOL * norm(v[0], v[1]).max(1.0)
+                };
+                let step = pts
+                    .get(c + 1)
+                    .map(|q| [(q[0] - pts[c][0]) / dt, (q[1] - pts[c][1]) / dt]);
+                (screening && norm(vel[c][0], vel[c][1]) < FORWARD_SCREEN)
+                    || outside(vel[c])
+                    || step.is_some_and(outside)
+            })
+            .collect()
+    }
+
+    /// Whether the goal's rows hold the velocity of output sample `c` within its direction
+    /// interval: there they, not the forward rows, say where the vehicle heads.
+    fn goal_directs(&self, c: usize) -> bool {
+        self.p
+            .goal
+            .is_some_and(|g| g.sample == c && !g.velocity.is_empty())
     }
 
     /// Samples of `theta` near or over the longitudinal or lateral limits, and the jerk limit.
@@ -600,7 +741,8 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
     }
 
     /// The constraints beyond the box and the acceleration cones: longitudinal/lateral rows at
-    /// the samples `lon_lat`, every collision half-plane, jerk cones at the samples `jerk`.
+    /// the samples `lon_lat`, every collision half-plane, the working set's forward wedges, the
+    /// goal's rows, jerk cones at the samples `jerk`.
     fn extra(&self, lin: &Linearisation, lon_lat: &[usize], jerk: &[usize]) -> Extra {
         let (map, v0, dt, b) = (&lin.map, self.p.start.vel, self.p.dt, self.bounds);
         let mut linear = vec![];
@@ -617,6 +759,15 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
         for (i, &(c, away, reach)) in self.working.planes.iter().enumerate() {
             linear.push(plane_row(map, c, away, reach));
             keys.push(Key::Plane(i));
+        }
+        for &c in &self.working.forward {
+            if let Some(&(u, wedge)) = lin.travel.get(c) {
+                let k = wedge.tan();
+                for (j, row) in forward_rows(map, c, u, k).into_iter().enumerate() {
+                    linear.push(row);
+                    keys.push(Key::Forward(c, j as u8));
+                }
+            }
         }
         if let Some(g) = self.p.goal {
             for (i, row) in goal_rows(map, g, &lin.theta).into_iter().enumerate() {
@@ -773,8 +924,9 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
         Ok((x, status))
     }
 
-    /// Adds to the working set every cone, trust-box bound, longitudinal/lateral row and jerk
-    /// cone that `theta` breaks (or, for the last two, nearly binds); whether any was new.
+    /// Adds to the working set every cone, trust-box bound, longitudinal/lateral row, jerk cone
+    /// and forward wedge that `theta` breaks (or, for the lon/lat rows and jerk cones, nearly
+    /// binds); whether any was new.
     fn add_broken(&mut self, lin: &Linearisation, theta: &[f64]) -> bool {
         let bound = self.bounds.accel;
         let obj = &lin.obj;
@@ -800,6 +952,8 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
         let (ll, jk) = self.near_lon_lat_jerk(lin, theta);
         added |= add_new(&mut self.working.lon_lat, ll);
         added |= add_new(&mut self.working.jerk, jk);
+        let outside = self.outside_wedge(lin, theta, false);
+        added |= add_new(&mut self.working.forward, outside);
         added
     }
 
@@ -989,12 +1143,23 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
         };
         self.report.angle_change = moved;
         let colliding = self.add_contacts(&out, &pts);
+        let turning = if p.limits.forward {
+            let vel: Vec<[f64; 2]> = out.v[0]
+                .iter()
+                .zip(&out.v[1])
+                .map(|(&x, &y)| [x, y])
+                .collect();
+            forward_unsettled(&vel, p.start.vel, p.start.heading, p.dt)
+        } else {
+            None
+        };
         Ok(Regenerated {
             out,
             moved,
             check,
             colliding,
             between,
+            turning,
         })
     }
 
@@ -1038,10 +1203,12 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
     fn what_is_left(&self, step: Regenerated) -> Unsettled {
         if step.colliding {
             Unsettled::Touches(self.last_hit.clone().expect("colliding has a hit"))
-        } else if step.check.compliant {
-            Unsettled::AnglesMove(step.moved)
-        } else {
+        } else if !step.check.compliant {
             Unsettled::Exceeds(step.check.violations[0].clone())
+        } else if let Some(t) = step.turning {
+            Unsettled::Turns(t)
+        } else {
+            Unsettled::AnglesMove(step.moved)
         }
     }
 

@@ -224,6 +224,9 @@ pub(super) enum Key {
     Goal(usize),
     /// The acceleration cone of sample `c` of the trajectory between the output samples.
     Fine(usize),
+    /// The `j`-th row of output sample `c`'s forward wedge (its velocity's and its step's
+    /// sides, [`forward_rows`]).
+    Forward(usize, u8),
 }
 
 /// Constraints beyond the box and the output samples' acceleration cones (including the cones
@@ -290,6 +293,39 @@ pub(super) fn lon_lat_rows(
         let r0 = dir[0] * a0[0] + dir[1] * a0[1];
         out.push((r.clone(), bd - r0));
         out.push((r.iter().map(|v| -v).collect(), bd + r0));
+    }
+    out
+}
+
+/// The forward wedge at output sample `c` about the direction of travel `u` (unit vector) with
+/// half-angle `atan(k)`: `(k u + n) . w >= 0` and `(k u - n) . w >= 0` with `n` = `u` turned
+/// left, for `w` the velocity at `c` (what a point-mass reader takes the orientation from) and
+/// the step `p_{c+1} - p_c` (what the checker judges, [`crate::plan::check::backwards`]; only
+/// where `c + 1` is a sample), so that both point within the wedge (or are zero).
+pub(super) fn forward_rows(map: &Affine, c: usize, u: [f64; 2], k: f64) -> Vec<(Vec<f64>, f64)> {
+    let n = map.n;
+    let samples = map.t.len();
+    let mut out = Vec::with_capacity(4);
+    for sign in [1.0, -1.0] {
+        let d = [k * u[0] - sign * u[1], k * u[1] + sign * u[0]];
+        let row: Vec<f64> = (0..n)
+            .map(|col| -(d[0] * map.mvx[c * n + col] + d[1] * map.mvy[c * n + col]))
+            .collect();
+        out.push((row, d[0] * map.v0[c][0] + d[1] * map.v0[c][1]));
+        if c + 1 < samples {
+            let (i, j) = (c * n, (c + 1) * n);
+            let row: Vec<f64> = (0..n)
+                .map(|col| {
+                    -(d[0] * (map.mx[j + col] - map.mx[i + col])
+                        + d[1] * (map.my[j + col] - map.my[i + col]))
+                })
+                .collect();
+            let step = [
+                map.p0[c + 1][0] - map.p0[c][0],
+                map.p0[c + 1][1] - map.p0[c][1],
+            ];
+            out.push((row, d[0] * step[0] + d[1] * step[1]));
+        }
     }
     out
 }
