@@ -262,7 +262,7 @@ pub fn check_plan(sc: &Scenario, p: &Plan) {
         primo::plan::collision::World::new(sc).expect("a planned scenario builds its world");
     let contact = world.first_contact(&p.poses());
     if let Some(l) = &sc.limits {
-        let c = plan::compliance(&pts, sc.dt, v0, l);
+        let c = plan::compliance(&pts, sc.dt, v0, sc.start.heading, l);
         assert_eq!(
             p.compliance.as_ref().map(|c| c.compliant),
             Some(c.compliant),

@@ -229,9 +229,9 @@ fn compliance_grid() {
 
 /// The checker's `backwards` on positions whose steps are known in closed form: 2 m/s along
 /// +x for 1 s, then 1 m/s back (1.0 m/s backwards, from the step at 1.0 s); a circle of
-/// radius 5 m at 3 m/s, once round (a sharp but forward turn: none); from a standstill, the
-/// first step at 0.5 m/s or more sets the direction (1 m/s along -y, then 0.25 m/s along +y:
-/// 0.25 m/s backwards).
+/// radius 5 m at 3 m/s, once round (a sharp but forward turn: none); from a standstill the
+/// start heading is the direction: facing -y, 1 m/s along -y, then 0.25 m/s along +y (0.25
+/// m/s backwards from 0.5 s); facing +y, the first steps are backwards (1 m/s, in the first 0.5 s).
 #[test]
 fn backwards_steps_are_measured_against_the_direction_of_travel() {
     use primo::plan::check::backwards;
@@ -245,7 +245,7 @@ fn backwards_steps_are_measured_against_the_direction_of_travel() {
         };
         p.push([x, 0.0]);
     }
-    let (w, t) = backwards(&p, h, [2.0, 0.0]);
+    let (w, t) = backwards(&p, h, [2.0, 0.0], 0.0);
     assert!(
         (w - 1.0).abs() < 1e-9 && (t - 1.0).abs() < 1e-9,
         "{w} at {t}"
@@ -256,7 +256,7 @@ fn backwards_steps_are_measured_against_the_direction_of_travel() {
             [5.0 * a.sin(), 5.0 - 5.0 * a.cos()]
         })
         .collect();
-    assert_eq!(backwards(&circle, h, [3.0, 0.0]).0, 0.0);
+    assert_eq!(backwards(&circle, h, [3.0, 0.0], 0.0).0, 0.0);
     let mut q = vec![[0.0, 0.0]];
     for k in 1..=5 {
         q.push([0.0, -0.1 * k as f64]);
@@ -264,9 +264,12 @@ fn backwards_steps_are_measured_against_the_direction_of_travel() {
     for k in 1..=5 {
         q.push([0.0, -0.5 + 0.025 * k as f64]);
     }
-    let (w, t) = backwards(&q, h, [0.0, 0.0]);
+    let down = -std::f64::consts::FRAC_PI_2;
+    let (w, t) = backwards(&q, h, [0.0, 0.0], down);
     assert!(
         (w - 0.25).abs() < 1e-9 && (t - 0.5).abs() < 1e-9,
         "{w} at {t}"
     );
+    let (w, t) = backwards(&q, h, [0.0, 0.0], -down);
+    assert!((w - 1.0).abs() < 1e-9 && t < 0.45, "{w} at {t}");
 }

@@ -267,7 +267,13 @@ fn replay_evaluation_on_the_shipped_replays() {
                     sc.start.speed * sc.start.heading.cos(),
                     sc.start.speed * sc.start.heading.sin(),
                 ];
-                let c = plan::compliance(&optimised.points(), optimised.dt, v0, &limits);
+                let c = plan::compliance(
+                    &optimised.points(),
+                    optimised.dt,
+                    v0,
+                    sc.start.heading,
+                    &limits,
+                );
                 assert!(c.compliant && planned.compliant, "{}", p.display());
                 // Mean deviation recomputed from the samples and the reference.
                 let reference = &sc.source.as_ref().unwrap().reference;
@@ -934,7 +940,7 @@ fn a_goal_without_a_position_is_proposed_stops() {
     assert_eq!(cands[best.index].stage, 1, "{:?}", best.sequence);
     let p = best.plan().unwrap();
     let pts: Vec<[f64; 2]> = p.samples.iter().map(|q| [q.x, q.y]).collect();
-    let (back, _) = primo::plan::check::backwards(&pts, 0.1, [10.0 * c, 10.0 * s]);
+    let (back, _) = primo::plan::check::backwards(&pts, 0.1, [10.0 * c, 10.0 * s], h);
     assert!(back <= primo::plan::check::BACKWARDS_TOL, "{back}");
     let end = pts.last().unwrap();
     let along = (end[0] - 100.0) * c + (end[1] - 50.0) * s;

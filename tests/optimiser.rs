@@ -377,14 +377,14 @@ fn a_plan_kept_forwards_stands_instead_of_backing_up() {
     let loose = plan::plan(&sc, &lib, JoinMode::Optimised).unwrap();
     let pts = |p: &plan::Plan| -> Vec<[f64; 2]> { p.samples.iter().map(|s| [s.x, s.y]).collect() };
     let v0 = [14.0 * 0.3f64.cos(), 14.0 * 0.3f64.sin()];
-    let (back, _) = backwards(&pts(&loose), 0.1, v0);
+    let (back, _) = backwards(&pts(&loose), 0.1, v0, 0.3);
     assert!(back > 0.3, "without forward it backs up: {back} m/s");
 
     sc.limits = Some(Limits::accel(11.5).forwards_only());
     let p = plan::plan(&sc, &lib, JoinMode::Optimised).unwrap();
     let c = p.compliance.as_ref().unwrap();
     assert!(c.compliant, "{c:?}");
-    let (back, _) = backwards(&pts(&p), 0.1, v0);
+    let (back, _) = backwards(&pts(&p), 0.1, v0, 0.3);
     assert!(back <= BACKWARDS_TOL, "{back} m/s backwards");
     let mut dir = 0.3f64;
     let mut slow = 0;
@@ -397,13 +397,19 @@ fn a_plan_kept_forwards_stands_instead_of_backing_up() {
             let off = (s.vy.atan2(s.vx) - dir)
                 .sin()
                 .atan2((s.vy.atan2(s.vx) - dir).cos());
-            assert!(off.abs() <= 0.3 + 1e-6, "t = {}: {off} rad off", s.t);
+            // The optimiser's acceptance: within the wedge up to 1 % of the speed.
+            assert!(off.abs() <= 0.3 + 0.011, "t = {}: {off} rad off", s.t);
         }
     }
     assert!(slow > 0, "the plan comes to a stop");
     // Judged by the checker as a limit: the loose plan breaks it.
-    let judged =
-        primo::plan::check::compliance(&pts(&loose), 0.1, v0, &Limits::accel(11.5).forwards_only());
+    let judged = primo::plan::check::compliance(
+        &pts(&loose),
+        0.1,
+        v0,
+        0.3,
+        &Limits::accel(11.5).forwards_only(),
+    );
     assert!(
         judged.violations.iter().any(|v| v.limit == "forward"),
         "{judged:?}"

@@ -57,7 +57,13 @@ fn independent(sc: &Scenario, p: &Plan) -> (bool, bool) {
         sc.start.speed * sc.start.heading.cos(),
         sc.start.speed * sc.start.heading.sin(),
     ];
-    let c = plan::compliance(&pts, sc.dt, v0, sc.limits.as_ref().unwrap());
+    let c = plan::compliance(
+        &pts,
+        sc.dt,
+        v0,
+        sc.start.heading,
+        sc.limits.as_ref().unwrap(),
+    );
     let poses: Vec<[f64; 4]> = p
         .samples
         .iter()

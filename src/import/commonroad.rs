@@ -32,7 +32,8 @@
 //!   more, a lane change where the goal lies [`LANE_CHANGE_OFFSET`] or more to a side, lane
 //!   keeping otherwise (the library's speed class by the start speed).
 //!
-//! Where the goal has no position, stops (lane keeping to a point of the lane ahead, standing
+//! Where the goal has no position and its speed interval (if any) starts at
+//! [`STOP_GOAL_SPEED`] or below, stops (lane keeping to a point of the lane ahead, standing
 //! there till the goal time) follow as a second stage, planned only when no proposal is
 //! accepted (`stop_on_route`: [`STOP_DECELERATIONS`]); the import writes [`Limits::forward`].
 //!
@@ -399,8 +400,9 @@ impl Reader {
     }
 
     /// One member of a `<shape>`: a rectangle, circle or polygon, a non-convex polygon as the
-    /// convex pieces that cover exactly it ([`road::convex_pieces`]; one that is not simple by
-    /// its convex hull, which holds it, noted); empty (noted) where it cannot be imported.
+    /// convex pieces that cover exactly it ([`road::convex_pieces`]; one that is not simple,
+    /// or whose pieces are not, by its convex hull, which holds it, noted); empty (noted)
+    /// where it cannot be imported (a polygon without area, another shape).
     fn one_shape(&mut self, s: Node, id: &str, sat: &str) -> Result<Vec<Obstacle>, ImportError> {
         let centre = |r: &Self| -> Result<[f64; 2], ImportError> {
             match child(s, "center") {
@@ -433,7 +435,8 @@ impl Reader {
                     None => {
                         let hull = road::convex_hull(&points);
                         if hull.len() < 3 {
-                            return Err(self.error(sat, "a polygon without area"));
+                            self.note("obstacle/shape/polygon (without area)".into());
+                            return Ok(vec![]);
                         }
                         self.note(
                             "obstacle/shape/polygon (not simple: its convex hull is used)".into(),
@@ -558,15 +561,16 @@ pub fn import(
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum Search {
-    /// The proposals along the route and the one seen from the start, then the stops: what the
-    /// 10 Hz budget affords (the benchmark's slowest problem 148-167 ms).
+    /// The proposals along the route and the one seen from the start, then (a second stage,
+    /// where the goal has no position) the stops: what the 10 Hz budget affords (the
+    /// benchmark's slowest problem 109-141 ms).
     #[default]
     Proposals,
-    /// The proposals, then, when none of them is accepted, a second stage (the route
-    /// proposals at more durations and end speeds, lane changes to either side), pruned by
-    /// reachability (the targets within reach of [`IMPORT_MAX_ACCEL`]), at
+    /// The proposals, then, when none of them is accepted, a second stage (the stops, the
+    /// route proposals at more durations and end speeds, lane changes to either side), pruned
+    /// by reachability (the targets within reach of [`IMPORT_MAX_ACCEL`]), at
     /// most [`MAX_IMPORT_CANDIDATES`] in all. A problem that no proposal solves then plans
-    /// every candidate of the second stage (on the benchmark up to 583 ms, DEU_Ffb-2_2_S-1).
+    /// every candidate of the second stage (on the benchmark up to 424 ms, DEU_Ffb-2_2_S-1).
     Wide,
 }
 
@@ -1130,8 +1134,8 @@ pub const MIN_STOP: f64 = 0.5;
 pub const STOP_GOAL_SPEED: f64 = 0.5;
 
 /// A stop along the road ahead (stage 1 of an import's selection, after the proposals): lane
-/// keeping (the slow class) to the point of the lane ahead ([`road::route`] without a goal;
-/// straight on along the start heading without one) at the distance a constant deceleration
+/// keeping (the slow class) to the point of the lane ahead ([`road::route`] without a goal,
+/// straight on beyond its end; along the start heading without one) at the distance a constant deceleration
 /// `decel` stops the start speed in, `speed^2 / (2 decel)` (none shorter than [`MIN_STOP`]:
 /// a primitive needs a segment of some length, and a vehicle that stands already has no stop
 /// to make), in pieces of at most [`PIECE_DURATION`] that end at the goal time `t_goal`, the
@@ -1153,9 +1157,15 @@ fn stop_on_route(
         return None;
     }
     let ahead = [start[0] + d * start[2].cos(), start[1] + d * start[2].sin()];
+    // On the lane ahead, straight on beyond its end (as the route proposals' targets).
     let target = match road::route(lanelets, start, &[], d + 10.0) {
         Some(r) if r.length() >= d => r.point_at(d),
-        _ => ahead,
+        Some(r) => {
+            let (e, h) = (r.point_at(r.length()), r.heading_at(r.length()));
+            let beyond = d - r.length();
+            [e[0] + beyond * h.cos(), e[1] + beyond * h.sin()]
+        }
+        None => ahead,
     };
     let count = ((t_goal / PIECE_DURATION).ceil() as usize).clamp(1, MAX_PIECES);
     let durations = piece_durations(t_goal, count, dt)?;

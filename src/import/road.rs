@@ -699,9 +699,12 @@ const PIECE_EPS: f64 = 1e-6;
 
 /// A simple polygon `p` (either orientation, not closed) as convex pieces that cover exactly
 /// it: ear clipping into triangles, then Hertel-Mehlhorn merging of neighbouring pieces while
-/// the union stays convex (at most four times the fewest pieces). Coincident and collinear
-/// vertices are dropped first. `None` when `p` is not simple (no ear is left to clip) or has
-/// no area; a convex `p` is one piece. Each piece is counter-clockwise.
+/// the union stays convex (a straight vertex allowed). Coincident and collinear vertices are
+/// dropped first, and so are pieces without area (the triangles of vertices collinear up to
+/// round-off). `None` when `p` is not simple (two edges that are not neighbours meet), has no
+/// area, or leaves a piece that is not convex; a convex `p` is one piece. Each piece is
+/// counter-clockwise. Ear clipping is cubic in the vertices: a curved band of 200 + 200
+/// vertices takes about 13 ms, of 40 (a CommonRoad occupancy's) well under one.
 pub fn convex_pieces(p: &[[f64; 2]]) -> Option<Vec<Vec<[f64; 2]>>> {
     let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
         (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
@@ -753,6 +756,37 @@ pub fn convex_pieces(p: &[[f64; 2]]) -> Option<Vec<Vec<[f64; 2]>>> {
         pts.reverse();
     }
     let n = pts.len();
+    // Simple: no two edges that are not neighbours meet.
+    let meet = |a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]| {
+        let (d1, d2) = (cross(a, b, c), cross(a, b, d));
+        let (d3, d4) = (cross(c, d, a), cross(c, d, b));
+        let on = |p: [f64; 2], q: [f64; 2], r: [f64; 2]| {
+            r[0] >= p[0].min(q[0])
+                && r[0] <= p[0].max(q[0])
+                && r[1] >= p[1].min(q[1])
+                && r[1] <= p[1].max(q[1])
+        };
+        (d1 * d2 < 0.0 && d3 * d4 < 0.0)
+            || (d1 == 0.0 && on(a, b, c))
+            || (d2 == 0.0 && on(a, b, d))
+            || (d3 == 0.0 && on(c, d, a))
+            || (d4 == 0.0 && on(c, d, b))
+    };
+    for i in 0..n {
+        for j in i + 2..n {
+            if i == 0 && j == n - 1 {
+                continue;
+            }
+            if meet(pts[i], pts[(i + 1) % n], pts[j], pts[(j + 1) % n]) {
+                return None;
+            }
+        }
+    }
+    // A turn counts as left beyond round-off of the edges' lengths.
+    let left_turn = |a: [f64; 2], b: [f64; 2], c: [f64; 2]| {
+        let scale = (b[0] - a[0]).hypot(b[1] - a[1]) * (c[0] - b[0]).hypot(c[1] - b[1]);
+        cross(a, b, c) > 1e-9 * scale
+    };
     if (0..n).all(|i| cross(pts[i], pts[(i + 1) % n], pts[(i + 2) % n]) > 0.0) {
         return Some(vec![pts]);
     }
@@ -760,15 +794,15 @@ pub fn convex_pieces(p: &[[f64; 2]]) -> Option<Vec<Vec<[f64; 2]>>> {
     let inside = |q: [f64; 2], a: [f64; 2], b: [f64; 2], c: [f64; 2]| {
         cross(a, b, q) >= 0.0 && cross(b, c, q) >= 0.0 && cross(c, a, q) >= 0.0
     };
-    let mut left: Vec<usize> = (0..n).collect();
+    let mut rest: Vec<usize> = (0..n).collect();
     let mut pieces: Vec<Vec<usize>> = vec![];
-    while left.len() > 3 {
-        let m = left.len();
+    while rest.len() > 3 {
+        let m = rest.len();
         let ear = (0..m).find(|&k| {
-            let (ia, ib, ic) = (left[(k + m - 1) % m], left[k], left[(k + 1) % m]);
+            let (ia, ib, ic) = (rest[(k + m - 1) % m], rest[k], rest[(k + 1) % m]);
             let (a, b, c) = (pts[ia], pts[ib], pts[ic]);
-            cross(a, b, c) > 0.0
-                && left.iter().all(|&j| {
+            left_turn(a, b, c)
+                && rest.iter().all(|&j| {
                     j == ia || j == ib || j == ic || {
                         let q = pts[j];
                         let same = |r: [f64; 2]| (q[0] - r[0]).hypot(q[1] - r[1]) <= PIECE_EPS;
@@ -777,20 +811,31 @@ pub fn convex_pieces(p: &[[f64; 2]]) -> Option<Vec<Vec<[f64; 2]>>> {
                 })
         })?;
         pieces.push(vec![
-            left[(ear + m - 1) % m],
-            left[ear],
-            left[(ear + 1) % m],
+            rest[(ear + m - 1) % m],
+            rest[ear],
+            rest[(ear + 1) % m],
         ]);
-        left.remove(ear);
+        rest.remove(ear);
     }
-    if cross(pts[left[0]], pts[left[1]], pts[left[2]]) <= 0.0 {
-        return None;
-    }
-    pieces.push(left);
+    pieces.push(rest);
+    // Pieces without area: vertices collinear up to round-off.
+    let area_of = |idx: &[usize]| -> f64 {
+        (0..idx.len())
+            .map(|i| {
+                let (a, b) = (pts[idx[i]], pts[idx[(i + 1) % idx.len()]]);
+                a[0] * b[1] - b[0] * a[1]
+            })
+            .sum::<f64>()
+    };
+    pieces.retain(|idx| area_of(idx) > 1e-12 * area2.abs());
     // Hertel-Mehlhorn: merge two pieces across their shared edge while the union is convex.
     let convex = |idx: &[usize]| {
         let m = idx.len();
-        (0..m).all(|i| cross(pts[idx[i]], pts[idx[(i + 1) % m]], pts[idx[(i + 2) % m]]) > 0.0)
+        (0..m).all(|i| {
+            let (a, b, c) = (pts[idx[i]], pts[idx[(i + 1) % m]], pts[idx[(i + 2) % m]]);
+            let scale = (b[0] - a[0]).hypot(b[1] - a[1]) * (c[0] - b[0]).hypot(c[1] - b[1]);
+            cross(a, b, c) >= -1e-12 * scale
+        })
     };
     'merge: loop {
         for i in 0..pieces.len() {
@@ -817,12 +862,13 @@ pub fn convex_pieces(p: &[[f64; 2]]) -> Option<Vec<Vec<[f64; 2]>>> {
         }
         break;
     }
-    Some(
-        pieces
-            .into_iter()
-            .map(|idx| idx.into_iter().map(|k| pts[k]).collect())
-            .collect(),
-    )
+    let out: Vec<Vec<[f64; 2]>> = pieces
+        .into_iter()
+        .map(|idx| idx.into_iter().map(|k| pts[k]).collect())
+        .collect();
+    out.iter()
+        .all(|q| crate::scenario::is_convex(q))
+        .then_some(out)
 }
 
 /// The boundaries of `boundaries` that a vehicle of `size` (length, width) at the pose
@@ -1331,7 +1377,14 @@ pub(crate) mod tests {
             [1.0, 3.0],
             [0.0, 3.0],
         ];
-        for poly in [band, ell, comb] {
+        // The comb turned by 0.7 rad and moved 1 km away: its collinear vertices are collinear
+        // up to round-off only.
+        let (c, s) = (0.7f64.cos(), 0.7f64.sin());
+        let turned: Vec<[f64; 2]> = comb
+            .iter()
+            .map(|p| [1000.0 + c * p[0] - s * p[1], 1000.0 + s * p[0] + c * p[1]])
+            .collect();
+        for poly in [band, ell, comb, turned] {
             let pieces = convex_pieces(&poly).expect("a simple polygon");
             assert!(pieces.len() > 1);
             let area = |p: &[[f64; 2]]| {
@@ -1385,6 +1438,18 @@ pub(crate) mod tests {
             convex_pieces(&[[0.0, 0.0], [2.0, 2.0], [2.0, 0.0], [0.0, 2.0]]),
             None
         );
+        // Not simple though of non-zero area: an asymmetric bow tie, a pentagram.
+        assert_eq!(
+            convex_pieces(&[[0.0, 0.0], [3.0, 2.0], [3.0, 0.0], [0.0, 1.0]]),
+            None
+        );
+        let star: Vec<[f64; 2]> = (0..5)
+            .map(|k| {
+                let a = k as f64 * 4.0 * std::f64::consts::PI / 5.0;
+                [a.cos(), a.sin()]
+            })
+            .collect();
+        assert_eq!(convex_pieces(&star), None);
         assert_eq!(convex_pieces(&[[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]), None);
     }
 

@@ -11,7 +11,7 @@ use std::fmt;
 /// JB1 weighs acceleration and jerk, which is what primo's plans are shaped by.
 pub const SOLUTION_VEHICLE_COST: &str = "PM2:JB1";
 
-/// The speed a standing sample (slower than [`crate::plan::join::STANDING`], where the plan
+/// The speed a standing sample (at most [`crate::plan::join::STANDING`], where the plan
 /// keeps its heading) is written with, m/s, along the plan's heading (the direction of travel
 /// carried over the standstill, which primo's collision check turns the footprint to): a
 /// point-mass state has no orientation, and CommonRoad reads it as `atan2(vy, vx)`, which for

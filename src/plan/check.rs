@@ -270,34 +270,29 @@ pub const MOVING: f64 = 0.5;
 /// plan standing still.
 pub const BACKWARDS_TOL: f64 = 0.01;
 
-/// The fastest step backwards of positions `p` every `h` from the start velocity `v0`, m/s,
-/// and the time of the step's start: each step's mean velocity `(p[k+1] - p[k]) / h` against
-/// the direction of travel, which is the start velocity's (none at a standstill) and then each
-/// step's at [`MOVING`] or faster that turns less than a right angle from it (a sharp turn
-/// therefore stays forwards, and a step backwards never becomes the direction). `(0, 0)`
-/// when no step moves against it.
-pub fn backwards(p: &[[f64; 2]], h: f64, v0: [f64; 2]) -> (f64, f64) {
+/// The fastest step backwards of positions `p` every `h` from the start velocity `v0` and
+/// heading `heading` (rad), m/s, and the time of the step's start: each step's mean velocity
+/// `(p[k+1] - p[k]) / h` against the direction of travel, which is the start velocity's (the
+/// start heading's when it is slower than [`MOVING`]) and then each step's at [`MOVING`] or
+/// faster that turns less than a right angle from it (a sharp turn therefore stays forwards,
+/// and a step backwards never becomes the direction). `(0, 0)` when no step moves against it.
+pub fn backwards(p: &[[f64; 2]], h: f64, v0: [f64; 2], heading: f64) -> (f64, f64) {
     let unit = |v: [f64; 2]| {
         let l = norm(v[0], v[1]);
         (l >= MOVING).then(|| [v[0] / l, v[1] / l])
     };
-    let mut dir = unit(v0);
+    let mut u = unit(v0).unwrap_or([heading.cos(), heading.sin()]);
     let mut worst = (0.0, 0.0);
     for (k, w) in p.windows(2).enumerate() {
         let v = [(w[1][0] - w[0][0]) / h, (w[1][1] - w[0][1]) / h];
-        match dir {
-            Some(u) => {
-                let along = u[0] * v[0] + u[1] * v[1];
-                if -along > worst.0 || along.is_nan() {
-                    worst = (-along, k as f64 * h);
-                }
-                if along > 0.0 {
-                    if let Some(n) = unit(v) {
-                        dir = Some(n);
-                    }
-                }
+        let along = u[0] * v[0] + u[1] * v[1];
+        if -along > worst.0 || along.is_nan() {
+            worst = (-along, k as f64 * h);
+        }
+        if along > 0.0 {
+            if let Some(n) = unit(v) {
+                u = n;
             }
-            None => dir = unit(v),
         }
     }
     worst
@@ -356,11 +351,18 @@ pub fn between_samples_violations(peaks: &[LimitPeak]) -> Vec<Violation> {
         .collect()
 }
 
-/// Judges positions sampled every `h` with start velocity `v0` against `limits`, from the
-/// positions alone (SPEC.md §3): second-difference accelerations, their parts along and
-/// across the central-difference velocity, and jerk as the change of consecutive
-/// second-difference accelerations over `h`.
-pub fn compliance(p: &[[f64; 2]], h: f64, v0: [f64; 2], limits: &Limits) -> Compliance {
+/// Judges positions sampled every `h` with start velocity `v0` (and start heading `heading`,
+/// rad, read only by [`Limits::forward`]'s [`backwards`]) against `limits`, from the positions
+/// alone (SPEC.md §3): second-difference accelerations, their parts along and across the
+/// central-difference velocity, and jerk as the change of consecutive second-difference
+/// accelerations over `h`.
+pub fn compliance(
+    p: &[[f64; 2]],
+    h: f64,
+    v0: [f64; 2],
+    heading: f64,
+    limits: &Limits,
+) -> Compliance {
     let worst = worst(&accelerations(p, h, v0), h);
     let mut violations = vec![];
     for (k, (name, bound)) in [
@@ -386,7 +388,7 @@ pub fn compliance(p: &[[f64; 2]], h: f64, v0: [f64; 2], limits: &Limits) -> Comp
         }
     }
     if limits.forward {
-        let (w, t) = backwards(p, h, v0);
+        let (w, t) = backwards(p, h, v0, heading);
         if w.is_nan() || w > BACKWARDS_TOL {
             violations.push(Violation {
                 limit: "forward",

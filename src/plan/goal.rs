@@ -264,6 +264,7 @@ pub fn end_goal(
     });
     match wedge {
         Some((u, tan, cos)) => {
+            out.directed = true;
             let n = [-u[1], u[0]];
             // |n . v| <= tan(w) (u . v): the direction within w of the middle.
             out.velocity

@@ -513,7 +513,7 @@ fn finish_kinematics(sc: &Scenario, r: &Resolved, joined: &Joined, mode: JoinMod
     let compliance = sc
         .limits
         .as_ref()
-        .map(|l| compliance(&pts, sc.dt, r.start.vel, l));
+        .map(|l| compliance(&pts, sc.dt, r.start.vel, r.start.heading, l));
     let samples = samples(joined, sc.dt, sc.start.heading);
     Plan {
         join: mode,

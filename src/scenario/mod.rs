@@ -477,8 +477,9 @@ pub struct Limits {
     #[serde(default = "yes", skip_serializing_if = "is_yes")]
     pub between_samples: bool,
     /// Whether the plan must keep moving forwards (default false): the checker judges every
-    /// output step's displacement against the direction of travel (the start velocity's, then
-    /// the last step's at [`crate::plan::check::MOVING`] or more), a step backwards faster than
+    /// output step's displacement against the direction of travel (the start velocity's, or
+    /// the start heading's below [`crate::plan::check::MOVING`], then the last step's at
+    /// `MOVING` or more that turns less than a right angle from it), a step backwards faster than
     /// [`crate::plan::check::BACKWARDS_TOL`] a violation; the optimiser keeps the velocity of
     /// every slow sample within a wedge about that direction, so that a plan brought to a stop
     /// stands instead of backing up or turning on the spot.

@@ -180,10 +180,12 @@ enum ImportCmd {
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 enum SearchArg {
-    /// The proposals along the route and the one seen from the start.
+    /// The proposals along the route and the one seen from the start; then, when no proposal
+    /// is accepted and the goal has no position, stops.
     Proposals,
-    /// Then, when no proposal is accepted, a second stage: durations across the goal's time
-    /// interval, end speeds, lane changes to either side (at most 200 candidates in all).
+    /// Then, when no proposal is accepted, a second stage: the stops, durations across the
+    /// goal's time interval, end speeds, lane changes to either side (at most 200 candidates in
+    /// all).
     Wide,
 }
 
@@ -2181,6 +2183,9 @@ fn check_cmd(cli: &Cli, a: &CheckArgs) -> Result<(), Failure> {
         limits.lat = a.lat.or(base.and_then(|l| l.lat));
         limits.jerk = a.jerk.or(base.and_then(|l| l.jerk));
     }
+    limits.forward = base.is_some_and(|l| l.forward);
+    // The start heading (for `forward`): the scenario's, else the start velocity's direction.
+    let heading = sc.as_ref().map_or(v0[1].atan2(v0[0]), |s| s.start.heading);
     for (name, v) in [
         ("--accel", Some(limits.accel)),
         ("--lon", limits.lon),
@@ -2211,7 +2216,7 @@ fn check_cmd(cli: &Cli, a: &CheckArgs) -> Result<(), Failure> {
             .with("scenario_start", json!(start)));
         }
     }
-    let c = plan::compliance(&p, h, v0, &limits);
+    let c = plan::compliance(&p, h, v0, heading, &limits);
     let peaks = primo::plan::check::limit_peaks(&p, h, v0, &limits);
     // With a scenario that has obstacles: the collision check of the plan's poses too.
     let mut contact = None;

@@ -316,6 +316,10 @@ pub struct EndGoal {
     /// A lower bound on the velocity's component along its direction at each linearisation
     /// (a lower speed bound where the goal gives no direction), m/s.
     pub along_min: Option<f64>,
+    /// Whether `velocity` holds the velocity within a direction interval (a goal orientation):
+    /// there the goal's rows, not the forward wedge ([`crate::scenario::Limits::forward`]),
+    /// say where the velocity points.
+    pub directed: bool,
 }
 
 /// Optimises a sequence under the limits of `problem` (SPEC.md §4) from the first iterate

@@ -293,20 +293,38 @@ fn travel(vel: &[[f64; 2]], v0: [f64; 2], heading: f64) -> Vec<([f64; 2], f64)> 
     out
 }
 
-/// A forward plan's output is settled when every sample that neither stands
-/// ([`join::STANDING`]) nor moves ([`MOVING`]) points within [`STANDING_WEDGE`] of the direction
-/// of travel of the output itself ([`travel`]), up to this fraction of its speed (the rows hold
-/// about the directions of the iterate they were linearised at).
+/// A forward plan's output is settled when every sample that does not stand
+/// ([`join::STANDING`]) and does not move along the direction of travel of the output itself
+/// ([`travel`]: at [`MOVING`] or faster, less than a right angle from it) points within
+/// [`STANDING_WEDGE`] of that direction, up to this fraction of its speed (the rows hold about
+/// the directions of the iterate they were linearised at). An output that is not settled is
+/// returned only where the outer loop would return it before its angles settle (its last
+/// iteration, a screening plan).
 const FORWARD_SETTLED: f64 = 1e-2;
 
+/// The output sample whose velocity the goal's rows hold within a direction interval
+/// ([`super::EndGoal::directed`]), if any: the forward wedge leaves it to them.
+fn directed_sample(p: &Problem) -> Option<usize> {
+    p.goal.filter(|g| g.directed).map(|g| g.sample)
+}
+
 /// The time of the first sample of the output velocities `vel` (every `dt`) that is not settled
-/// ([`FORWARD_SETTLED`]), if any.
-fn forward_unsettled(vel: &[[f64; 2]], v0: [f64; 2], heading: f64, dt: f64) -> Option<f64> {
+/// ([`FORWARD_SETTLED`]: a slow sample outside the standstill wedge about the output's own
+/// direction of travel, or any sample that points a right angle or more from it), if any;
+/// the sample `exempt` (the goal's directed one) is not judged.
+fn forward_unsettled(
+    vel: &[[f64; 2]],
+    v0: [f64; 2],
+    heading: f64,
+    dt: f64,
+    exempt: Option<usize>,
+) -> Option<f64> {
     travel(vel, v0, heading)
         .iter()
         .zip(vel)
         .enumerate()
         .skip(1)
+        .filter(|(c, _)| Some(*c) != exempt)
         .find(|(_, (&(u, wedge), v))| {
             let speed = norm(v[0], v[1]);
             speed > join::STANDING && forward_excess(u, **v, wedge) > FORWARD_SETTLED * speed
@@ -458,7 +476,7 @@ pub(super) fn run<'a>(
         // joining of its theta whatever the angles did, so only optimality is at stake).
         if step.check.compliant
             && !step.colliding
-            && step.turning.is_none()
+            && (step.turning.is_none() || k + 1 == st.max_outer || from.first_compliant)
             && (step.moved <= st.angle_tol || k + 1 == st.max_outer || from.first_compliant)
         {
             return Ok(outer.finish(step));
@@ -706,9 +724,7 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
     /// Whether the goal's rows hold the velocity of output sample `c` within its direction
     /// interval: there they, not the forward rows, say where the vehicle heads.
     fn goal_directs(&self, c: usize) -> bool {
-        self.p
-            .goal
-            .is_some_and(|g| g.sample == c && !g.velocity.is_empty())
+        directed_sample(self.p) == Some(c)
     }
 
     /// Samples of `theta` near or over the longitudinal or lateral limits, and the jerk limit.
@@ -1123,7 +1139,8 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
         self.current = next;
         self.deltas = out.deltas.clone();
         let pts = out.points();
-        let mut check = crate::plan::check::compliance(&pts, p.dt, p.start.vel, p.limits);
+        let mut check =
+            crate::plan::check::compliance(&pts, p.dt, p.start.vel, p.start.heading, p.limits);
         // Between the samples: the same trajectory (its angles fixed) at the finer interval.
         let between = match p.fine {
             None => None,
@@ -1149,7 +1166,7 @@ impl<'o, 'p, 'a> Outer<'o, 'p, 'a> {
                 .zip(&out.v[1])
                 .map(|(&x, &y)| [x, y])
                 .collect();
-            forward_unsettled(&vel, p.start.vel, p.start.heading, p.dt)
+            forward_unsettled(&vel, p.start.vel, p.start.heading, p.dt, directed_sample(p))
         } else {
             None
         };
