@@ -181,7 +181,8 @@ fn each_outcome_has_its_status_and_json_document() {
     }
     assert!(!d.join("n.csv").exists() && !d.join("n.txt").exists());
 
-    // 3: no plan keeps 0.1 m/s^2 (proven): kind infeasible with the limit; nothing written.
+    // 3: no plan keeps 0.1 m/s^2 (proven): kind infeasible with the limit; only the picture
+    // written.
     let before = files(&d);
     let r = primo(
         &d,
@@ -200,7 +201,15 @@ fn each_outcome_has_its_status_and_json_document() {
     assert_eq!(v["error"]["kind"], "infeasible", "{v}");
     assert_eq!(v["error"]["limit"], "accel");
     assert_eq!(v["error"]["bound"], 0.1);
-    assert_eq!(files(&d), before, "exit 3 wrote an output");
+    let mut with_picture = before.clone();
+    with_picture.push("i.svg".into());
+    with_picture.sort();
+    assert_eq!(
+        files(&d),
+        with_picture,
+        "exit 3 wrote an output beside the picture"
+    );
+    std::fs::remove_file(d.join("i.svg")).unwrap();
     // Blocked by an obstacle: kind blocked, naming it.
     let blocked = std::fs::read_to_string(Path::new(ROOT).join("scenarios/blocked_lane.toml"))
         .unwrap()

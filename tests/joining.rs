@@ -370,11 +370,38 @@ fn the_documented_example_is_a_valid_scenario() {
     let sc = Scenario::from_toml("docs/scenario.md", &doc[start..end]).unwrap();
     assert_eq!(sc.sequence.len(), 2);
     assert_eq!(sc.obstacles.len(), 5);
-    // It plans with the shipped library, and its picture draws the obstacles once each (the
-    // moving one at its two poses) with no attribute repeated.
+    // It plans with the shipped library, and its picture draws the static obstacles once each
+    // and a moving one at every whole second of the plan (and its end) that its trajectory
+    // spans (or at all of them, held at its end poses), with no attribute repeated.
     let p = plan::plan(&sc, &shipped(), JoinMode::Proposed).unwrap();
     assert!(p.compliance.is_some());
     let svg = primo::output::svg::picture(&sc, &p);
-    assert_eq!(svg.matches("fill=\"#f3d0d0\"").count(), 3 + 2);
+    let t_end = p.samples.last().unwrap().t;
+    let mut times: Vec<f64> = (0..=(t_end.floor() as usize)).map(|k| k as f64).collect();
+    if t_end - t_end.floor() > 0.25 {
+        times.push(t_end);
+    }
+    for o in &sc.obstacles {
+        if matches!(o, primo::scenario::Obstacle::Polyline { .. }) {
+            continue;
+        }
+        let traj = o.trajectory();
+        let drawn = if traj.is_empty() {
+            svg.matches(&format!("<title>{} (static)</title>", o.id()))
+                .count()
+        } else {
+            svg.matches(&format!("<title>{} at t = ", o.id())).count()
+        };
+        let expected = if traj.is_empty() {
+            1
+        } else {
+            let (a, b) = (traj[0][0], traj[traj.len() - 1][0]);
+            times
+                .iter()
+                .filter(|t| o.hold() || (**t >= a - 1e-9 && **t <= b + 1e-9))
+                .count()
+        };
+        assert_eq!(drawn, expected, "{}", o.id());
+    }
     assert_no_repeated_attributes(&svg);
 }

@@ -77,8 +77,10 @@ fn v(p: [f64; 2]) -> Vec2 {
     Vec2::new(p[0], p[1])
 }
 
-/// The pose of a trajectory at `t` (None where the obstacle does not exist).
-fn pose_at(traj: &[[f64; 4]], hold: bool, t: f64) -> Option<[f64; 3]> {
+/// The pose `[x, y, heading]` of a trajectory `[t, x, y, heading]` at `t`, linear between its
+/// poses (None where the obstacle does not exist: before its first pose or after its last
+/// unless `hold`).
+pub fn pose_at(traj: &[[f64; 4]], hold: bool, t: f64) -> Option<[f64; 3]> {
     let n = traj.len();
     let first = traj[0];
     let last = traj[n - 1];

@@ -205,9 +205,16 @@ struct PlanArgs {
     /// Write the samples here: CSV or JSON by the extension (.csv, .json).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Write an SVG picture here: the path with targets and obstacles, speed and acceleration.
+    /// Write an SVG picture here: a title with the verdict and limits, the path view (the
+    /// footprint every second, obstacles at the same times, the closest approaches, the whole
+    /// scene as an inset), the lateral offset, speed, accelerations and jerk.
     #[arg(long)]
     svg: Option<PathBuf>,
+    /// The picture's layers to draw (default all): boundaries, obstacles, human, unoptimised,
+    /// path, footprints, closest, targets, start, inset; a layer left out of the list is not
+    /// drawn.
+    #[arg(long, value_delimiter = ',')]
+    svg_layers: Option<Vec<String>>,
     /// How to join the primitives.
     #[arg(long, value_enum, default_value = "proposed")]
     join: JoinArg,
@@ -1770,12 +1777,67 @@ fn print_timing(run_time: f64, p: &Plan) {
     }
 }
 
+/// With `--svg`, the picture of a run that found no plan within the limits (exit 3): the plan
+/// before optimising, the error in the title, the obstacle that blocks it at the time it
+/// blocks (where the error names one). Written alone: the run's other outputs are not.
+fn failed_picture(
+    a: &PlanArgs,
+    sc: &Scenario,
+    lib: &Library,
+    e: &PlanError,
+) -> Result<(), Failure> {
+    use primo::plan::optimise::OptimiseError;
+    let (Some(svg), PlanError::Optimise(o)) = (&a.svg, e) else {
+        return Ok(());
+    };
+    let Ok(u) = plan::plan(sc, lib, JoinMode::Proposed) else {
+        return Ok(());
+    };
+    let blocking = match o {
+        OptimiseError::Collision { obstacle, t, .. } => Some((obstacle.clone(), *t)),
+        _ => None,
+    };
+    let fig = figure(a)?.failed(o.to_string(), blocking);
+    write_outputs(vec![(
+        svg.clone(),
+        primo::output::svg::picture_with(sc, &u, &fig).into_bytes(),
+    )])
+}
+
+/// The picture `plan --svg` draws: titled by the scenario's file name, without the layers
+/// `--svg-layers` leaves out.
+fn figure(a: &PlanArgs) -> Result<primo::output::svg::Figure<'static>, Failure> {
+    use primo::output::svg::{Figure, LAYERS};
+    let title = a.scenario.file_name().map_or_else(
+        || a.scenario.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
+    let hide = match &a.svg_layers {
+        None => vec![],
+        Some(keep) => {
+            if let Some(bad) = keep.iter().find(|k| !LAYERS.contains(&k.as_str())) {
+                return Err(fail(format!(
+                    "--svg-layers: no layer {bad:?}; the layers are {}",
+                    LAYERS.join(", ")
+                )));
+            }
+            LAYERS
+                .iter()
+                .filter(|l| !keep.iter().any(|k| k == *l))
+                .map(|l| l.to_string())
+                .collect()
+        }
+    };
+    Ok(Figure::titled(title).without(hide))
+}
+
 fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
     let (sc, lib) = load_scenario(cli, &a.scenario)?;
     // Every output is checked before planning.
     check_samples_path(&a.out)?;
     check_outputs([&a.out, &a.svg, &a.commonroad_solution, &a.between_out])?;
     check_between_out(&sc, a)?;
+    figure(a)?;
     sc.warnings().iter().for_each(|w| eprintln!("warning: {w}"));
     if sc.select.is_some() {
         return select_cmd(cli, a, sc, lib);
@@ -1786,10 +1848,13 @@ fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
         JoinArg::Proposed if a.no_optimise || sc.limits.is_none() => {
             (plan::plan(&sc, &lib, JoinMode::Proposed)?, None)
         }
-        JoinArg::Proposed => {
-            let (p, u) = plan::plan_optimised(&sc, &lib)?;
-            (p, Some(u))
-        }
+        JoinArg::Proposed => match plan::plan_optimised(&sc, &lib) {
+            Ok((p, u)) => (p, Some(u)),
+            Err(e) => {
+                failed_picture(a, &sc, &lib, &e)?;
+                return Err(e.into());
+            }
+        },
     };
     let run_time = started.elapsed().as_secs_f64();
     let outcome = plan_status(&p);
@@ -1802,9 +1867,13 @@ fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
         outputs.push((o.clone(), between_text(&p)?.into_bytes()));
     }
     if let Some(svg) = &a.svg {
+        let mut fig = figure(a)?;
+        if let Some(u) = &unoptimised {
+            fig = fig.with_unoptimised(u);
+        }
         outputs.push((
             svg.clone(),
-            primo::output::svg::picture(&sc, &p).into_bytes(),
+            primo::output::svg::picture_with(&sc, &p, &fig).into_bytes(),
         ));
     }
     if let Some(path) = &a.commonroad_solution {
@@ -1889,7 +1958,7 @@ fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(),
         if let Some(svg) = &a.svg {
             outputs.push((
                 svg.clone(),
-                primo::output::svg::picture(&w.request(&sc), p).into_bytes(),
+                primo::output::svg::picture_with(&w.request(&sc), p, &figure(a)?).into_bytes(),
             ));
         }
         if let Some(path) = &a.commonroad_solution {

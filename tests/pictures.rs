@@ -1,0 +1,207 @@
+//! `plan --svg`'s picture read back as XML: the title names the scenario and the verdict, the
+//! layers are groups with their ids, the footprint is drawn once a second (counted from the
+//! plan's duration, not from the picture code), tick labels are round numbers, `--svg-layers`
+//! leaves layers out, and a run without a plan (exit 3) writes the picture alone, with the
+//! blocking obstacle.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("primo-pictures-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn primo(dir: &Path, args: &[&str]) -> (Option<i32>, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_primo"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!err.contains("panicked"), "{args:?}: {err}");
+    (out.status.code(), err)
+}
+
+/// The ids of the groups, the title's texts, and the number of polygons whose tooltip starts
+/// with `tip`.
+fn read(svg: &str, tip: &str) -> (Vec<String>, Vec<String>, usize) {
+    let doc = roxmltree::Document::parse(svg).expect("the picture is XML");
+    let ids = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("g"))
+        .filter_map(|n| n.attribute("id").map(String::from))
+        .collect();
+    let title = doc
+        .descendants()
+        .find(|n| n.attribute("id") == Some("title"))
+        .map(|g| {
+            g.children()
+                .filter_map(|t| t.text().map(String::from))
+                .collect()
+        })
+        .unwrap_or_default();
+    let count = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("polygon"))
+        .filter(|n| {
+            n.children()
+                .any(|t| t.has_tag_name("title") && t.text().is_some_and(|s| s.starts_with(tip)))
+        })
+        .count();
+    (ids, title, count)
+}
+
+#[test]
+fn the_plan_figure_explains_itself() {
+    let d = tmp("figure");
+    let scenario = format!("{ROOT}/scenarios/parked_car.toml");
+    let (code, err) = primo(
+        &d,
+        &[
+            "plan",
+            &scenario,
+            "--svg",
+            "p.svg",
+            "--out",
+            "p.csv",
+            "--library",
+            &format!("{ROOT}/library"),
+        ],
+    );
+    assert_eq!(code, Some(0), "{err}");
+    let svg = std::fs::read_to_string(d.join("p.svg")).unwrap();
+    let (ids, title, footprints) = read(&svg, "ego at t = ");
+    assert_eq!(title[0], "parked_car.toml");
+    assert!(title[1].starts_with("complies"), "{title:?}");
+    assert!(
+        title.iter().any(|t| t.contains("accel 3 m/s^2")),
+        "{title:?}"
+    );
+    for layer in [
+        "boundaries",
+        "obstacles",
+        "unoptimised",
+        "path",
+        "footprints",
+        "targets",
+        "start",
+        "legend",
+    ] {
+        assert!(ids.iter().any(|i| i == layer), "{layer}: {ids:?}");
+    }
+    // One footprint a second from 0 to the end, counted from the plan's samples.
+    let csv = std::fs::read_to_string(d.join("p.csv")).unwrap();
+    let t_end: f64 = csv
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    let expected = t_end.floor() as usize + 1 + usize::from(t_end - t_end.floor() > 0.25);
+    assert_eq!(footprints, expected, "t_end {t_end}");
+    // Every tick label is a round number: a multiple of 1, 2 or 5 times a power of ten.
+    let doc = roxmltree::Document::parse(&svg).unwrap();
+    let labels: Vec<f64> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("text") && n.attribute("font-size") == Some("11"))
+        .filter_map(|n| n.text()?.parse().ok())
+        .collect();
+    assert!(labels.len() > 20, "{labels:?}");
+    for v in labels {
+        let round = [1.0, 2.0, 5.0, 0.5, 0.2, 0.1, 0.05, 0.02, 0.01]
+            .iter()
+            .any(|m: &f64| ((v / m).round() * m - v).abs() < 1e-9 && (v / m).round().abs() < 1e4);
+        assert!(round, "tick {v}");
+    }
+
+    // --svg-layers: only the path and the start.
+    let (code, err) = primo(
+        &d,
+        &[
+            "plan",
+            &scenario,
+            "--svg",
+            "q.svg",
+            "--svg-layers",
+            "path,start",
+            "--library",
+            &format!("{ROOT}/library"),
+        ],
+    );
+    assert_eq!(code, Some(0), "{err}");
+    let (ids, _, footprints) = read(
+        &std::fs::read_to_string(d.join("q.svg")).unwrap(),
+        "ego at t = ",
+    );
+    assert!(ids.iter().any(|i| i == "path") && ids.iter().any(|i| i == "start"));
+    for gone in [
+        "footprints",
+        "obstacles",
+        "boundaries",
+        "targets",
+        "unoptimised",
+    ] {
+        assert!(!ids.iter().any(|i| i == gone), "{gone}: {ids:?}");
+    }
+    assert_eq!(footprints, 0);
+    // An unknown layer: an input error before planning, nothing written.
+    let (code, err) = primo(
+        &d,
+        &[
+            "plan",
+            &scenario,
+            "--svg",
+            "r.svg",
+            "--svg-layers",
+            "path,cars",
+            "--library",
+            &format!("{ROOT}/library"),
+        ],
+    );
+    assert_eq!(code, Some(2));
+    assert!(
+        err.contains("no layer \"cars\"") && err.contains("footprints"),
+        "{err}"
+    );
+    assert!(!d.join("r.svg").exists());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn a_run_without_a_plan_still_draws_the_picture() {
+    let d = tmp("blocked");
+    let scenario = format!("{ROOT}/scenarios/blocked_lane.toml");
+    let (code, err) = primo(
+        &d,
+        &[
+            "plan",
+            &scenario,
+            "--svg",
+            "b.svg",
+            "--out",
+            "b.csv",
+            "--library",
+            &format!("{ROOT}/library"),
+        ],
+    );
+    assert_eq!(code, Some(3), "{err}");
+    assert!(!d.join("b.csv").exists(), "the samples are not written");
+    let svg = std::fs::read_to_string(d.join("b.svg")).unwrap();
+    let (ids, title, _) = read(&svg, "");
+    assert!(
+        title[1].starts_with("no plan: ") && title.join(" ").contains("stopped_car"),
+        "{title:?}"
+    );
+    assert!(ids.iter().any(|i| i == "blocking"), "{ids:?}");
+    let (_, _, blocking) = read(&svg, "stopped_car blocks at t = ");
+    assert_eq!(blocking, 1);
+    let _ = std::fs::remove_dir_all(&d);
+}
