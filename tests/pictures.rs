@@ -41,6 +41,7 @@ fn read(svg: &str, tip: &str) -> (Vec<String>, Vec<String>, usize) {
         .find(|n| n.attribute("id") == Some("title"))
         .map(|g| {
             g.children()
+                .filter(|t| t.has_tag_name("text"))
                 .filter_map(|t| t.text().map(String::from))
                 .collect()
         })
@@ -203,5 +204,61 @@ fn a_run_without_a_plan_still_draws_the_picture() {
     assert!(ids.iter().any(|i| i == "blocking"), "{ids:?}");
     let (_, _, blocking) = read(&svg, "stopped_car blocks at t = ");
     assert_eq!(blocking, 1);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Ids that XML must escape or cannot hold (quotes, `&`, `<`, a control character) still give
+/// a well-formed picture, and a plan that ends between whole seconds (2.7 s) labels its last
+/// obstacle pose 2.7, not 3.
+#[test]
+fn odd_ids_and_a_fractional_end_make_a_well_formed_picture() {
+    let d = tmp("odd");
+    let toml = format!(
+        r#"library = "{ROOT}/library"
+dt = 0.1
+
+[start]
+x = 0.0
+y = 0.0
+heading = 0.0
+speed = 10.0
+
+[[sequence]]
+primitive = "lane_keep_high"
+duration = 2.7
+target = [27.0, 0.0]
+
+[[obstacles]]
+shape = "box"
+id = "a\"&<b\u0001"
+center = [0.0, 0.0]
+size = [4.0, 1.8]
+trajectory = [[0.0, 10.0, 6.0, 0.0], [2.7, 37.0, 6.0, 0.0]]
+"#
+    );
+    std::fs::write(d.join("odd.toml"), toml).unwrap();
+    // Exit 0 or 1 (the target may be missed): the picture is written either way.
+    let (code, err) = primo(&d, &["plan", "odd.toml", "--svg", "o.svg"]);
+    assert!(matches!(code, Some(0 | 1)), "{err}");
+    let svg = std::fs::read_to_string(d.join("o.svg")).unwrap();
+    let doc = roxmltree::Document::parse(&svg).expect("well-formed");
+    let tips: Vec<&str> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("title"))
+        .filter_map(|n| n.text())
+        .collect();
+    assert!(
+        tips.iter().any(|t| t.starts_with("a\"&<b at t = 2.7 s")),
+        "{tips:?}"
+    );
+    let labels: Vec<&str> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("text") && n.attribute("font-size") == Some("9"))
+        .filter_map(|n| n.text())
+        .collect();
+    assert!(
+        labels.contains(&"2.7") && labels.contains(&"2"),
+        "{labels:?}"
+    );
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -164,8 +164,15 @@ fn label(v: f64, step: f64) -> String {
     }
 }
 
+/// Text for XML: the five special characters escaped, the characters XML 1.0 forbids (control
+/// characters but tab, newline and carriage return; U+FFFE, U+FFFF) dropped.
 fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
+    s.chars()
+        .filter(|&c| {
+            !((c < ' ' && !matches!(c, '\t' | '\n' | '\r')) || c == '\u{fffe}' || c == '\u{ffff}')
+        })
+        .collect::<String>()
+        .replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")
         .replace('"', "&quot;")
@@ -318,8 +325,8 @@ fn inside(p: (f64, f64), poly: &[(f64, f64)]) -> bool {
     c
 }
 
-/// The distance between two outlines (0 where one holds a vertex of the other); `closed`:
-/// whether `b` is a closed polygon (a polyline is not).
+/// The distance between two outlines (0 where one holds a vertex of the other or two edges
+/// cross); `closed`: whether `b` is a closed polygon (a polyline is not).
 fn outline_distance(a: &[(f64, f64)], b: &[(f64, f64)], closed: bool) -> f64 {
     if a.iter().any(|p| closed && inside(*p, b)) || b.iter().any(|p| inside(*p, a)) {
         return 0.0;
@@ -330,6 +337,18 @@ fn outline_distance(a: &[(f64, f64)], b: &[(f64, f64)], closed: bool) -> f64 {
         (0..m).map(|i| (p[i], p[(i + 1) % n])).collect()
     };
     let (ea, eb) = (edges(a, true), edges(b, closed));
+    let cross = |o: (f64, f64), p: (f64, f64), q: (f64, f64)| {
+        (p.0 - o.0) * (q.1 - o.1) - (p.1 - o.1) * (q.0 - o.0)
+    };
+    let crossing = ea.iter().any(|(p, q)| {
+        eb.iter().any(|(r, s)| {
+            cross(*p, *q, *r) * cross(*p, *q, *s) < 0.0
+                && cross(*r, *s, *p) * cross(*r, *s, *q) < 0.0
+        })
+    });
+    if crossing {
+        return 0.0;
+    }
     let d1 = a
         .iter()
         .flat_map(|p| eb.iter().map(move |(u, v)| seg_dist(*p, *u, *v)))
@@ -494,9 +513,16 @@ pub fn picture_with(scenario: &Scenario, plan: &Plan, fig: &Figure) -> String {
         }
         lines[last].push_str(word);
     }
+    // The second line cut short, the whole verdict as the title's tooltip.
+    if let Some(l) = lines.get_mut(1) {
+        if l.chars().count() > 125 {
+            *l = l.chars().take(122).collect::<String>() + "...";
+        }
+    }
     let _ = write!(
         out,
-        r#"<g id="title"><text x="{PAD}" y="24" font-size="17" font-weight="bold">{}</text>"#,
+        r#"<g id="title"><title>{}</title><text x="{PAD}" y="24" font-size="17" font-weight="bold">{}</text>"#,
+        esc(&verdict),
         esc(&fig.title)
     );
     for (k, l) in lines.iter().enumerate() {
@@ -618,7 +644,11 @@ pub fn picture_with(scenario: &Scenario, plan: &Plan, fig: &Figure) -> String {
                         r##"<text x="{:.1}" y="{:.1}" font-size="9" fill="#a33">{}</text>"##,
                         f.x(lx) + 2.0,
                         f.y(ly),
-                        label(t, 1.0)
+                        if t.fract() == 0.0 {
+                            format!("{t:.0}")
+                        } else {
+                            format!("{t:.1}")
+                        }
                     );
                 }
             }
@@ -687,6 +717,7 @@ pub fn picture_with(scenario: &Scenario, plan: &Plan, fig: &Figure) -> String {
         }
         out.push_str("</g>\n");
     }
+    let mut closest_drawn = false;
     if shown("closest") && !samples.is_empty() {
         // The nearest obstacles: the least distance between the ego's footprint and each
         // obstacle's outline over the samples.
@@ -709,8 +740,23 @@ pub fn picture_with(scenario: &Scenario, plan: &Plan, fig: &Figure) -> String {
             })
             .collect();
         near.sort_by(|a, b| a.0.total_cmp(&b.0));
+        // The nearest obstacles, and the nearest road boundary apart (the kerbs along the
+        // whole path would take every place).
+        let boundary = |k: usize| matches!(sc.obstacles[k], Obstacle::Polyline { .. });
+        let picked: Vec<(f64, usize, usize)> = near
+            .iter()
+            .filter(|n| n.0 < CLOSEST_WITHIN && !boundary(n.1))
+            .take(CLOSEST)
+            .chain(
+                near.iter()
+                    .filter(|n| n.0 < CLOSEST_WITHIN && boundary(n.1))
+                    .take(1),
+            )
+            .copied()
+            .collect();
+        closest_drawn = !picked.is_empty();
         let _ = writeln!(out, r#"<g id="closest">"#);
-        for &(d, k, i) in near.iter().filter(|n| n.0 < CLOSEST_WITHIN).take(CLOSEST) {
+        for &(d, k, i) in &picked {
             let s = &samples[i];
             let o = &sc.obstacles[k];
             polygon(
@@ -764,7 +810,7 @@ pub fn picture_with(scenario: &Scenario, plan: &Plan, fig: &Figure) -> String {
                 } else {
                     polygon(&mut out, &f, &shape, style, &tip);
                 }
-                let (lx, ly) = shape[0];
+                let (lx, ly) = shape.first().copied().unwrap_or((0.0, 0.0));
                 let _ = writeln!(
                     out,
                     r#"<text x="{:.1}" y="{:.1}" font-size="12" font-weight="bold">{} blocks at {t:.1} s</text>"#,
@@ -876,7 +922,7 @@ pub fn picture_with(scenario: &Scenario, plan: &Plan, fig: &Figure) -> String {
             "road boundary (ticks: free side)",
         ),
         (
-            has_obstacle || has_boundary,
+            closest_drawn,
             "closest",
             r##"stroke="#000" stroke-dasharray="3 2""##,
             "closest approach",

@@ -79,9 +79,12 @@ fn v(p: [f64; 2]) -> Vec2 {
 
 /// The pose `[x, y, heading]` of a trajectory `[t, x, y, heading]` at `t`, linear between its
 /// poses (None where the obstacle does not exist: before its first pose or after its last
-/// unless `hold`).
+/// unless `hold`, or its trajectory is empty).
 pub fn pose_at(traj: &[[f64; 4]], hold: bool, t: f64) -> Option<[f64; 3]> {
     let n = traj.len();
+    if n == 0 {
+        return None;
+    }
     let first = traj[0];
     let last = traj[n - 1];
     if t < first[0] - 1e-9 {

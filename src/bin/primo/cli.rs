@@ -1790,6 +1790,11 @@ fn failed_picture(
     let (Some(svg), PlanError::Optimise(o)) = (&a.svg, e) else {
         return Ok(());
     };
+    // Only where the run ends with no plan (exit 3): a request it cannot join is wrong input.
+    if matches!(o, OptimiseError::Join(j) if !matches!(j, primo::plan::join::JoinError::NoConvergence { .. }))
+    {
+        return Ok(());
+    }
     let Ok(u) = plan::plan(sc, lib, JoinMode::Proposed) else {
         return Ok(());
     };
@@ -1812,6 +1817,11 @@ fn figure(a: &PlanArgs) -> Result<primo::output::svg::Figure<'static>, Failure> 
         || a.scenario.display().to_string(),
         |n| n.to_string_lossy().into_owned(),
     );
+    if a.svg_layers.is_some() && a.svg.is_none() {
+        return Err(fail(
+            "--svg-layers chooses the layers of --svg: give --svg FILE too",
+        ));
+    }
     let hide = match &a.svg_layers {
         None => vec![],
         Some(keep) => {
