@@ -262,3 +262,42 @@ trajectory = [[0.0, 10.0, 6.0, 0.0], [2.7, 37.0, 6.0, 0.0]]
     );
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// The pictures README.md shows are what `scripts/pictures.sh` writes today: regenerating them
+/// leaves `git status` clean (the plans and their pictures are functions of their requests).
+#[test]
+fn the_committed_pictures_are_what_the_script_draws() {
+    let d = tmp("committed");
+    let out = Command::new("bash")
+        .arg(format!("{ROOT}/scripts/pictures.sh"))
+        .arg(&d)
+        .env("PRIMO", env!("CARGO_BIN_EXE_primo"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let committed = Path::new(ROOT).join("docs/pictures");
+    let mut names: Vec<String> = std::fs::read_dir(&committed)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    let mut drawn: Vec<String> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    drawn.sort();
+    assert_eq!(names, drawn);
+    for n in &names {
+        let a = std::fs::read(committed.join(n)).unwrap();
+        let b = std::fs::read(d.join(n)).unwrap();
+        assert!(
+            a == b,
+            "docs/pictures/{n} is not what scripts/pictures.sh draws: run it"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}

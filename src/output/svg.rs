@@ -756,7 +756,7 @@ pub fn picture_with(scenario: &Scenario, plan: &Plan, fig: &Figure) -> String {
             .collect();
         closest_drawn = !picked.is_empty();
         let _ = writeln!(out, r#"<g id="closest">"#);
-        for &(d, k, i) in &picked {
+        for (rank, &(d, k, i)) in picked.iter().enumerate() {
             let s = &samples[i];
             let o = &sc.obstacles[k];
             polygon(
@@ -783,7 +783,8 @@ pub fn picture_with(scenario: &Scenario, plan: &Plan, fig: &Figure) -> String {
                 out,
                 r#"<text x="{:.1}" y="{:.1}" font-size="10">{:.2} m to {} at {:.1} s</text>"#,
                 f.x(s.x) + 4.0,
-                f.y(s.y) - 8.0,
+                // One line each, should two be at the same sample.
+                f.y(s.y) - 8.0 - 12.0 * rank as f64,
                 d,
                 esc(o.id()),
                 s.t
