@@ -2,10 +2,12 @@
 //! from the next sample of the previous plan, without and with 20 moving obstacles; and the
 //! selection of the best of 100 candidate two-primitive sequences (every one optimised), cold
 //! (bases integrated) and warm (bases kept from the previous cycle, the start moved), without
-//! and with 20 obstacles.
+//! and with 20 obstacles; a closed loop's step ([`primo::plan::drive::Drive::step`]) with
+//! perfect tracking and from a disturbed state.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use primo::model::library::Library;
+use primo::plan::drive::{Drive, State};
 use primo::plan::planner::Planner;
 use primo::scenario::{Candidate, Limits, Obstacle, Scenario, Select, StartState};
 use std::hint::black_box;
@@ -82,6 +84,31 @@ fn benches(c: &mut Criterion) {
         c.bench_function(&format!("planner_replan_{n_obs}_obstacles"), |b| {
             b.iter(|| planner.replan(black_box(&p), moved).unwrap())
         });
+        // A closed loop's step at 1 s: the running plan continued (perfect tracking: no
+        // solve), and from a disturbed state (optimised again from the running iterate).
+        let mut drive = Drive::new(req.clone()).unwrap();
+        let start = State {
+            pos: req.start.position(),
+            vel: req.start.velocity(),
+            acc: [0.0; 2],
+        };
+        let running = drive
+            .step(&planner, &start, 0.0, &req.obstacles)
+            .unwrap()
+            .plan;
+        let on = State::of(&running.samples[10]);
+        let mut off = on;
+        off.pos[1] += 0.05;
+        for (name, state) in [("tracked", on), ("disturbed", off)] {
+            c.bench_function(&format!("drive_step_{name}_{n_obs}_obstacles"), |b| {
+                b.iter(|| {
+                    let mut d = drive.clone();
+                    d.step(&planner, black_box(&state), 1.0, &req.obstacles)
+                        .unwrap()
+                })
+            });
+        }
+        drive.step(&planner, &on, 1.0, &req.obstacles).unwrap();
     }
     let mut group = c.benchmark_group("select");
     group.sample_size(20);

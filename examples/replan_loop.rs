@@ -3,9 +3,11 @@
 //! planner re-plans the sequence (same types, durations and targets) from there, starting from
 //! the previous plan's iterate, angles and constraints. Prints each cycle's time and verdicts.
 //!
-//! The primitives restart at every cycle (a re-plan is a new sequence from the new start; the
-//! phase of the running primitive is not carried over), so the loop runs for the first second
-//! of the manoeuvre, not through all of it.
+//! These are one-shot re-plans: the primitives restart at every cycle (a re-plan is a new
+//! sequence from the new start; the phase of the running primitive is not carried over), so the
+//! loop runs for the first second of the manoeuvre, not through all of it. A closed loop that
+//! continues the running plan (its phase carried, the acceleration continuous) is
+//! `primo::plan::drive::Drive`: `examples/drive.rs`.
 //! Run with `cargo run --release --example replan_loop`.
 
 use primo::model::library::Library;

@@ -24,6 +24,9 @@ plan scenarios/ngsim/lane_change_008.toml --svg "$out/ngsim_lane_change_008.svg"
 "$PRIMO" import commonroad data/commonroad/USA_US101-3_3_T-1.xml.gz --library library \
     --out "$work/USA_US101-3_3_T-1.toml" > /dev/null 2>&1
 plan "$work/USA_US101-3_3_T-1.toml" --svg "$out/commonroad_US101-3_3.svg"
+# A closed loop: the executed trajectory of a drive past the slower car.
+"$PRIMO" drive scenarios/overtaking.toml --library library --svg "$out/drive_overtaking.svg" \
+    > /dev/null 2>&1
 # A run without a plan (exit 3): the plan before optimising and the car that blocks it.
 status=0
 plan scenarios/blocked_lane.toml --svg "$out/blocked_lane.svg" || status=$?

@@ -1,45 +1,19 @@
 //! The affine map of SPEC.md §4: for random decision vectors, `p0 + M theta` equals the joined
 //! sequence regenerated with that theta (same angles) to 1e-9 m.
 
+mod common;
+use common::Rng;
 use primo::model::dynamics::Integrator;
 use primo::model::library::Library;
 use primo::plan::join::{self, Entry, JoinSettings, KernelWidth, Start};
 use std::path::Path;
-
-/// A small deterministic generator (xorshift), so the test needs no crate.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn sym(&mut self, a: f64) -> f64 {
-        a * (2.0 * self.next() - 1.0)
-    }
-}
 
 #[test]
 fn affine_map_equals_regeneration() {
     let lib = Library::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("library")).unwrap();
     let integ = Integrator::default();
     let mut rng = Rng(0x9e3779b97f4a7c15);
-    let sequences: [&[(&str, f64, [f64; 2])]; 3] = [
-        &[
-            ("lane_change_left", 4.0, [60.0, 3.5]),
-            ("lane_keep_high", 5.0, [130.0, 3.6]),
-        ],
-        &[
-            ("turn_left", 5.4, [27.0, 18.5]),
-            ("lane_keep_low", 6.0, [42.0, 59.0]),
-        ],
-        &[
-            ("lane_keep_high", 3.0, [40.0, 0.0]),
-            ("lane_change_right", 4.5, [100.0, -3.5]),
-            ("lane_keep_high", 4.0, [160.0, -3.4]),
-        ],
-    ];
+    let sequences = common::SEQUENCES;
     for (n, seq) in sequences.iter().enumerate() {
         let start = Start {
             pos: [5.0, -2.0],

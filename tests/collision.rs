@@ -243,3 +243,61 @@ fn an_obstacle_on_the_start_pose_is_an_error() {
         "{e}"
     );
 }
+
+/// A road boundary from map data (`map = true`) may be grazed: a footprint over the line by at
+/// most `MAP_GRAZE` is no contact by the verdict's judgement and one by the strict judgement;
+/// deeper is a contact by both, and a boundary without `map` counts every graze. A start pose
+/// that already overlaps a map boundary may keep that depth but not go deeper.
+#[test]
+fn a_map_boundary_may_be_grazed_by_at_most_map_graze() {
+    use primo::plan::collision::{World, MAP_GRAZE};
+    use primo::scenario::{SequenceEntry, StartState};
+    // The line y = 1.9, free below; the footprint (margin 0) 1.8 m wide, heading 0: its top at
+    // y + 0.9, so at y it is over the line by y + 0.9 - 1.9.
+    let line = |map: bool| {
+        let o = Obstacle::polyline("kerb", vec![[-100.0, 1.9], [100.0, 1.9]], Side::Right, None);
+        if map {
+            o.from_map()
+        } else {
+            o
+        }
+    };
+    let scenario = |y0: f64, map: bool| {
+        let mut sc = Scenario::new(
+            StartState::new([0.0, y0], 0.0, 10.0),
+            vec![SequenceEntry::new("lane_keep_high", 3.0, [30.0, y0])],
+        );
+        sc.vehicle = primo::scenario::Vehicle::new(4.5, 1.8);
+        sc.obstacles = vec![line(map)];
+        sc
+    };
+    let at = |y: f64| vec![[0.0, 0.0, y, 0.0], [0.1, 1.0, y, 0.0]];
+    let over = |d: f64| 1.9 - 0.9 + d;
+    let free = World::new(&scenario(0.0, true)).unwrap();
+    let strict = World::new(&scenario(0.0, false)).unwrap();
+    for d in [0.01, 0.03, 0.049] {
+        assert_eq!(free.first_contact(&at(over(d))), None, "{d}");
+        let h = free.first_contact_strict(&at(over(d))).unwrap();
+        assert!((h.depth - d).abs() < 1e-6, "{d}: {}", h.depth);
+        let h = strict.first_contact(&at(over(d))).unwrap();
+        assert!((h.depth - d).abs() < 1e-6);
+    }
+    for d in [0.051, 0.2] {
+        let h = free.first_contact(&at(over(d))).unwrap();
+        assert!((h.depth - d).abs() < 1e-6 && h.depth > MAP_GRAZE);
+    }
+    // Starting 0.3 m over it: that depth may be kept, a deeper one may not.
+    let start = World::new(&scenario(over(0.3), true)).unwrap();
+    let from = |y: f64| vec![[0.0, 0.0, y, 0.0], [0.1, 1.0, y, 0.0]];
+    assert_eq!(start.first_contact(&from(over(0.3))), None);
+    assert_eq!(start.first_contact(&from(over(0.1))), None);
+    assert!(start.first_contact(&from(over(0.35))).is_some());
+    // ... and a plan from there is not refused for its start pose.
+    let lib = Library::load(&root().join("library")).unwrap();
+    let p = plan::plan(&scenario(over(0.3), true), &lib, JoinMode::Proposed).unwrap();
+    assert_eq!(p.samples[0].y, over(0.3));
+    assert!(matches!(
+        plan::plan(&scenario(over(0.3), false), &lib, JoinMode::Proposed),
+        Err(PlanError::Scenario(_))
+    ));
+}

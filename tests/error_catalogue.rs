@@ -225,6 +225,9 @@ fn setup(id: &str, dir: &Path) -> Vec<String> {
             ]
         }
         "bad-flag" => vec!["plan", "scenario.toml", "--bogus"],
+        "drive-rate" => vec!["drive", "scenario.toml", "--hz", "3"],
+        "drive-horizon" => vec!["drive", "scenario.toml", "--horizon", "0"],
+        "drive-noise" => vec!["drive", "scenario.toml", "--noise-position", "-1"],
         "unreadable-file" => vec!["plan", "nothere.toml"],
         "library-format" => {
             lib_edit(dir, "lane_keep.toml", "format = 1", "format = 2");

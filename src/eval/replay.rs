@@ -87,7 +87,7 @@ pub struct Replay {
 }
 
 /// Linear interpolation of the reference `[t, x, y, heading]` at `t` (clamped to its span).
-fn reference_at(r: &[[f64; 4]], t: f64) -> [f64; 2] {
+pub(crate) fn reference_at(r: &[[f64; 4]], t: f64) -> [f64; 2] {
     let k = r.partition_point(|p| p[0] <= t).clamp(1, r.len() - 1);
     let (a, b) = (r[k - 1], r[k]);
     let w = ((t - a[0]) / (b[0] - a[0])).clamp(0.0, 1.0);

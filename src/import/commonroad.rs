@@ -943,7 +943,7 @@ pub fn import_with(
                     _ if local[1] <= -LANE_CHANGE_OFFSET => "lane_change_right".into(),
                     // A library without lane keeping: `lane_keep`, which the library then
                     // names as missing.
-                    _ => lane_keep_type(lib, speed).unwrap_or("lane_keep").into(),
+                    _ => lib.lane_keeping(speed).unwrap_or("lane_keep").into(),
                 };
                 vec![(ty, t_goal)]
             }
@@ -1151,7 +1151,7 @@ fn stop_on_route(
     decel: f64,
     lib: &Library,
 ) -> Option<Vec<SequenceEntry>> {
-    let ty = lane_keep_type(lib, 0.0)?;
+    let ty = lib.lane_keeping(0.0)?;
     let d = speed * speed / (2.0 * decel);
     if d < MIN_STOP {
         return None;
@@ -1340,20 +1340,6 @@ fn end_course_change(ty: &crate::model::library::PrimitiveType) -> f64 {
         }
         Err(_) => 0.0,
     }
-}
-
-/// The lane-keeping type of the library for a start speed `v`: the speed class of the
-/// shipped library (`lane_keep_low` below [`super::ngsim::LANE_KEEP_SPLIT`], `lane_keep_high`
-/// from it), else `lane_keep`; None when the library has none of them.
-fn lane_keep_type(lib: &Library, v: f64) -> Option<&'static str> {
-    let class = if v < super::ngsim::LANE_KEEP_SPLIT {
-        "lane_keep_low"
-    } else {
-        "lane_keep_high"
-    };
-    [class, "lane_keep"]
-        .into_iter()
-        .find(|t| lib.get(t).is_ok())
 }
 
 /// The longest primitive of a proposal on a route, s: a longer time to the goal is split into
@@ -1546,7 +1532,7 @@ fn proposal_on_route(
             Some(_) => "lane_change_right",
             None if turn >= std::f64::consts::FRAC_PI_4 => "turn_left",
             None if turn <= -std::f64::consts::FRAC_PI_4 => "turn_right",
-            None => lane_keep_type(lib, v)?,
+            None => lib.lane_keeping(v)?,
         };
         // A library without the type proposes lane keeping there (a lane change it must
         // make: no proposal), and so does a turn that takes longer than TURN_STRETCH times
@@ -1555,7 +1541,7 @@ fn proposal_on_route(
             Ok(_) if !ty.starts_with("turn") => ty,
             Ok(t) if *d <= TURN_STRETCH * t.nominal.duration_range[1] => ty,
             _ if change.is_some() => return None,
-            _ => lane_keep_type(lib, v)?,
+            _ => lib.lane_keeping(v)?,
         };
         let target = match (last, goal.centre) {
             (true, Some(c)) => c,
@@ -1611,7 +1597,7 @@ fn proposal_on_route(
                 .flatten()
                 .filter(|u| *u >= MIN_SPLIT);
         if let Some(u) = onset {
-            let keep = lane_keep_type(lib, v)?;
+            let keep = lib.lane_keeping(v)?;
             entries.push(SequenceEntry::new(
                 keep.to_string(),
                 u,

@@ -19,9 +19,7 @@ use crate::scenario::{
 };
 use std::path::Path;
 
-/// The start speed that splits lane keeping into the library's two speed classes, m/s (the
-/// default of `primo demos ngsim --lane-keep-split`).
-pub const LANE_KEEP_SPLIT: f64 = 10.0;
+pub use crate::model::library::LANE_KEEP_SPLIT;
 
 /// Factor on the human's peak acceleration that makes a replay's limit.
 pub const LIMIT_FACTOR: f64 = 1.25;
@@ -390,11 +388,13 @@ impl Data {
             .collect();
         let path: Vec<[f64; 3]> = ego.iter().map(|r| [r.x, r.y, r.heading]).collect();
         let roads = road::road_of(&lanelets, &path, &[]);
-        obstacles.extend(road::boundaries(
-            &lanelets,
-            &roads,
-            road::Oncoming::ByDirection,
-        ));
+        // The road's boundaries are map data: a plan may graze them as the human's own
+        // recorded trajectory does (`collision::MAP_GRAZE`).
+        obstacles.extend(
+            road::boundaries(&lanelets, &roads, road::Oncoming::ByDirection)
+                .into_iter()
+                .map(Obstacle::from_map),
+        );
         let peak = seg.peak_lon_lat[0].hypot(seg.peak_lon_lat[1]);
         if peak.is_nan() || peak <= 0.0 {
             return Err(ImportError::Unusable(format!(

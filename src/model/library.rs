@@ -461,6 +461,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     result
 }
 
+/// The start speed that splits lane keeping into the library's two speed classes, m/s (the
+/// default of `primo demos ngsim --lane-keep-split`; [`Library::lane_keeping`]).
+pub const LANE_KEEP_SPLIT: f64 = 10.0;
+
 /// A primitive library: the types of one directory, by id.
 #[derive(Clone, Debug)]
 pub struct Library {
@@ -515,6 +519,20 @@ impl Library {
             dir: dir.to_path_buf(),
             types,
         })
+    }
+
+    /// The lane-keeping type for a start speed `v`, m/s: the speed class of the shipped
+    /// library (`lane_keep_low` below [`LANE_KEEP_SPLIT`], `lane_keep_high` from it), else
+    /// `lane_keep`; None when the library has none of them.
+    pub fn lane_keeping(&self, v: f64) -> Option<&'static str> {
+        let class = if v < LANE_KEEP_SPLIT {
+            "lane_keep_low"
+        } else {
+            "lane_keep_high"
+        };
+        [class, "lane_keep"]
+            .into_iter()
+            .find(|t| self.types.contains_key(*t))
     }
 
     /// The type with this id.

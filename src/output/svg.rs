@@ -9,7 +9,7 @@
 //! with an id of [`LAYERS`], every obstacle a group with its id as a `<title>` tooltip. Plain
 //! SVG text, no dependencies.
 
-use crate::plan::Plan;
+use crate::plan::{JoinMode, Plan};
 use crate::scenario::{Obstacle, Scenario, Side};
 use std::fmt::Write;
 
@@ -421,17 +421,21 @@ fn limits_line(sc: &Scenario, plan: &Plan) -> String {
     if let Some(b) = plan.beyond_comfort {
         parts.push(format!("planned within the vehicle's {} m/s^2", num(b)));
     }
+    let how = match plan.join {
+        JoinMode::Driven => "executed in a closed loop".to_string(),
+        JoinMode::Braking => "braking to a stop".to_string(),
+        mode => format!("{mode:?} joining"),
+    };
     if parts.is_empty() {
         format!(
-            "no limits; peak |a| {:.2} m/s^2 ({:?} joining)",
-            plan.metrics.a_max, plan.join
+            "no limits; peak |a| {:.2} m/s^2 ({how})",
+            plan.metrics.a_max
         )
     } else {
         format!(
-            "limits: {}; peak |a| {:.2} m/s^2 ({:?} joining)",
+            "limits: {}; peak |a| {:.2} m/s^2 ({how})",
             parts.join(", "),
             plan.metrics.a_max,
-            plan.join
         )
     }
 }

@@ -20,6 +20,11 @@ use serde::Serialize;
 /// Largest spacing of the sub-samples between two output samples, m.
 pub const SUBSAMPLE: f64 = 0.1;
 
+/// How deep a footprint may graze a road boundary from map data (`map = true`) before the
+/// contact counts, m: the depths of the recorded human trajectories that touch the boundaries
+/// derived from NGSIM's lanelets are 0.00-0.01 m.
+pub const MAP_GRAZE: f64 = 0.05;
+
 enum Geometry {
     Ball(Ball),
     Polygon(ConvexPolygon),
@@ -47,6 +52,10 @@ struct Body {
     reach: f64,
     /// Centre of that disc in the shape's frame.
     centre: [f64; 2],
+    /// How deep a contact may be before it counts ([`World::first_contact`]; the strict
+    /// judgement counts every one): 0, or for a road boundary from map data [`MAP_GRAZE`], or
+    /// more where the start pose already overlaps it that deep.
+    allow: f64,
 }
 
 /// A contact of the footprint with an obstacle.
@@ -211,9 +220,23 @@ impl World {
                 hold: o.hold(),
                 reach,
                 centre,
+                allow: 0.0,
             });
         }
-        Ok(World::with_bodies(bodies, &sc.vehicle))
+        let mut world = World::with_bodies(bodies, &sc.vehicle);
+        // A map boundary may be grazed; one the start pose already overlaps may be left but
+        // not entered deeper.
+        let start = [sc.start.x, sc.start.y, sc.start.heading];
+        for (k, o) in sc.obstacles.iter().enumerate() {
+            if matches!(o, Obstacle::Polyline { map: true, .. }) {
+                let b = &world.bodies[k];
+                let here = world
+                    .at_among(0.0, start, &mut std::iter::once(b), true)
+                    .map_or(0.0, |h| h.depth);
+                world.bodies[k].allow = MAP_GRAZE.max(here * (1.0 + 1e-9) + 1e-9);
+            }
+        }
+        Ok(world)
     }
 
     fn with_bodies(bodies: Vec<Body>, vehicle: &Vehicle) -> World {
@@ -239,9 +262,10 @@ impl World {
         self.bodies.is_empty()
     }
 
-    /// The first contact of the footprint at pose `(x, y, heading)` and time `t`, if any.
+    /// The first contact of the footprint at pose `(x, y, heading)` and time `t`, if any (a
+    /// map boundary's only when deeper than it may be grazed, [`MAP_GRAZE`]).
     pub fn at(&self, t: f64, pose: [f64; 3]) -> Option<Hit> {
-        self.at_among(t, pose, &mut self.bodies.iter())
+        self.at_among(t, pose, &mut self.bodies.iter(), false)
     }
 
     /// Whether the footprint at `pose` and a ball or convex polygon placed at `shape` (both
@@ -427,11 +451,14 @@ impl World {
         mx * mx + my * my <= r * r
     }
 
+    /// The deepest contact at `t` with one of `bodies`; with `strict` every contact counts, else
+    /// only those deeper than their body's allowance.
     fn at_among(
         &self,
         t: f64,
         pose: [f64; 3],
         bodies: &mut dyn Iterator<Item = &Body>,
+        strict: bool,
     ) -> Option<Hit> {
         let car = Pose2::new(Vec2::new(pose[0], pose[1]), pose[2]);
         let mut worst: Option<Hit> = None;
@@ -479,7 +506,9 @@ impl World {
                         away,
                         at: [pose[0], pose[1]],
                     };
-                    if worst.as_ref().is_none_or(|w| h.depth > w.depth) {
+                    if (strict || h.depth > b.allow)
+                        && worst.as_ref().is_none_or(|w| h.depth > w.depth)
+                    {
                         worst = Some(h);
                     }
                     continue;
@@ -503,7 +532,7 @@ impl World {
                     }),
                     _ => None,
                 };
-            if let Some(h) = hit {
+            if let Some(h) = hit.filter(|h| strict || h.depth > b.allow) {
                 if worst.as_ref().is_none_or(|w| h.depth > w.depth) {
                     worst = Some(h);
                 }
@@ -516,22 +545,46 @@ impl World {
     /// sample it belongs to (a contact between two samples is reported at the nearer one),
     /// checking between samples at sub-samples no more than [`SUBSAMPLE`] apart.
     pub fn contacts(&self, poses: &[[f64; 4]]) -> Vec<(usize, Hit)> {
-        self.scan(poses, false)
+        self.scan(poses, false, false)
     }
 
     /// The first contact along sampled poses `(t, x, y, heading)`, checking between samples at
-    /// sub-samples no more than [`SUBSAMPLE`] apart.
+    /// sub-samples no more than [`SUBSAMPLE`] apart; a road boundary from map data counts only
+    /// deeper than [`MAP_GRAZE`] (or than the start pose already overlaps it): the relaxed
+    /// judgement, the verdict's.
     pub fn first_contact(&self, poses: &[[f64; 4]]) -> Option<Hit> {
-        self.scan(poses, true).into_iter().next().map(|(_, h)| h)
+        self.scan(poses, true, false)
+            .into_iter()
+            .next()
+            .map(|(_, h)| h)
     }
 
-    fn scan(&self, poses: &[[f64; 4]], first_only: bool) -> Vec<(usize, Hit)> {
+    /// [`World::first_contact`] with every contact counted, map boundaries' grazes too: the
+    /// strict judgement, reported beside the relaxed one.
+    pub fn first_contact_strict(&self, poses: &[[f64; 4]]) -> Option<Hit> {
+        self.scan(poses, true, true)
+            .into_iter()
+            .next()
+            .map(|(_, h)| h)
+    }
+
+    /// Whether some obstacle is a road boundary from map data (a strict judgement can differ).
+    pub fn has_map_boundaries(&self) -> bool {
+        self.bodies.iter().any(|b| b.allow > 0.0)
+    }
+
+    fn scan(&self, poses: &[[f64; 4]], first_only: bool, strict: bool) -> Vec<(usize, Hit)> {
         let mut out = vec![];
         if self.bodies.is_empty() || poses.is_empty() {
             return out;
         }
         let p0 = poses[0];
-        if let Some(h) = self.at(p0[0], [p0[1], p0[2], p0[3]]) {
+        if let Some(h) = self.at_among(
+            p0[0],
+            [p0[1], p0[2], p0[3]],
+            &mut self.bodies.iter(),
+            strict,
+        ) {
             out.push((0, h));
             if first_only {
                 return out;
@@ -579,7 +632,7 @@ impl World {
                     } else {
                         q[0] + w * (p[0] - q[0])
                     };
-                    if let Some(h) = self.at_among(t, pose, &mut near.iter().copied()) {
+                    if let Some(h) = self.at_among(t, pose, &mut near.iter().copied(), strict) {
                         out.push((if w < 0.5 { i - 1 } else { i }, h));
                         if first_only {
                             return out;
@@ -677,7 +730,7 @@ mod tests {
                 } else {
                     q[0] + u * (p[0] - q[0])
                 };
-                if let Some(h) = w.at_among(t, pose, &mut w.bodies.iter()) {
+                if let Some(h) = w.at_among(t, pose, &mut w.bodies.iter(), false) {
                     out.push((if u < 0.5 { i - 1 } else { i }, h));
                 }
             }

@@ -601,7 +601,7 @@ pub fn join(
     );
     let resp = sys.run(integrator);
     angles_and_output(
-        start,
+        start.heading,
         &resp,
         &sys.t0,
         &sys.times,
@@ -613,10 +613,11 @@ pub fn join(
 }
 
 /// The angle iteration and the output of a joined sequence from its integrated channels
-/// (`2 + 2K`: goal and start per axis, then each primitive's local x and y forcing).
+/// (`2 + 2K`: goal and start per axis, then each primitive's local x and y forcing); the first
+/// primitive's angle is `first` (the start heading, or a continued sequence's held angle).
 #[allow(clippy::too_many_arguments)]
 fn angles_and_output(
-    start: &Start,
+    first: f64,
     resp: &Response,
     t0: &[f64],
     times: &[f64],
@@ -630,9 +631,9 @@ fn angles_and_output(
     let mut deltas: Vec<f64> = (0..kk)
         .map(|k| {
             if k == 0 {
-                start.heading
+                first
             } else {
-                initial.get(k).copied().unwrap_or(start.heading)
+                initial.get(k).copied().unwrap_or(first)
             }
         })
         .collect();
@@ -712,6 +713,35 @@ pub struct Affine {
     pub mvx: Vec<f64>,
     /// Velocity sensitivities, y.
     pub mvy: Vec<f64>,
+    /// A continued sequence's eliminated goal knot as a function of `theta`
+    /// ([`Basis::continued`]); None otherwise.
+    pub tie: Option<Tie>,
+}
+
+/// The goal knot that a continued sequence ([`Basis::continued`]) determines from the rest of
+/// its decision vector, so that the acceleration at the continuation is the executed one:
+/// `g = c0 + (cx, cy) theta`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Tie {
+    /// The knot of the goal function (0: the sequence's origin, k: entry k-1's goal) in the
+    /// whole sequence's numbering.
+    pub knot: usize,
+    /// Its value at `theta = 0`, m.
+    pub c0: [f64; 2],
+    /// `d g_x / d theta`.
+    pub cx: Vec<f64>,
+    /// `d g_y / d theta`.
+    pub cy: Vec<f64>,
+    /// The target its goal regulariser pulls it to (None for the origin, which has none).
+    pub target: Option<[f64; 2]>,
+}
+
+impl Tie {
+    /// The knot's value at `theta`.
+    pub fn at(&self, theta: &[f64]) -> [f64; 2] {
+        let dot = |m: &[f64]| -> f64 { m.iter().zip(theta).map(|(a, b)| a * b).sum() };
+        [self.c0[0] + dot(&self.cx), self.c0[1] + dot(&self.cy)]
+    }
 }
 
 impl Affine {
@@ -792,6 +822,47 @@ pub struct Basis {
     h: f64,
     alpha: f64,
     beta: f64,
+    /// What a continued basis adds ([`Basis::continued`]); None for a sequence's own.
+    cont: Option<Box<Continued>>,
+}
+
+/// The parts of a continued basis ([`Basis::continued`]) beyond its channels.
+#[derive(Clone, Debug)]
+struct Continued {
+    /// The first entry's angle, held from the running sequence.
+    first_angle: f64,
+    /// Per sample and axis: position, velocity and input of what the decision vector does not
+    /// hold (the executed state, the ended primitives, the held knots).
+    x: Vec<[f64; 2]>,
+    v: Vec<[f64; 2]>,
+    u: Vec<[f64; 2]>,
+    /// The eliminated knot: its number, value at `theta = 0`, the channels' weights in it (laid
+    /// out as the channels) and its target.
+    knot: usize,
+    c0: [f64; 2],
+    weights: Vec<f64>,
+    target: Option<[f64; 2]>,
+    /// The whole sequence's entry this basis' first entry is.
+    first: usize,
+}
+
+/// What continues a running sequence at one of its output samples ([`Basis::continued`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Continuation<'c, 'a> {
+    /// Where the running sequence's goal function starts (its knot 0: the first start
+    /// position), m.
+    pub origin: [f64; 2],
+    /// The running sequence's entries with their `s` and goals (those that ended are held at
+    /// theirs).
+    pub entries: &'c [Entry<'a>],
+    /// Their targets (the goal regulariser's, for the eliminated knot).
+    pub targets: &'c [[f64; 2]],
+    /// Their angles, rad.
+    pub deltas: &'c [f64],
+    /// The output sample it continues from.
+    pub at: usize,
+    /// The executed position, velocity and acceleration there.
+    pub state: [[f64; 2]; 3],
 }
 
 impl Basis {
@@ -844,7 +915,250 @@ impl Basis {
             h,
             alpha: sys.alpha,
             beta: sys.beta,
+            cont: None,
         })
+    }
+
+    /// The basis of a running sequence continued from its output sample `c.at`: SPEC.md §3's
+    /// joined system unchanged (every primitive's phase, kernels, gate and goal function as
+    /// they are), its state there the executed one. The system is linear, so the continuation
+    /// is each channel's response from a zero state at `c.at` (its own response less the free
+    /// response, [`crate::model::dynamics::free_response`], to its state there) plus the free
+    /// response to the executed state. Its entries are the sequence's from the one running at
+    /// `c.at` on (that is the last starting at or before it): their `s` and goals are the
+    /// decision vector, the first one's angle is held at `c.deltas`', and the ended entries and
+    /// the knots before the running segment are held at their values in `c`. It is sampled from
+    /// `c.at` on, at times `0, h, ...` from there (its entries' start times are relative to it,
+    /// the first one's not after 0).
+    ///
+    /// The acceleration at `c.at` is the executed one for every decision vector: of the running
+    /// segment's two goal knots, the one with the larger weight there (at least 1/2; in the
+    /// first segment always its goal, since the origin is held at the start position) is not
+    /// free but the affine function of the rest that makes it so (the equality eliminated,
+    /// [`Affine::tie`], [`Basis::tie`]); when that knot is the running entry's own goal, its
+    /// column of the decision vector has no effect.
+    pub fn continued(&self, c: &Continuation) -> Result<Basis, JoinError> {
+        self.fits(c.entries)?;
+        let kk = self.js.len();
+        let nt = self.times.len();
+        let i0 = c.at;
+        if self.cont.is_some() || i0 + 1 >= nt || c.deltas.len() != kk || c.targets.len() != kk {
+            return Err(JoinError::Mismatch {
+                what: format!(
+                    "a continuation at output sample {i0} of {nt}, with {} angles and {} targets for {kk} entries (of a sequence's own basis)",
+                    c.deltas.len(),
+                    c.targets.len()
+                ),
+            });
+        }
+        let tau = self.times[i0];
+        let r0 = self
+            .t0
+            .iter()
+            .rposition(|&t| t <= tau + 1e-9 * self.h)
+            .unwrap_or(0);
+        let (al, ab) = (self.alpha, self.alpha * self.beta);
+        let src = &self.resp;
+        let knot_ch = |q: usize| if q == 0 { 0 } else { 1 + q };
+        let mut shapes_at = Vec::with_capacity(kk);
+        let mut ch = 2 + kk;
+        for &j in &self.js {
+            shapes_at.push(ch);
+            ch += 2 * j;
+        }
+        // The running segment's knots' weights there: their inputs are alpha beta hat. The
+        // origin is never eliminated: the sequence's own plan holds it at the start position,
+        // where every goal is free, so that the continuation's plans are a subset of the
+        // running sequence's (a step reproduces the running plan).
+        let j = if r0 == 0 || src.u(i0, knot_ch(r0 + 1)) >= src.u(i0, knot_ch(r0)) {
+            r0 + 1
+        } else {
+            r0
+        };
+        let cj = knot_ch(j);
+        if src.u(i0, cj) < 1e-9 * ab {
+            return Err(JoinError::Mismatch {
+                what: format!(
+                    "a continuation at the sequence's start (output sample {i0}): plan it instead"
+                ),
+            });
+        }
+        let kappa = 1.0 / src.u(i0, cj);
+        // Each sample's free responses to a unit position and a unit velocity at `i0`.
+        let free: Vec<[(f64, f64); 2]> = (i0..nt)
+            .map(|i| {
+                let s = self.times[i] - tau;
+                [
+                    crate::model::dynamics::free_response(al, 1.0, 0.0, 0.0, s),
+                    crate::model::dynamics::free_response(al, 0.0, 1.0, 0.0, s),
+                ]
+            })
+            .collect();
+        // Channel `ch`'s response from a zero state at `i0` (position, velocity, input).
+        let zero_state = |i: usize, ch: usize| -> [f64; 3] {
+            let [(pp, pv), (vp, vv)] = free[i - i0];
+            let (x0, v0) = (src.x(i0, ch), src.v(i0, ch));
+            [
+                src.x(i, ch) - pp * x0 - vp * v0,
+                src.v(i, ch) - pv * x0 - vv * v0,
+                src.u(i, ch),
+            ]
+        };
+        // ... with the eliminated knot's part that keeps the acceleration there.
+        let z = |i: usize, ch: usize| -> [f64; 3] {
+            let (a, b) = (zero_state(i, ch), zero_state(i, cj));
+            let w = kappa * src.u(i0, ch);
+            [a[0] - w * b[0], a[1] - w * b[1], a[2] - w * b[2]]
+        };
+        // The new channels: none for the start (the executed state is held), the free knots'
+        // and the planned entries' shapes.
+        let kn = kk - r0;
+        let mut map: Vec<Option<usize>> = vec![None, None];
+        map.extend((0..kn).map(|k| (r0 + k + 1 != j).then_some(knot_ch(r0 + k + 1))));
+        for (&at, &jn) in shapes_at.iter().zip(&self.js).skip(r0) {
+            map.extend((0..2 * jn).map(|jj| Some(at + jj)));
+        }
+        let nch = map.len();
+        let n_out = nt - i0;
+        let mut resp = Response {
+            channels: nch,
+            x: vec![0.0; n_out * nch],
+            v: vec![0.0; n_out * nch],
+            u: vec![0.0; n_out * nch],
+        };
+        let [p, v, a] = c.state;
+        let mut cont = Continued {
+            first_angle: c.deltas[r0],
+            x: Vec::with_capacity(n_out),
+            v: Vec::with_capacity(n_out),
+            u: Vec::with_capacity(n_out),
+            knot: j,
+            c0: [0.0; 2],
+            weights: map
+                .iter()
+                .map(|m| m.map_or(0.0, |ch| -kappa * src.u(i0, ch)))
+                .collect(),
+            target: j.checked_sub(1).map(|k| c.targets[k]),
+            first: r0,
+        };
+        // The held part as (value per axis, channel): knots up to the running segment's start,
+        // and the ended entries' rotated forcing.
+        let mut held: Vec<([f64; 2], usize)> = (0..=r0)
+            .filter(|&q| q != j)
+            .map(|q| {
+                let g = if q == 0 {
+                    c.origin
+                } else {
+                    c.entries[q - 1].goal
+                };
+                (g, knot_ch(q))
+            })
+            .collect();
+        for (((e, d), &at), &jn) in c
+            .entries
+            .iter()
+            .zip(c.deltas)
+            .zip(&shapes_at)
+            .zip(&self.js)
+            .take(r0)
+        {
+            let (cs, sn) = (d.cos(), d.sin());
+            for jj in 0..jn {
+                held.push(([cs * e.s_x[jj], sn * e.s_x[jj]], at + jj));
+                held.push(([-sn * e.s_y[jj], cs * e.s_y[jj]], at + jn + jj));
+            }
+        }
+        // The executed state's weight on the eliminated knot's response.
+        let drive = [
+            kappa * (a[0] + ab * p[0] + al * v[0]),
+            kappa * (a[1] + ab * p[1] + al * v[1]),
+        ];
+        let mut c0 = drive;
+        for (g, ch) in &held {
+            let w = kappa * src.u(i0, *ch);
+            c0[0] -= w * g[0];
+            c0[1] -= w * g[1];
+        }
+        cont.c0 = c0;
+        for i in i0..nt {
+            let o = (i - i0) * nch;
+            for (k, m) in map.iter().enumerate() {
+                if let Some(ch) = m {
+                    let [x, vv, u] = z(i, *ch);
+                    resp.x[o + k] = x;
+                    resp.v[o + k] = vv;
+                    resp.u[o + k] = u;
+                }
+            }
+            let [(pp, pv), (vp, vv)] = free[i - i0];
+            let e = zero_state(i, cj);
+            let mut sum = [[0.0; 2]; 3];
+            for axis in 0..2 {
+                sum[0][axis] = pp * p[axis] + vp * v[axis] + drive[axis] * e[0];
+                sum[1][axis] = pv * p[axis] + vv * v[axis] + drive[axis] * e[1];
+                sum[2][axis] = drive[axis] * e[2];
+            }
+            for (g, ch) in &held {
+                let zc = z(i, *ch);
+                for (part, zv) in sum.iter_mut().zip(zc) {
+                    part[0] += g[0] * zv;
+                    part[1] += g[1] * zv;
+                }
+            }
+            cont.x.push(sum[0]);
+            cont.v.push(sum[1]);
+            cont.u.push(sum[2]);
+        }
+        let js = self.js[r0..].to_vec();
+        let mut offsets = vec![];
+        let mut n = 0;
+        for &jn in &js {
+            offsets.push(n);
+            n += 2 * jn + 2;
+        }
+        Ok(Basis {
+            resp,
+            times: (0..n_out).map(|i| i as f64 * self.h).collect(),
+            t0: self.t0[r0..].iter().map(|t| t - tau).collect(),
+            js,
+            offsets,
+            n,
+            h: self.h,
+            alpha: self.alpha,
+            beta: self.beta,
+            cont: Some(Box::new(cont)),
+        })
+    }
+
+    /// A continued basis' first entry in the whole sequence's numbering and its eliminated goal
+    /// knot (0: the origin, k: entry k-1's goal), see [`Basis::continued`]; None for a
+    /// sequence's own basis.
+    pub fn continued_from(&self) -> Option<(usize, usize)> {
+        self.cont.as_ref().map(|c| (c.first, c.knot))
+    }
+
+    /// A continued basis' eliminated knot as a function of the decision vector at the angles
+    /// `deltas` ([`Basis::continued`]); None for a sequence's own basis.
+    pub fn tie(&self, start: &Start, deltas: &[f64]) -> Option<Tie> {
+        let c = self.cont.as_ref()?;
+        let (mut cx, mut cy) = (vec![0.0; self.n], vec![0.0; self.n]);
+        let rot = self.rotations(start, deltas);
+        self.row(start, &rot, &|ch| c.weights[ch], &mut cx, &mut cy);
+        Some(Tie {
+            knot: c.knot,
+            c0: c.c0,
+            cx,
+            cy,
+            target: c.target,
+        })
+    }
+
+    /// The held part of a continued basis at sample `i`: position, velocity, input.
+    fn held(&self, i: usize) -> [[f64; 2]; 3] {
+        match &self.cont {
+            Some(c) => [c.x[i], c.v[i], c.u[i]],
+            None => [[0.0; 2]; 3],
+        }
     }
 
     /// Number of output samples.
@@ -886,26 +1200,37 @@ impl Basis {
             my: vec![0.0; nt * n],
             mvx: vec![0.0; nt * n],
             mvy: vec![0.0; nt * n],
+            tie: None,
         };
         let rot = self.rotations(start, deltas);
         let resp = &self.resp;
         for i in 0..nt {
             let r = i * n..(i + 1) * n;
+            let [hx, hv, _] = self.held(i);
             let (mx, my) = (&mut a.mx[r.clone()], &mut a.my[r.clone()]);
-            a.p0.push(self.row(start, &rot, &|ch| resp.x(i, ch), mx, my));
+            let p0 = self.row(start, &rot, &|ch| resp.x(i, ch), mx, my);
+            a.p0.push([p0[0] + hx[0], p0[1] + hx[1]]);
             let (mvx, mvy) = (&mut a.mvx[r.clone()], &mut a.mvy[r]);
-            a.v0.push(self.row(start, &rot, &|ch| resp.v(i, ch), mvx, mvy));
+            let v0 = self.row(start, &rot, &|ch| resp.v(i, ch), mvx, mvy);
+            a.v0.push([v0[0] + hv[0], v0[1] + hv[1]]);
         }
+        a.tie = self.tie(start, deltas);
         a
     }
 
-    /// `(cos, sin)` of each primitive's angle (the first is the start heading).
+    /// The first entry's angle: the start heading, or a continued basis' held angle.
+    fn first_angle(&self, start: &Start) -> f64 {
+        self.cont.as_ref().map_or(start.heading, |c| c.first_angle)
+    }
+
+    /// `(cos, sin)` of each primitive's angle (the first is [`Basis::first_angle`]).
     fn rotations(&self, start: &Start, deltas: &[f64]) -> Vec<(f64, f64)> {
         (0..self.js.len())
             .map(|k| {
+                let first = self.first_angle(start);
                 let d = match k {
-                    0 => start.heading,
-                    _ => deltas.get(k).copied().unwrap_or(start.heading),
+                    0 => first,
+                    _ => deltas.get(k).copied().unwrap_or(first),
                 };
                 (d.cos(), d.sin())
             })
@@ -955,7 +1280,8 @@ impl Basis {
         let (mut mx, mut my) = (vec![0.0; self.n], vec![0.0; self.n]);
         let rot = self.rotations(start, deltas);
         let p0 = self.row(start, &rot, &|ch| self.resp.x(i, ch), &mut mx, &mut my);
-        (p0, mx, my)
+        let hx = self.held(i)[0];
+        ([p0[0] + hx[0], p0[1] + hx[1]], mx, my)
     }
 
     /// The positions `p0 + M theta` at every sample from `start` at the angles `deltas` held
@@ -967,7 +1293,11 @@ impl Basis {
         (0..self.times.len())
             .map(|i| {
                 let at = |ch: usize| self.resp.x(i, ch);
-                let mut q = [p[0] * at(0) + v[0] * at(1), p[1] * at(0) + v[1] * at(1)];
+                let hx = self.held(i)[0];
+                let mut q = [
+                    hx[0] + p[0] * at(0) + v[0] * at(1),
+                    hx[1] + p[1] * at(0) + v[1] * at(1),
+                ];
                 let mut ch = 2 + self.js.len();
                 for (k, &(c, s)) in rot.iter().enumerate() {
                     let (j, o) = (self.js[k], self.offsets[k]);
@@ -1011,12 +1341,16 @@ impl Basis {
         let (p, v) = (start.pos, start.vel);
         for i in 0..nt {
             let (si, di) = (i * src.channels, i * ch);
-            for (from, to) in [(&src.x, &mut r.x), (&src.v, &mut r.v), (&src.u, &mut r.u)] {
+            let held = self.held(i);
+            for ((from, to), hd) in [(&src.x, &mut r.x), (&src.v, &mut r.v), (&src.u, &mut r.u)]
+                .into_iter()
+                .zip(held)
+            {
                 let row = &from[si..si + src.channels];
                 let out = &mut to[di..di + ch];
-                // Goal and start per axis.
+                // Goal and start per axis (and a continued basis' held part).
                 for axis in 0..2 {
-                    let mut g = p[axis] * row[0] + v[axis] * row[1];
+                    let mut g = hd[axis] + p[axis] * row[0] + v[axis] * row[1];
                     for (k, e) in entries.iter().enumerate() {
                         g += e.goal[axis] * row[2 + k];
                     }
@@ -1040,7 +1374,7 @@ impl Basis {
             }
         }
         angles_and_output(
-            start,
+            self.first_angle(start),
             &r,
             &self.t0,
             &self.times,

@@ -4,6 +4,7 @@
 
 pub mod check;
 pub mod collision;
+pub mod drive;
 pub mod goal;
 pub mod join;
 pub mod optimise;
@@ -14,7 +15,7 @@ use crate::model::library::{Library, LibraryError, PrimitiveType};
 use crate::scenario::{Limits, Protocol, Scenario};
 pub use check::{compliance, Compliance, Violation};
 use check::{norm, Metrics};
-use join::{Aim, Entry, JoinError, JoinSettings, Joined, Start};
+use join::{Aim, Basis, Entry, JoinError, JoinSettings, Joined, Start};
 use serde::Serialize;
 use std::fmt;
 
@@ -29,6 +30,12 @@ pub enum JoinMode {
     /// The proposed joining with `s` and goals chosen by the optimiser under the scenario's
     /// limits (SPEC.md §4).
     Optimised,
+    /// No primitives: braking along the start heading to a stop and standing
+    /// ([`drive::braking`], a drive's last resort).
+    Braking,
+    /// The executed trajectory of a closed-loop drive (`crate::eval::drive`), made of its
+    /// steps' plans; not a mode one plan is made in.
+    Driven,
 }
 
 /// An error of planning.
@@ -201,8 +208,14 @@ pub struct Plan {
     pub rounded: Vec<Rounded>,
     /// The optimiser's report (optimised plans).
     pub optimiser: Option<crate::plan::optimise::Report>,
-    /// The first contact with an obstacle (None: collision-free, or no obstacles).
+    /// The first contact with an obstacle (None: collision-free, or no obstacles); a road
+    /// boundary from map data counts only deeper than it may be grazed
+    /// ([`crate::plan::collision::MAP_GRAZE`]).
     pub collision: Option<crate::plan::collision::Hit>,
+    /// The strict judgement beside it, where it differs: the first contact counting every
+    /// graze of a map boundary (None: none, or no map boundaries).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub graze: Option<crate::plan::collision::Hit>,
     /// How far the plan's end point may be from the final target, m (the request's
     /// `[planner] target_tolerance`; [`Plan::missed_targets`]).
     pub target_tolerance: f64,
@@ -492,7 +505,17 @@ fn simple_of(sc: &Scenario, r: &Resolved, integrator: &Integrator) -> Result<Joi
 fn finish(sc: &Scenario, r: &Resolved, joined: &Joined, mode: JoinMode) -> Plan {
     let mut p = finish_kinematics(sc, r, joined, mode);
     p.collision = r.world.first_contact(&p.poses());
+    p.graze = grazed(&r.world, &p);
     p
+}
+
+/// The strict judgement of a plan's poses where the relaxed one finds no contact and the world
+/// has map boundaries ([`Plan::graze`]).
+fn grazed(world: &crate::plan::collision::World, p: &Plan) -> Option<crate::plan::collision::Hit> {
+    if p.collision.is_some() || !world.has_map_boundaries() {
+        return None;
+    }
+    world.first_contact_strict(&p.poses())
 }
 
 fn finish_kinematics(sc: &Scenario, r: &Resolved, joined: &Joined, mode: JoinMode) -> Plan {
@@ -503,10 +526,8 @@ fn finish_kinematics(sc: &Scenario, r: &Resolved, joined: &Joined, mode: JoinMod
     let joins: Vec<f64> = r
         .entries
         .iter()
-        .scan(0.0, |t, e| {
-            *t += e.duration;
-            Some(*t)
-        })
+        .zip(&joined.t0)
+        .map(|(e, t0)| t0 + e.duration)
         .take(r.entries.len().saturating_sub(1))
         .collect();
     let metrics = check::metrics(&pts, sc.dt, r.start.vel, &joins, &targets);
@@ -529,6 +550,7 @@ fn finish_kinematics(sc: &Scenario, r: &Resolved, joined: &Joined, mode: JoinMod
         rounded: r.rounded.clone(),
         optimiser: None,
         collision: None,
+        graze: None,
         target_tolerance: sc.planner.target_tolerance,
         beyond_comfort: None,
         accel_kept: None,
@@ -578,6 +600,11 @@ pub fn plan(sc: &Scenario, lib: &Library, mode: JoinMode) -> Result<Plan, PlanEr
             let joined = proposed(sc, &r, &integrator)?;
             Ok(finish(sc, &r, &joined, mode))
         }
+        JoinMode::Braking => drive::braking(sc, [0.0; 2]),
+        JoinMode::Driven => Err(PlanError::Scenario(crate::scenario::Invalid::new(
+            vec![crate::scenario::Key::Name("join")],
+            "a driven trajectory comes from a closed loop (primo drive), not from one plan",
+        ))),
     }
 }
 
@@ -621,6 +648,18 @@ pub(crate) struct PlanWith<'a> {
     /// An earlier plan of this request found no plan within its comfort limit (it is
     /// [`Plan::beyond_comfort`]): plan within the vehicle's own limit from the start.
     pub beyond_comfort: bool,
+    /// The request continues a running sequence: its bases are that sequence's continued at
+    /// the request's start ([`join::Basis::continued`]; the output interval's and, for the
+    /// limit between the samples, the finer one's), and a warm start's first angle is held.
+    pub continued: Option<&'a Continued>,
+}
+
+/// The continued bases of a request that continues a running sequence ([`PlanWith::continued`]).
+pub(crate) struct Continued {
+    /// At the output interval.
+    pub basis: std::sync::Arc<Basis>,
+    /// At [`check::fine_interval`] of it, when the limit holds between the samples.
+    pub fine: Option<std::sync::Arc<Basis>>,
 }
 
 /// Plans `sc` with bases from `bases`: the optimiser under the scenario's limits (else the
@@ -638,17 +677,24 @@ pub(crate) fn plan_with(
         first_compliant: quick,
         world,
         beyond_comfort: known_beyond,
+        continued,
     } = how;
     let r = resolve_in(sc, lib, world)?;
     let js = join_settings(sc);
-    let basis = bases(&r.entries, sc.dt, &js).map_err(PlanError::Join)?;
+    let basis = match continued {
+        Some(c) => c.basis.clone(),
+        None => bases(&r.entries, sc.dt, &js).map_err(PlanError::Join)?,
+    };
     let warm = from.and_then(|m| Some((with_theta(&r.entries, &m.theta)?, m)));
     let (init_entries, init_deltas, active, cold_joined) = match &warm {
         Some((e, m)) if m.deltas.len() == r.entries.len() => {
             let mut d = m.deltas.clone();
-            // The first angle is always the start heading; the others keep their turn
-            // relative to it.
-            let turn = r.start.heading - d[0];
+            // The first angle is always the start heading (a continued sequence's is held);
+            // the others keep their turn relative to it.
+            let turn = match continued {
+                Some(_) => 0.0,
+                None => r.start.heading - d[0],
+            };
             for v in &mut d {
                 *v += turn;
             }
@@ -700,7 +746,10 @@ pub(crate) fn plan_with(
     // The limits hold between the samples too: the sequence's basis at the finer interval.
     let h_fine = check::fine_interval(sc.dt);
     let fine = if limits.between_samples && h_fine < sc.dt {
-        Some(bases(&r.entries, h_fine, &js).map_err(PlanError::Join)?)
+        match continued {
+            Some(c) => c.fine.clone(),
+            None => Some(bases(&r.entries, h_fine, &js).map_err(PlanError::Join)?),
+        }
     } else {
         None
     };
@@ -797,6 +846,7 @@ pub(crate) fn plan_with(
         }
     };
     plan.optimiser = Some(opt.report);
+    plan.graze = grazed(&r.world, &plan);
     if let Some(BetweenSamples {
         interval,
         peaks,

@@ -129,7 +129,8 @@ impl Planner {
         self.bases.lock().map(|m| m.len()).unwrap_or(0)
     }
 
-    fn basis(
+    /// The basis of `entries` at the interval `dt`: kept, or integrated and kept.
+    pub(crate) fn basis(
         &self,
         entries: &[Entry],
         dt: f64,
@@ -167,8 +168,10 @@ impl Planner {
         Ok(plan::plan_with(request, &self.lib, &bases, PlanWith::default())?.0)
     }
 
-    /// Re-plans `previous`'s request from `start` (the vehicle moved on; sequence, targets,
-    /// limits and obstacles unchanged): the kept basis, and the previous plan's `s`, goals,
+    /// Re-plans `previous`'s request from `start`, once (the vehicle moved on; sequence, targets,
+    /// limits and obstacles unchanged; the sequence starts anew there, its running primitive's
+    /// phase not carried over: a closed loop that continues the running plan is
+    /// [`crate::plan::drive::Drive`]): the kept basis, and the previous plan's `s`, goals,
     /// angles and active constraints start the optimiser, which returns its first compliant,
     /// collision-free output (one linearisation when that passes: the real-time iteration of
     /// a planning loop, [`crate::plan::optimise::Warm::first_compliant`]), so the proposed joining,
@@ -181,8 +184,9 @@ impl Planner {
         self.replan_request(previous, &request)
     }
 
-    /// Plans `request`, a later cycle's request of `previous`'s sequence (its start, targets,
-    /// durations, limits or obstacles may have changed), started from `previous` as
+    /// Plans `request` once, a later cycle's request of `previous`'s sequence (its start, targets,
+    /// durations, limits or obstacles may have changed; the sequence starts anew at its start,
+    /// as [`Planner::replan`]'s does), started from `previous` as
     /// [`Planner::replan`] does where the sequence's types still fit (else a cold plan). The
     /// basis is reused when types and durations are unchanged.
     pub fn replan_request(&self, previous: &Plan, request: &Scenario) -> Result<Plan, PlanError> {

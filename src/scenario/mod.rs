@@ -661,6 +661,12 @@ pub enum Obstacle {
         /// footprint whose centre is on that side within this distance collides.
         #[serde(default, skip_serializing_if = "Option::is_none")]
         depth: Option<f64>,
+        /// A boundary from map data (imports write it): a footprint may graze it by at most
+        /// [`crate::plan::collision::MAP_GRAZE`] (a start pose that already overlaps it may
+        /// leave it but not enter deeper), where a vehicle or another obstacle may not be
+        /// touched at all; the strict judgement is reported beside.
+        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+        map: bool,
         /// Pose trajectory.
         #[serde(default, skip_serializing_if = "Vec::is_empty")]
         trajectory: Vec<[f64; 4]>,
@@ -722,9 +728,19 @@ impl Obstacle {
             points,
             free_side,
             depth,
+            map: false,
             trajectory: vec![],
             hold: false,
         }
+    }
+
+    /// A road boundary from map data ([`Obstacle::Polyline`]'s `map`; other obstacles as they
+    /// are).
+    pub fn from_map(mut self) -> Self {
+        if let Obstacle::Polyline { map, .. } = &mut self {
+            *map = true;
+        }
+        self
     }
 
     /// Moving along the pose trajectory `[t, x, y, heading]` (the shape then in its own frame).

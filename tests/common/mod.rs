@@ -1,4 +1,5 @@
-//! Shared helpers of the integration tests: golden-vector loading and comparisons.
+//! Shared helpers of the integration tests: golden-vector loading and comparisons, a small
+//! deterministic generator, the sequences the joining tests combine.
 #![allow(dead_code)]
 
 use primo::model::library::{Learning, Nominal, PrimitiveType, Shape, FORMAT};
@@ -103,3 +104,40 @@ pub fn golden_type(t: &Value) -> PrimitiveType {
         },
     }
 }
+
+/// A small deterministic generator (xorshift), so the tests need no crate.
+pub struct Rng(pub u64);
+
+impl Rng {
+    /// Uniform on [0, 1).
+    pub fn next(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Uniform on [-a, a).
+    pub fn sym(&mut self, a: f64) -> f64 {
+        a * (2.0 * self.next() - 1.0)
+    }
+}
+
+/// Three sequences of the shipped types (type, duration, target from the start): a lane
+/// change then lane keeping, a turn then lane keeping, lane keeping, a lane change and lane
+/// keeping.
+pub const SEQUENCES: [&[(&str, f64, [f64; 2])]; 3] = [
+    &[
+        ("lane_change_left", 4.0, [60.0, 3.5]),
+        ("lane_keep_high", 5.0, [130.0, 3.6]),
+    ],
+    &[
+        ("turn_left", 5.4, [27.0, 18.5]),
+        ("lane_keep_low", 6.0, [42.0, 59.0]),
+    ],
+    &[
+        ("lane_keep_high", 3.0, [40.0, 0.0]),
+        ("lane_change_right", 4.5, [100.0, -3.5]),
+        ("lane_keep_high", 4.0, [160.0, -3.4]),
+    ],
+];

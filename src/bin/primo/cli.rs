@@ -121,6 +121,10 @@ enum Command {
     /// Plan a scenario file: join its primitives and write the trajectory, a summary and, on
     /// request, a picture.
     Plan(PlanArgs),
+    /// Drive a scenario file in a closed loop: re-plan at a fixed rate from the executed state
+    /// against the moving obstacles (predicted at constant velocity) until the goal is reached
+    /// or the scenario's time runs out; write the executed trajectory and judge it.
+    Drive(DriveArgs),
     /// Check a plan's samples against limits, from its positions and start state alone (the
     /// independent checker). Exit 0 when compliant, 1 when not, 2 when the input is unusable.
     Check(CheckArgs),
@@ -230,6 +234,64 @@ struct PlanArgs {
     /// `primo check --between`.
     #[arg(long)]
     between_out: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+#[command(allow_negative_numbers = true)]
+struct DriveArgs {
+    /// The scenario file (TOML).
+    scenario: PathBuf,
+    /// Planning cycles per second (a whole number of the scenario's output intervals per
+    /// cycle).
+    #[arg(long, default_value_t = 10.0)]
+    hz: f64,
+    /// How far ahead every cycle plans at least, s.
+    #[arg(long, default_value_t = 5.0)]
+    horizon: f64,
+    /// How the planner predicts the moving obstacles: from their pose and velocity at each
+    /// cycle, or (a comparison only) their recorded future.
+    #[arg(long, value_enum, default_value = "constant-velocity")]
+    prediction: PredictionArg,
+    /// When a cycle optimises again: when-needed (the executed state left the running plan,
+    /// the horizon needs another primitive, or the running plan no longer holds) or always.
+    #[arg(long, value_enum, default_value = "when-needed")]
+    replan: ReplanArg,
+    /// A tracking disturbance: the standard deviation of the executed position per axis, m.
+    #[arg(long, default_value_t = 0.0)]
+    noise_position: f64,
+    /// A tracking disturbance: the standard deviation of the executed speed, m/s.
+    #[arg(long, default_value_t = 0.0)]
+    noise_speed: f64,
+    /// The disturbance's seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Write the executed trajectory here: CSV or JSON by the extension (.csv, .json).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Write an SVG picture of the executed trajectory here (as `primo plan --svg` draws a
+    /// plan).
+    #[arg(long)]
+    svg: Option<PathBuf>,
+    /// Write the executed trajectory as a CommonRoad solution here (the scenario must come
+    /// from `primo import commonroad`).
+    #[arg(long)]
+    commonroad_solution: Option<PathBuf>,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum PredictionArg {
+    /// Straight on at the velocity of each cycle's time.
+    ConstantVelocity,
+    /// The recorded future.
+    Recorded,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum ReplanArg {
+    /// Optimise again only when the running plan no longer does.
+    WhenNeeded,
+    /// Optimise at every cycle.
+    Always,
 }
 
 #[derive(Args, Debug)]
@@ -685,6 +747,7 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
             eval_representation(&cli, demos, *holdout, j)
         }
         Command::Plan(a) => plan_cmd(&cli, a),
+        Command::Drive(a) => drive_cmd(&cli, a),
         Command::Check(a) => check_cmd(&cli, a),
         Command::Scenario(ScenarioCmd::Table2 {
             types,
@@ -1564,12 +1627,15 @@ fn samples_text(p: &Plan, path: &Path) -> Result<String, Failure> {
 }
 
 fn print_plan_summary(p: &Plan, sc: &Scenario, label: &str) {
+    let how = match p.join {
+        JoinMode::Driven => "the closed loop's steps".to_string(),
+        JoinMode::Braking => "braking to a stop".to_string(),
+        mode => format!("{mode:?} joining, {} angle iterations", p.iterations),
+    };
     println!(
-        "{label}: {} samples over {} s, {:?} joining, {} angle iterations",
+        "{label}: {} samples over {} s, {how}",
         p.samples.len(),
         p.samples.last().map(|s| s.t).unwrap_or(0.0),
-        p.join,
-        p.iterations,
     );
     println!(
         "  {:>6} {:<20} {:>14} {:>17}",
@@ -1649,7 +1715,17 @@ fn print_plan_summary(p: &Plan, sc: &Scenario, label: &str) {
     }
     if !sc.obstacles.is_empty() {
         match &p.collision {
-            None => println!("  obstacles: {} checked, no contact", sc.obstacles.len()),
+            None => match &p.graze {
+                None => println!("  obstacles: {} checked, no contact", sc.obstacles.len()),
+                Some(g) => println!(
+                    "  obstacles: {} checked, no contact (strictly: grazes map boundary {:?} at t = {:.2} s by {:.3} m, within {} m)",
+                    sc.obstacles.len(),
+                    g.obstacle,
+                    g.t,
+                    g.depth,
+                    primo::plan::collision::MAP_GRAZE
+                ),
+            },
             Some(h) => println!(
                 "  obstacles: touches {:?} at t = {:.2} s by {:.3} m",
                 h.obstacle, h.t, h.depth
@@ -1934,6 +2010,141 @@ fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
         );
     }
     print_timing(run_time, &p);
+    outcome.result()
+}
+
+fn drive_cmd(cli: &Cli, a: &DriveArgs) -> Result<(), Failure> {
+    use primo::eval::drive::{self, Noise, Prediction, Settings};
+    use primo::plan::drive::{DriveSettings, Replan};
+    let (sc, lib) = load_scenario(cli, &a.scenario)?;
+    check_samples_path(&a.out)?;
+    check_outputs([&a.out, &a.svg, &a.commonroad_solution])?;
+    for (flag, v) in [
+        ("--noise-position", a.noise_position),
+        ("--noise-speed", a.noise_speed),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(fail(format!(
+                "{flag}: {v} is not a standard deviation (>= 0)"
+            )));
+        }
+    }
+    drive::cycle_samples(a.hz, sc.dt).map_err(|why| fail(format!("--hz {}: {why}", a.hz)))?;
+    sc.warnings().iter().for_each(|w| eprintln!("warning: {w}"));
+    let settings = Settings {
+        hz: a.hz,
+        drive: DriveSettings {
+            horizon: a.horizon,
+            replan: match a.replan {
+                ReplanArg::WhenNeeded => Replan::WhenNeeded,
+                ReplanArg::Always => Replan::Always,
+            },
+        },
+        prediction: match a.prediction {
+            PredictionArg::ConstantVelocity => Prediction::ConstantVelocity,
+            PredictionArg::Recorded => Prediction::Recorded,
+        },
+        noise: (a.noise_position > 0.0 || a.noise_speed > 0.0).then_some(Noise {
+            seed: a.seed,
+            position: a.noise_position,
+            speed: a.noise_speed,
+        }),
+    };
+    settings
+        .drive
+        .check()
+        .map_err(|why| fail(format!("--horizon {}: {why}", a.horizon)))?;
+    let library = lib.dir.display().to_string();
+    let planner = primo::plan::planner::Planner::new(lib);
+    let started = std::time::Instant::now();
+    let run = drive::drive(&planner, &sc, &settings)?;
+    let run_time = started.elapsed().as_secs_f64();
+    let p = &run.executed;
+    let outcome = plan_status(p);
+    let mut outputs = vec![];
+    if let Some(o) = &a.out {
+        outputs.push((o.clone(), samples_text(p, o)?.into_bytes()));
+    }
+    if let Some(svg) = &a.svg {
+        let title = format!("{} (driven)", a.scenario.display());
+        let fig = primo::output::svg::Figure::titled(title);
+        outputs.push((
+            svg.clone(),
+            primo::output::svg::picture_with(&run.request, p, &fig).into_bytes(),
+        ));
+    }
+    if let Some(path) = &a.commonroad_solution {
+        let xml = primo::output::commonroad::solution(&run.request, p, run_time)?;
+        outputs.push((path.clone(), xml.into_bytes()));
+    }
+    write_outputs(outputs)?;
+    let count = |how: &str| run.cycles.iter().filter(|c| c.how == how).count();
+    let optimised = run.cycles.iter().filter(|c| c.optimised).count();
+    if cli.json {
+        let mut v = samples::figures_json(p);
+        v["scenario"] = json!(a.scenario.display().to_string());
+        v["library"] = json!(library);
+        v["outcome"] = outcome.json();
+        v["drive"] = json!({
+            "hz": a.hz,
+            "horizon": a.horizon,
+            "prediction": settings.prediction,
+            "noise": settings.noise,
+            "ended": run.ended,
+            "cycles": run.cycles.len(),
+            "planned": count("planned"),
+            "kept": count("kept"),
+            "braking": count("braking"),
+            "optimised": optimised,
+            "deviation": run.deviation,
+            "steps": run.cycles,
+        });
+        v["timing"] = json!({ "run_time_s": run_time, "cycle_ms": run.timing });
+        println!("{v}");
+        return outcome.result();
+    }
+    println!(
+        "{}: driven at {} Hz to t = {:.1} s ({}), library {}",
+        a.scenario.display(),
+        a.hz,
+        p.samples.last().map_or(0.0, |s| s.t),
+        if run.ended == "goal" {
+            "goal reached"
+        } else {
+            "the scenario's time ran out"
+        },
+        library
+    );
+    println!(
+        "  cycles {}: {} planned ({} optimised), {} kept, {} braking",
+        run.cycles.len(),
+        count("planned"),
+        optimised,
+        count("kept"),
+        count("braking")
+    );
+    for c in run.cycles.iter().filter(|c| c.why.is_some()) {
+        println!(
+            "  t = {:.1} s {}: {}",
+            c.t,
+            c.how,
+            c.why.as_deref().unwrap_or("")
+        );
+    }
+    if let Some(d) = &run.deviation {
+        println!(
+            "  deviation from the human: mean {:.3} m, max {:.3} m",
+            d.mean, d.max
+        );
+    }
+    print_plan_summary(p, &run.request, "executed");
+    eprintln!(
+        "cycle time: p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms; run {:.1} ms",
+        run.timing.p50,
+        run.timing.p99,
+        run.timing.max,
+        run_time * 1e3
+    );
     outcome.result()
 }
 

@@ -156,6 +156,36 @@ fn run_peaks(values: &[f64], over: impl Fn(f64) -> bool) -> Vec<usize> {
 }
 
 impl Active {
+    /// The constraints of a continuation of the same sequence `samples` output samples later
+    /// (`per` samples between each two: the finer ones' shift is `samples * per`) whose
+    /// decision vector starts `columns` columns later (the entries that ended dropped out):
+    /// every sample and column moved back by those, the ones before the new start (and a
+    /// sample's at the new start, whose second difference is the start's own) left out.
+    pub fn shifted(&self, samples: usize, per: usize, columns: usize) -> Active {
+        let back = |v: &[usize], by: usize| -> Vec<usize> {
+            v.iter().filter(|&&c| c > by).map(|&c| c - by).collect()
+        };
+        Active {
+            cones: back(&self.cones, samples),
+            lon_lat: back(&self.lon_lat, samples),
+            jerk: back(&self.jerk, samples),
+            boxed: self
+                .boxed
+                .iter()
+                .filter(|&&c| c >= columns)
+                .map(|&c| c - columns)
+                .collect(),
+            planes: self
+                .planes
+                .iter()
+                .filter(|p| p.0 > samples)
+                .map(|&(c, away, reach)| (c - samples, away, reach))
+                .collect(),
+            fine_cones: back(&self.fine_cones, samples * per),
+            forward: back(&self.forward, samples),
+        }
+    }
+
     /// Keeps only the constraints that fit a sequence of `samples` output samples, `fine`
     /// samples between them (None: not judged there) and `n_cols` columns of `theta` (a
     /// re-plan's constraints of another sequence are dropped).

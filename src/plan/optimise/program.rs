@@ -130,11 +130,10 @@ pub(super) fn objective(
     let mut g = vec![0.0; n];
     let mut lo = vec![f64::NEG_INFINITY; n];
     let mut hi = vec![f64::INFINITY; n];
-    // Target deviations at the end of each primitive.
-    let mut t_end = 0.0;
+    // Target deviations at the end of each primitive (its start time is the map's: a
+    // continued sequence's first entry started before the map's first sample).
     for (k, e) in entries.iter().enumerate() {
-        t_end += e.duration;
-        let i = (t_end / dt).round() as usize;
+        let i = ((map.t0[k] + e.duration) / dt).round() as usize;
         for (m, p0, tgt) in [
             (&map.mx, map.p0[i][0], targets[k][0]),
             (&map.my, map.p0[i][1], targets[k][1]),
@@ -181,6 +180,19 @@ pub(super) fn objective(
             let c = o + 2 * j + axis;
             h[c * n + c] += st.goal;
             g[c] -= st.goal * tgt;
+        }
+    }
+    // A continued sequence's eliminated knot keeps its goal regulariser, as a function of theta.
+    if let Some(tie) = map.tie.as_ref() {
+        if let Some(tgt) = tie.target {
+            for (row, off) in [(&tie.cx, tie.c0[0] - tgt[0]), (&tie.cy, tie.c0[1] - tgt[1])] {
+                for a in 0..n {
+                    g[a] += st.goal * row[a] * off;
+                    for b in 0..n {
+                        h[a * n + b] += st.goal * row[a] * row[b];
+                    }
+                }
+            }
         }
     }
     if st.comfort > 0.0 {

@@ -704,6 +704,7 @@ mod tests {
             my: vec![0.0; 2 * n],
             mvx: vec![0.0; 2 * n],
             mvy: vec![0.0; 2 * n],
+            tie: None,
         };
         let x = minimiser(&obj, n).unwrap();
         let boxed: Vec<usize> = (0..n).collect();
@@ -765,6 +766,7 @@ mod tests {
             my: (0..nt * n).map(|_| scale * rnd()).collect(),
             mvx: vec![0.0; nt * n],
             mvy: vec![0.0; nt * n],
+            tie: None,
         };
         let extra = Extra {
             jerk_bound: f64::INFINITY,

@@ -1,0 +1,415 @@
+//! A closed-loop drive of a scenario (`primo drive`): a [`Drive`] stepped at a fixed rate
+//! against the scenario's moving obstacles until the goal is reached or the scenario's time
+//! runs out, the executed trajectory judged at the end.
+//!
+//! Each cycle the planner sees every obstacle as it is at that time and predicts it at constant
+//! velocity ([`Prediction::ConstantVelocity`]: its pose and velocity then, from its recorded
+//! trajectory; an obstacle not there yet is not seen), or, as a documented comparison only, its
+//! recorded future ([`Prediction::Recorded`]). The executed state follows the step's plan
+//! perfectly, or with a seeded tracking disturbance ([`Noise`]); it never comes from the
+//! recorded ego, and nothing of `[source]` is read until the judgement. The executed trajectory
+//! is judged by the independent checks: the collision check against the obstacles as recorded,
+//! the checker's limits from the start state and its positions alone, the goal.
+
+use crate::plan::check;
+use crate::plan::collision::{pose_at, World};
+use crate::plan::drive::{Drive, DriveSettings, State, Stepped};
+use crate::plan::planner::Planner;
+use crate::plan::{JoinMode, Plan, PlanError, Sample};
+use crate::scenario::{Invalid, Key, Obstacle, Scenario};
+use serde::Serialize;
+
+/// How the planner predicts the obstacles each cycle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Prediction {
+    /// From the pose and velocity at the cycle's time, straight on at that velocity.
+    ConstantVelocity,
+    /// The recorded future (a comparison: no planner has it).
+    Recorded,
+}
+
+/// A seeded tracking disturbance: at every cycle the executed state is the plan's moved by
+/// normal noise (the position per axis, the speed along the velocity).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Noise {
+    /// The generator's seed.
+    pub seed: u64,
+    /// Standard deviation of the position per axis, m.
+    pub position: f64,
+    /// Standard deviation of the speed, m/s.
+    pub speed: f64,
+}
+
+/// Settings of a closed-loop drive.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Settings {
+    /// Planning cycles per second (a whole number of output intervals per cycle).
+    pub hz: f64,
+    /// The drive's settings (horizon, when to optimise again).
+    pub drive: DriveSettings,
+    /// How obstacles are predicted.
+    pub prediction: Prediction,
+    /// The tracking disturbance, if any.
+    pub noise: Option<Noise>,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            hz: 10.0,
+            drive: DriveSettings::default(),
+            prediction: Prediction::ConstantVelocity,
+            noise: None,
+        }
+    }
+}
+
+/// Percentiles of the cycles' planning times, ms.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Timing {
+    /// Median.
+    pub p50: f64,
+    /// 99th percentile.
+    pub p99: f64,
+    /// Largest.
+    pub max: f64,
+}
+
+/// One cycle.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Cycle {
+    /// Its time, s.
+    pub t: f64,
+    /// `planned`, `kept` or `braking` ([`Stepped`]).
+    pub how: &'static str,
+    /// Why it did not plan.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub why: Option<String>,
+    /// Whether the optimiser ran (else the running plan was continued as it was).
+    pub optimised: bool,
+    /// Its planning time, ms.
+    pub ms: f64,
+}
+
+/// The executed trajectory's deviation from the human's recorded one at the same times (a
+/// replay's `[source]` reference), m.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Deviation {
+    /// Mean distance.
+    pub mean: f64,
+    /// Largest distance.
+    pub max: f64,
+}
+
+/// A closed-loop drive's result.
+#[derive(Clone, Debug)]
+pub struct Run {
+    /// The executed trajectory as a plan ([`JoinMode::Driven`]), judged: the checker's limits
+    /// and metrics, the collision check against the recorded obstacles, the goal.
+    pub executed: Plan,
+    /// Every cycle.
+    pub cycles: Vec<Cycle>,
+    /// The cycles' planning times.
+    pub timing: Timing,
+    /// Why the drive ended: `goal` (reached) or `time` (the scenario's time ran out).
+    pub ended: &'static str,
+    /// The deviation from the human (replays).
+    pub deviation: Option<Deviation>,
+    /// The request driven (for `sequence = "auto"`, the selected sequence's).
+    pub request: Scenario,
+}
+
+fn invalid(field: &'static str, problem: String) -> PlanError {
+    PlanError::Scenario(Invalid::new(vec![Key::Name(field)], problem))
+}
+
+/// The scenario's time: the latest end of a goal's time interval, else the sequence's total
+/// duration, s.
+pub fn scenario_time(sc: &Scenario) -> f64 {
+    let goal = sc
+        .goal
+        .iter()
+        .filter_map(|g| g.time.map(|t| t[1]))
+        .fold(f64::NEG_INFINITY, f64::max);
+    if goal.is_finite() {
+        goal
+    } else {
+        sc.sequence.iter().map(|e| e.duration).sum()
+    }
+}
+
+/// How far ahead a constant-velocity prediction reaches, s.
+pub const PREDICTION_SPAN: f64 = 60.0;
+
+/// The obstacles as the planner sees them at `t`.
+pub fn predicted(obstacles: &[Obstacle], t: f64, how: Prediction) -> Vec<Obstacle> {
+    if how == Prediction::Recorded {
+        return obstacles.to_vec();
+    }
+    obstacles
+        .iter()
+        .filter_map(|o| {
+            let traj = o.trajectory();
+            if traj.is_empty() {
+                return Some(o.clone());
+            }
+            let now = pose_at(traj, o.hold(), t)?;
+            // The velocity over the recorded step that holds t (the last one at its end).
+            let k = traj
+                .partition_point(|p| p[0] <= t)
+                .clamp(1, traj.len().max(2) - 1);
+            let (vx, vy) = match (traj.get(k - 1), traj.get(k)) {
+                (Some(a), Some(b)) if b[0] > a[0] && (o.hold() || t <= b[0]) && t >= a[0] => {
+                    ((b[1] - a[1]) / (b[0] - a[0]), (b[2] - a[2]) / (b[0] - a[0]))
+                }
+                _ => (0.0, 0.0),
+            };
+            let end = t + PREDICTION_SPAN;
+            let mut p = o.clone();
+            *p.trajectory_mut() = vec![
+                [t, now[0], now[1], now[2]],
+                [
+                    end,
+                    now[0] + vx * PREDICTION_SPAN,
+                    now[1] + vy * PREDICTION_SPAN,
+                    now[2],
+                ],
+            ];
+            Some(p)
+        })
+        .collect()
+}
+
+/// A small deterministic generator (xorshift) with normal samples (Box-Muller).
+struct Rng(u64);
+
+impl Rng {
+    fn uniform(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    }
+    fn normal(&mut self) -> f64 {
+        let (u, v) = (self.uniform(), self.uniform());
+        (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
+    }
+}
+
+/// The output intervals `dt` in one cycle at `hz` cycles per second: a whole number of them, at
+/// least one (else why not).
+pub fn cycle_samples(hz: f64, dt: f64) -> Result<usize, String> {
+    let per = (1.0 / (hz * dt)).round();
+    if !(hz.is_finite() && hz > 0.0) || per < 1.0 || (per * dt * hz - 1.0).abs() > 1e-9 {
+        return Err(format!(
+            "a cycle of 1/{hz} s is not a whole number of the scenario's output intervals dt = {dt} s (try {})",
+            1.0 / dt
+        ));
+    }
+    Ok(per as usize)
+}
+
+/// The percentiles of `ms`.
+fn timing(ms: &[f64]) -> Timing {
+    let mut v = ms.to_vec();
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| {
+        if v.is_empty() {
+            return 0.0;
+        }
+        v[((q * (v.len() - 1) as f64).round() as usize).min(v.len() - 1)]
+    };
+    Timing {
+        p50: at(0.5),
+        p99: at(0.99),
+        max: v.last().copied().unwrap_or(0.0),
+    }
+}
+
+/// Drives `request` in a closed loop ([`Settings`]). A `sequence = "auto"` request drives the
+/// sequence its selection chooses (the best candidate, else the closest to the goal). Errors for
+/// bad input, or when a cycle has no plan at all (not even a braking one).
+pub fn drive(planner: &Planner, request: &Scenario, settings: &Settings) -> Result<Run, PlanError> {
+    request.validate().map_err(PlanError::Scenario)?;
+    let dt = request.dt;
+    let per = cycle_samples(settings.hz, dt).map_err(|why| invalid("hz", why))?;
+    let request = if request.sequence.is_empty() {
+        let sel = planner.select(request)?;
+        let pick = sel.best.or(sel.closest).ok_or_else(|| {
+            invalid(
+                "select",
+                "no candidate of the selection has a plan to drive".into(),
+            )
+        })?;
+        sel.ranking[pick].request(request)
+    } else {
+        request.clone()
+    };
+    let mut drive = Drive::with_settings(request.clone(), settings.drive)?;
+    let t_end = scenario_time(&request);
+    let mut state = State {
+        pos: request.start.position(),
+        vel: request.start.velocity(),
+        acc: [0.0; 2],
+    };
+    let mut rng = settings.noise.map(|n| (Rng(n.seed.max(1)), n));
+    let mut executed: Vec<Sample> = vec![];
+    let mut cycles = vec![];
+    let mut ended = "time";
+    for c in 0.. {
+        let t = (c * per) as f64 * dt;
+        let world = predicted(&request.obstacles, t, settings.prediction);
+        let started = std::time::Instant::now();
+        let step = drive.step(planner, &state, t, &world)?;
+        if step.plan.samples.is_empty() {
+            return Err(invalid(
+                "sequence",
+                format!("the plan at {t} s has no samples"),
+            ));
+        }
+        let ms = started.elapsed().as_secs_f64() * 1e3;
+        let (how, why) = match &step.how {
+            Stepped::Planned => ("planned", None),
+            Stepped::Kept { why } => ("kept", Some(why.clone())),
+            Stepped::Braking { why } => ("braking", Some(why.clone())),
+        };
+        cycles.push(Cycle {
+            t,
+            how,
+            why,
+            optimised: step.plan.optimiser.is_some(),
+            ms,
+        });
+        // The plan's samples over this cycle (holding its last one should it end sooner).
+        let from = step
+            .plan
+            .samples
+            .iter()
+            .position(|s| s.t >= t - 1e-9 * dt)
+            .unwrap_or(step.plan.samples.len().saturating_sub(1));
+        let sample = |i: usize| -> Sample {
+            let mut s = step.plan.samples[(from + i).min(step.plan.samples.len() - 1)];
+            s.t = t + i as f64 * dt;
+            if from + i >= step.plan.samples.len() {
+                (s.vx, s.vy, s.ax, s.ay, s.speed) = (0.0, 0.0, 0.0, 0.0, 0.0);
+            }
+            s
+        };
+        let mut first = sample(0);
+        // The executed state is the cycle's first sample (the plan starts there unless it was
+        // kept from an earlier step).
+        (first.x, first.y, first.vx, first.vy) =
+            (state.pos[0], state.pos[1], state.vel[0], state.vel[1]);
+        executed.push(first);
+        if t >= t_end - 1e-9 * dt {
+            break;
+        }
+        if let Some(g) = crate::plan::goal::judge(&request.goal, &executed) {
+            if g.met {
+                ended = "goal";
+                break;
+            }
+        }
+        executed.extend((1..per).map(sample));
+        let next = sample(per);
+        state = State::of(&next);
+        if let Some((r, n)) = rng.as_mut() {
+            state.pos[0] += n.position * r.normal();
+            state.pos[1] += n.position * r.normal();
+            let speed = check::norm(state.vel[0], state.vel[1]);
+            if speed > 0.0 {
+                let moved = (speed + n.speed * r.normal()).max(0.0) / speed;
+                state.vel = [state.vel[0] * moved, state.vel[1] * moved];
+            }
+        }
+    }
+    let executed = judged(&request, executed)?;
+    let deviation = request
+        .source
+        .as_ref()
+        .filter(|s| s.reference.len() >= 2)
+        .map(|src| {
+            let d: Vec<f64> = executed
+                .samples
+                .iter()
+                .map(|s| {
+                    let q = crate::eval::replay::reference_at(&src.reference, s.t);
+                    (s.x - q[0]).hypot(s.y - q[1])
+                })
+                .collect();
+            Deviation {
+                mean: d.iter().sum::<f64>() / d.len().max(1) as f64,
+                max: d.iter().copied().fold(0.0, f64::max),
+            }
+        });
+    let ms: Vec<f64> = cycles.iter().map(|c| c.ms).collect();
+    Ok(Run {
+        executed,
+        timing: timing(&ms),
+        cycles,
+        ended,
+        deviation,
+        request,
+    })
+}
+
+/// The executed trajectory as a judged plan: the checker's metrics and limits from the start
+/// state and the positions, the collision check against the recorded obstacles, the goal.
+fn judged(request: &Scenario, samples: Vec<Sample>) -> Result<Plan, PlanError> {
+    let pts: Vec<[f64; 2]> = samples.iter().map(|s| [s.x, s.y]).collect();
+    let v0 = request.start.velocity();
+    let targets: Vec<[f64; 2]> = request.sequence.iter().map(|e| e.target).collect();
+    let joins: Vec<f64> = request
+        .sequence
+        .iter()
+        .scan(0.0, |t, e| {
+            *t += e.duration;
+            Some(*t)
+        })
+        .take(request.sequence.len().saturating_sub(1))
+        .collect();
+    let world = World::new(request).map_err(PlanError::Scenario)?;
+    let poses: Vec<[f64; 4]> = samples.iter().map(|s| [s.t, s.x, s.y, s.heading]).collect();
+    let collision = world.first_contact(&poses);
+    let graze = match &collision {
+        None if world.has_map_boundaries() => world.first_contact_strict(&poses),
+        _ => None,
+    };
+    Ok(Plan {
+        join: JoinMode::Driven,
+        dt: request.dt,
+        t0: vec![0.0],
+        deltas: vec![],
+        iterations: 0,
+        metrics: check::metrics(&pts, request.dt, v0, &joins, &targets),
+        compliance: request
+            .limits
+            .as_ref()
+            .map(|l| check::compliance(&pts, request.dt, v0, request.start.heading, l)),
+        rounded: vec![],
+        optimiser: None,
+        collision,
+        graze,
+        target_tolerance: request.planner.target_tolerance,
+        goal: crate::plan::goal::judge(&request.goal, &samples),
+        beyond_comfort: None,
+        accel_kept: None,
+        between_samples: None,
+        memory: None,
+        targets,
+        samples,
+    })
+}
+
+impl Run {
+    /// Whether the executed trajectory touches no obstacle, keeps every limit and meets the
+    /// goal (a request without one: ends within the tolerance of its final target).
+    pub fn succeeded(&self) -> bool {
+        let e = &self.executed;
+        e.collision.is_none()
+            && e.compliance.as_ref().is_none_or(|c| c.compliant)
+            && e.goal.as_ref().is_none_or(|g| g.met)
+            && e.missed_targets().is_empty()
+    }
+}

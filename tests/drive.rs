@@ -1,0 +1,293 @@
+//! The closed loop ([`primo::plan::drive::Drive`]): a step continues the running plan from the
+//! executed state with position, velocity and acceleration continuous, reproduces it under
+//! perfect tracking in an unchanged world, and a drive to the end is judged by the
+//! independent checker and collision check on the executed trajectory alone.
+
+use primo::model::library::Library;
+use primo::plan::check;
+use primo::plan::collision::World;
+use primo::plan::drive::{Drive, DriveSettings, Replan, State, Stepped};
+use primo::plan::planner::Planner;
+use primo::plan::Plan;
+use primo::scenario::{Limits, Scenario};
+use std::path::Path;
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn planner() -> Planner {
+    Planner::new(Library::load(&root().join("library")).unwrap())
+}
+
+fn scenario(name: &str) -> Scenario {
+    Scenario::load(&root().join("scenarios").join(name)).unwrap()
+}
+
+/// The plan's sample at time `t`.
+fn at(p: &Plan, t: f64) -> &primo::plan::Sample {
+    p.samples
+        .iter()
+        .find(|s| (s.t - t).abs() < 1e-9)
+        .unwrap_or_else(|| panic!("no sample at {t} s"))
+}
+
+/// The start state of a request (at rest acceleration: the first step does not read it).
+fn start_state(sc: &Scenario) -> State {
+    State {
+        pos: sc.start.position(),
+        vel: sc.start.velocity(),
+        acc: [0.0; 2],
+    }
+}
+
+/// With the state the running plan has at each step and the same world, every step returns
+/// that plan from there on, until the sequence no longer covers the horizon (lane keeping is
+/// then appended and the plan changes beyond it).
+#[test]
+fn a_step_with_perfect_tracking_reproduces_the_running_plan() {
+    let planner = planner();
+    for name in ["double_lane_change.toml", "overtaking.toml"] {
+        let sc = scenario(name);
+        let mut drive = Drive::new(sc.clone()).unwrap();
+        let total: f64 = sc.sequence.iter().map(|e| e.duration).sum();
+        let first = drive
+            .step(&planner, &start_state(&sc), 0.0, &sc.obstacles)
+            .unwrap();
+        assert_eq!(first.how, Stepped::Planned);
+        let mut running = first.plan;
+        let mut steps = 0;
+        for c in 1.. {
+            let t = c as f64 * sc.dt;
+            if t + 5.0 > total - 1e-9 {
+                break;
+            }
+            let state = State::of(at(&running, t));
+            let step = drive.step(&planner, &state, t, &sc.obstacles).unwrap();
+            assert_eq!(step.how, Stepped::Planned, "{name} at {t} s");
+            let mut worst = 0.0f64;
+            for s in &step.plan.samples {
+                let r = at(&running, s.t);
+                worst = worst.max((s.x - r.x).hypot(s.y - r.y));
+            }
+            assert!(
+                worst < 1e-8,
+                "{name} at {t} s: {worst:e} m from the running plan"
+            );
+            assert!((step.plan.samples[0].t - t).abs() < 1e-12);
+            running = step.plan;
+            steps += 1;
+        }
+        assert!(steps >= 10, "{name}: {steps} steps");
+    }
+}
+
+/// From a disturbed state (position, velocity and acceleration moved), the step's plan starts
+/// at that state: position, velocity and acceleration are continuous at the step.
+#[test]
+fn a_step_from_a_disturbed_state_starts_at_it() {
+    let planner = planner();
+    let sc = scenario("double_lane_change.toml");
+    let mut drive = Drive::new(sc.clone()).unwrap();
+    let mut plan = drive
+        .step(&planner, &start_state(&sc), 0.0, &sc.obstacles)
+        .unwrap()
+        .plan;
+    for (c, push) in [
+        (5, 0.05),
+        (12, -0.08),
+        (20, 0.1),
+        (33, -0.04),
+        (47, 0.06),
+        (70, 0.03),
+    ] {
+        let t = c as f64 * sc.dt;
+        let mut state = State::of(at(&plan, t));
+        state.pos[1] += push;
+        state.vel[0] -= 4.0 * push;
+        state.vel[1] += 2.0 * push;
+        state.acc[0] += 5.0 * push;
+        state.acc[1] -= 3.0 * push;
+        let step = drive.step(&planner, &state, t, &sc.obstacles).unwrap();
+        assert_eq!(step.how, Stepped::Planned, "at {t} s");
+        let s = step.plan.samples[0];
+        for (got, want) in [
+            ([s.x, s.y], state.pos),
+            ([s.vx, s.vy], state.vel),
+            ([s.ax, s.ay], state.acc),
+        ] {
+            for axis in 0..2 {
+                assert!(
+                    (got[axis] - want[axis]).abs() < 1e-6,
+                    "at {t} s: {got:?} vs {want:?}"
+                );
+            }
+        }
+        let c = step.plan.compliance.as_ref().unwrap();
+        assert!(c.compliant, "at {t} s: {c:?}");
+        plan = step.plan;
+    }
+}
+
+/// A drive at 10 Hz to the end of the sequence and 3 s beyond: the executed trajectory (the
+/// plans' samples at the steps) keeps the limit by the checker from the start state alone and
+/// touches no obstacle; it passes the request's targets.
+#[test]
+fn a_drive_to_the_end_keeps_the_limits_on_the_executed_trajectory() {
+    let planner = planner();
+    for name in [
+        "double_lane_change.toml",
+        "parked_car.toml",
+        "overtaking.toml",
+    ] {
+        let sc = scenario(name);
+        let mut drive = Drive::new(sc.clone()).unwrap();
+        let total: f64 = sc.sequence.iter().map(|e| e.duration).sum();
+        let mut state = start_state(&sc);
+        let mut executed = vec![];
+        let cycles = ((total + 3.0) / sc.dt).round() as usize;
+        for c in 0..=cycles {
+            let t = c as f64 * sc.dt;
+            let step = drive.step(&planner, &state, t, &sc.obstacles).unwrap();
+            assert_eq!(step.how, Stepped::Planned, "{name} at {t} s");
+            let s = step.plan.samples[0];
+            executed.push([s.t, s.x, s.y, s.heading]);
+            state = State::of(at(&step.plan, t + sc.dt));
+        }
+        let pts: Vec<[f64; 2]> = executed.iter().map(|p| [p[1], p[2]]).collect();
+        let limits = sc.limits.unwrap();
+        let c = check::compliance(&pts, sc.dt, sc.start.velocity(), sc.start.heading, &limits);
+        assert!(c.compliant, "{name}: {:?}", c.violations);
+        let world = World::new(&sc).unwrap();
+        assert_eq!(world.first_contact(&executed), None, "{name}");
+        for e in &sc.sequence {
+            let d = check::distance_to_polyline(e.target, &pts);
+            assert!(d < 1.0, "{name}: target {:?} missed by {d:.2} m", e.target);
+        }
+    }
+}
+
+/// A step that cannot plan says so: from an executed acceleration no plan within the limit can
+/// start with, the last plan (still collision-free and compliant) goes on; when an obstacle
+/// closes the road ahead, the step brakes to a stop before it within the vehicle's limit.
+#[test]
+fn a_step_that_cannot_plan_keeps_the_last_plan_or_brakes() {
+    let planner = planner();
+    let sc = scenario("double_lane_change.toml");
+    let mut drive = Drive::new(sc.clone()).unwrap();
+    let plan = drive
+        .step(&planner, &start_state(&sc), 0.0, &sc.obstacles)
+        .unwrap()
+        .plan;
+    // An acceleration of 30 m/s^2 at the step: nothing within 4 m/s^2 starts from it.
+    let mut state = State::of(at(&plan, 1.0));
+    state.acc = [0.0, 30.0];
+    let step = drive.step(&planner, &state, 1.0, &sc.obstacles).unwrap();
+    match &step.how {
+        Stepped::Kept { why } => assert!(!why.is_empty()),
+        other => panic!("kept expected, got {other:?}"),
+    }
+    let s = step.plan.samples[0];
+    assert!((s.t - 1.0).abs() < 1e-9);
+    let r = at(&plan, 1.0);
+    assert!((s.x - r.x).abs() < 1e-12 && (s.y - r.y).abs() < 1e-12);
+    assert!(step.plan.compliance.as_ref().unwrap().compliant);
+
+    // A wall across both lanes 60 m ahead of the vehicle at 2 s.
+    let ahead = State::of(at(&plan, 2.0));
+    let mut world = sc.obstacles.clone();
+    let wall_x = ahead.pos[0] + 60.0;
+    world.push(primo::scenario::Obstacle::oriented_box(
+        "wall",
+        [wall_x, 1.75],
+        [1.0, 12.0],
+        0.0,
+    ));
+    let step = drive.step(&planner, &ahead, 2.0, &world).unwrap();
+    match &step.how {
+        Stepped::Braking { why } => assert!(why.contains("wall"), "{why}"),
+        other => panic!("braking expected, got {other:?}"),
+    }
+    let p = &step.plan;
+    let end = p.samples.last().unwrap();
+    assert!(end.speed < 0.5, "ends at {} m/s", end.speed);
+    assert!(
+        end.x < wall_x - 0.5 - sc.vehicle.length / 2.0,
+        "stops at x = {}",
+        end.x
+    );
+    let mut judged = sc.clone();
+    judged.obstacles = world;
+    let poses = p.poses();
+    assert_eq!(World::new(&judged).unwrap().first_contact(&poses), None);
+    let pts = p.points();
+    let s0 = p.samples[0];
+    let hard = Limits::accel(sc.limits.unwrap().accel);
+    let c = check::compliance(&pts, sc.dt, [s0.vx, s0.vy], s0.heading, &hard);
+    assert!(c.compliant, "{:?}", c.violations);
+}
+
+/// A braking plan that starts at its deceleration stops where constant deceleration stops,
+/// `v^2 / (2 a)` along the heading, after `v / a`, and stands there.
+#[test]
+fn a_braking_plan_stops_where_constant_deceleration_does() {
+    let mut sc = scenario("double_lane_change.toml");
+    sc.start = primo::scenario::StartState::new([3.0, -1.0], 0.4, 15.0);
+    let a = primo::plan::drive::BRAKING_SHARE * sc.limits.unwrap().accel;
+    let dir = [0.4f64.cos(), 0.4f64.sin()];
+    let p = primo::plan::drive::braking(&sc, [-a * dir[0], -a * dir[1]]).unwrap();
+    assert_eq!(p.join, primo::plan::JoinMode::Braking);
+    let stop = 15.0 * 15.0 / (2.0 * a);
+    let end = p.samples.last().unwrap();
+    assert!((end.x - (3.0 + stop * dir[0])).abs() < 1e-9, "{}", end.x);
+    assert!((end.y - (-1.0 + stop * dir[1])).abs() < 1e-9, "{}", end.y);
+    assert_eq!(end.speed, 0.0);
+    let stands = p.samples.iter().find(|s| s.speed == 0.0).unwrap().t;
+    let t_stop = 15.0 / a;
+    assert!(stands >= t_stop - 1e-9 && stands < t_stop + sc.dt + 1e-9);
+    assert!((end.t - stands - primo::plan::drive::BRAKING_STAND).abs() < 1e-9);
+    assert!(p.compliance.as_ref().unwrap().compliant);
+    assert!(p.metrics.a_max <= a * (1.0 + 1e-9), "{}", p.metrics.a_max);
+}
+
+/// Optimising at every step ([`Replan::Always`]) moves the plan a little at each step even with
+/// perfect tracking in an unchanged world (the running primitive's parameters shaped the past
+/// too, and constraints before the step drop out): within the figures its documentation gives.
+#[test]
+fn optimising_at_every_step_moves_the_plan_by_millimetres_to_centimetres() {
+    let planner = planner();
+    for (name, bound) in [("double_lane_change.toml", 6e-3), ("overtaking.toml", 0.07)] {
+        let sc = scenario(name);
+        let settings = DriveSettings {
+            replan: Replan::Always,
+            ..DriveSettings::default()
+        };
+        let mut drive = Drive::with_settings(sc.clone(), settings).unwrap();
+        let total: f64 = sc.sequence.iter().map(|e| e.duration).sum();
+        let mut running = drive
+            .step(&planner, &start_state(&sc), 0.0, &sc.obstacles)
+            .unwrap()
+            .plan;
+        let mut worst = 0.0f64;
+        for c in 1.. {
+            let t = c as f64 * sc.dt;
+            if t + 5.0 > total - 1e-9 {
+                break;
+            }
+            let step = drive
+                .step(&planner, &State::of(at(&running, t)), t, &sc.obstacles)
+                .unwrap();
+            assert!(
+                step.plan.optimiser.is_some(),
+                "{name} at {t} s: not optimised"
+            );
+            for s in &step.plan.samples {
+                let r = at(&running, s.t);
+                worst = worst.max((s.x - r.x).hypot(s.y - r.y));
+            }
+            running = step.plan;
+        }
+        assert!(worst < bound, "{name}: {worst} m");
+        eprintln!("{name}: at most {worst:.2e} m per step");
+    }
+}
