@@ -368,6 +368,30 @@ fn two_runs_print_the_same_stdout_apart_from_timing() {
     assert_eq!(a.stdout, b.stdout);
     assert!(!a.stdout.contains(" ms"), "{}", a.stdout);
     assert!(a.stderr.contains("planned in"), "{}", a.stderr);
+    // A closed-loop drive and its replay evaluation: their cycle times are under `timing` only
+    // (on stderr as text).
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let replay = root.join("scenarios/ngsim/lane_change_008.toml");
+    let library = root.join("library");
+    let (replay, library) = (replay.to_str().unwrap(), library.to_str().unwrap());
+    for args in [
+        vec!["drive", "ok.toml"],
+        vec!["eval", "replay", replay, "--drive", "--library", library],
+    ] {
+        let json: Vec<&str> = args.iter().copied().chain(["--json"]).collect();
+        let (a, b) = (primo(&d, &json), primo(&d, &json));
+        assert_eq!(a.code, Some(0), "{args:?}: {}", a.stderr);
+        let untimed = |r: &Run| {
+            let mut v = doc(r);
+            assert!(v.as_object_mut().unwrap().remove("timing").is_some(), "{v}");
+            v
+        };
+        assert_eq!(untimed(&a), untimed(&b), "{args:?}");
+        let (a, b) = (primo(&d, &args), primo(&d, &args));
+        assert_eq!(a.stdout, b.stdout, "{args:?}");
+        assert!(!a.stdout.contains(" ms"), "{args:?}: {}", a.stdout);
+        assert!(a.stderr.contains("ms"), "{args:?}: {}", a.stderr);
+    }
     let _ = std::fs::remove_dir_all(&d);
 }
 

@@ -291,3 +291,133 @@ fn optimising_at_every_step_moves_the_plan_by_millimetres_to_centimetres() {
         eprintln!("{name}: at most {worst:.2e} m per step");
     }
 }
+
+/// `primo eval replay --drive`'s figures of a replay driven in a closed loop agree with the
+/// executed trajectory judged here: its deviation from the human recomputed from the samples
+/// and the reference (interpolated here), the checker's limits and the collision check against
+/// the recorded vehicles; a lane change stays within 1 m of the human on average.
+#[test]
+fn a_replay_driven_in_a_closed_loop_is_judged_against_the_human() {
+    let planner = planner();
+    let sc = scenario("ngsim/lane_change_008.toml");
+    let settings = primo::eval::drive::Settings::default();
+    let d = primo::eval::replay::driven(&sc, &planner, &settings).unwrap();
+    let run = primo::eval::drive::drive(&planner, &sc, &settings).unwrap();
+    let e = &run.executed;
+    assert_eq!(e.samples.len(), d.cycles);
+    let reference = &sc.source.as_ref().unwrap().reference;
+    let mut sum = 0.0;
+    for s in &e.samples {
+        let k = reference.iter().position(|r| r[0] >= s.t - 1e-9).unwrap();
+        let r = reference[k];
+        assert!(
+            (r[0] - s.t).abs() < 1e-6,
+            "the reference has a sample at {}",
+            s.t
+        );
+        sum += (s.x - r[1]).hypot(s.y - r[2]);
+    }
+    let mean = sum / e.samples.len() as f64;
+    assert!(
+        (mean - d.mean_deviation).abs() < 1e-9,
+        "{mean} vs {}",
+        d.mean_deviation
+    );
+    assert!(d.mean_deviation < 1.0, "{}", d.mean_deviation);
+    let pts = e.points();
+    let c = check::compliance(
+        &pts,
+        sc.dt,
+        sc.start.velocity(),
+        sc.start.heading,
+        &sc.limits.unwrap(),
+    );
+    assert!(c.compliant && d.compliant);
+    assert_eq!(World::new(&sc).unwrap().first_contact(&e.poses()), None);
+    assert_eq!(d.collision, None);
+    let target = sc.sequence[0].target;
+    let reached = e
+        .samples
+        .iter()
+        .find(|s| (s.x - target[0]).hypot(s.y - target[1]) <= sc.planner.target_tolerance)
+        .map(|s| s.t);
+    assert_eq!(reached, d.reached_at);
+    assert!(reached.is_some());
+}
+
+/// A goal alternative whose time passes during the drive is no longer planned for, and the
+/// drive goes on to the other alternative: every cycle plans (none keeps or brakes), and the
+/// executed trajectory meets the later alternative at the sequence's end point.
+#[test]
+fn a_goal_alternative_whose_time_has_passed_does_not_stop_the_drive() {
+    use primo::scenario::goal::{GoalState, Region};
+    let planner = planner();
+    let mut sc = scenario("double_lane_change.toml");
+    let end = sc.sequence[2].target;
+    sc.goal = vec![
+        // Unreachable in time: 200 m ahead within the first 3 s.
+        GoalState::new()
+            .with_region(Region::Circle {
+                center: [200.0, 0.0],
+                radius: 2.0,
+            })
+            .with_time(0.0, 3.0),
+        GoalState::new()
+            .with_region(Region::Circle {
+                center: end,
+                radius: 2.0,
+            })
+            .with_time(9.5, 10.5),
+    ];
+    let run =
+        primo::eval::drive::drive(&planner, &sc, &primo::eval::drive::Settings::default()).unwrap();
+    assert!(
+        run.cycles.iter().all(|c| c.how == "planned"),
+        "{:?}",
+        run.cycles.iter().find(|c| c.how != "planned")
+    );
+    let g = run.executed.goal.as_ref().unwrap();
+    assert!(g.met, "{g:?}");
+    assert_eq!(run.ended, "goal");
+    let last = run.executed.samples.last().unwrap();
+    assert!(last.t >= 9.5 - 1e-9 && last.t <= 10.5 + 1e-9, "{}", last.t);
+}
+
+/// A long drive: past the request's sequence the horizon is filled with lane keeping, and the
+/// entries that ended drop out of the running sequence, so that it stays short (and a cycle's
+/// work with it) however long the drive; the executed trajectory keeps the limit throughout.
+#[test]
+fn a_long_drive_keeps_its_running_sequence_short() {
+    let planner = planner();
+    let sc = scenario("double_lane_change.toml");
+    let mut drive = Drive::new(sc.clone()).unwrap();
+    let mut state = start_state(&sc);
+    let mut points = vec![];
+    let mut longest = 0;
+    for c in 0..=600 {
+        let t = c as f64 * sc.dt;
+        let step = drive.step(&planner, &state, t, &sc.obstacles).unwrap();
+        assert_eq!(step.how, Stepped::Planned, "at {t} s");
+        let s = step.plan.samples[0];
+        points.push([s.x, s.y]);
+        let (seq, origin) = drive.sequence();
+        longest = longest.max(seq.len());
+        assert!(origin <= t + 1e-9);
+        state = State::of(at(&step.plan, t + sc.dt));
+    }
+    assert!(
+        longest <= 5,
+        "the running sequence grew to {longest} entries"
+    );
+    let (seq, origin) = drive.sequence();
+    assert!(origin > 40.0, "the sequence still starts at {origin} s");
+    assert!(seq.iter().all(|e| e.primitive.starts_with("lane_keep")));
+    let c = check::compliance(
+        &points,
+        sc.dt,
+        sc.start.velocity(),
+        sc.start.heading,
+        &sc.limits.unwrap(),
+    );
+    assert!(c.compliant, "{:?}", c.violations);
+}

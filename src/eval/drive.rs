@@ -88,7 +88,9 @@ pub struct Cycle {
     pub why: Option<String>,
     /// Whether the optimiser ran (else the running plan was continued as it was).
     pub optimised: bool,
-    /// Its planning time, ms.
+    /// Its planning time, ms (wall clock: not serialised with the cycle, `primo drive --json`
+    /// gives the times under `timing`).
+    #[serde(skip)]
     pub ms: f64,
 }
 
@@ -155,12 +157,13 @@ pub fn predicted(obstacles: &[Obstacle], t: f64, how: Prediction) -> Vec<Obstacl
                 return Some(o.clone());
             }
             let now = pose_at(traj, o.hold(), t)?;
-            // The velocity over the recorded step that holds t (the last one at its end).
+            // The velocity over the recorded step that holds t (standing before the first pose
+            // and after the last, where a held obstacle stands).
             let k = traj
                 .partition_point(|p| p[0] <= t)
                 .clamp(1, traj.len().max(2) - 1);
             let (vx, vy) = match (traj.get(k - 1), traj.get(k)) {
-                (Some(a), Some(b)) if b[0] > a[0] && (o.hold() || t <= b[0]) && t >= a[0] => {
+                (Some(a), Some(b)) if b[0] > a[0] && t >= a[0] && t <= b[0] => {
                     ((b[1] - a[1]) / (b[0] - a[0]), (b[2] - a[2]) / (b[0] - a[0]))
                 }
                 _ => (0.0, 0.0),
@@ -185,6 +188,14 @@ pub fn predicted(obstacles: &[Obstacle], t: f64, how: Prediction) -> Vec<Obstacl
 struct Rng(u64);
 
 impl Rng {
+    /// A generator for `seed` (every seed its own stream: splitmix64 of it, never 0).
+    fn seeded(seed: u64) -> Rng {
+        let mut z = seed.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        Rng((z ^ (z >> 31)) | 1)
+    }
+
     fn uniform(&mut self) -> f64 {
         self.0 ^= self.0 << 13;
         self.0 ^= self.0 >> 7;
@@ -198,10 +209,15 @@ impl Rng {
 }
 
 /// The output intervals `dt` in one cycle at `hz` cycles per second: a whole number of them, at
-/// least one (else why not).
-pub fn cycle_samples(hz: f64, dt: f64) -> Result<usize, String> {
+/// least one, the cycle no longer than the `horizon` (s) every cycle plans (else why not).
+pub fn cycle_samples(hz: f64, dt: f64, horizon: f64) -> Result<usize, String> {
+    if !(hz.is_finite() && hz > 0.0) || 1.0 / hz > horizon {
+        return Err(format!(
+            "a cycle of 1/{hz} s is longer than the horizon of {horizon} s that every cycle plans"
+        ));
+    }
     let per = (1.0 / (hz * dt)).round();
-    if !(hz.is_finite() && hz > 0.0) || per < 1.0 || (per * dt * hz - 1.0).abs() > 1e-9 {
+    if per < 1.0 || (per * dt * hz - 1.0).abs() > 1e-9 {
         return Err(format!(
             "a cycle of 1/{hz} s is not a whole number of the scenario's output intervals dt = {dt} s (try {})",
             1.0 / dt
@@ -209,6 +225,9 @@ pub fn cycle_samples(hz: f64, dt: f64) -> Result<usize, String> {
     }
     Ok(per as usize)
 }
+
+/// The longest drive, s: a scenario's time beyond it is an error.
+pub const MAX_DRIVE: f64 = 3600.0;
 
 /// The percentiles of `ms`.
 fn timing(ms: &[f64]) -> Timing {
@@ -233,7 +252,8 @@ fn timing(ms: &[f64]) -> Timing {
 pub fn drive(planner: &Planner, request: &Scenario, settings: &Settings) -> Result<Run, PlanError> {
     request.validate().map_err(PlanError::Scenario)?;
     let dt = request.dt;
-    let per = cycle_samples(settings.hz, dt).map_err(|why| invalid("hz", why))?;
+    let per =
+        cycle_samples(settings.hz, dt, settings.drive.horizon).map_err(|why| invalid("hz", why))?;
     let request = if request.sequence.is_empty() {
         let sel = planner.select(request)?;
         let pick = sel.best.or(sel.closest).ok_or_else(|| {
@@ -248,12 +268,20 @@ pub fn drive(planner: &Planner, request: &Scenario, settings: &Settings) -> Resu
     };
     let mut drive = Drive::with_settings(request.clone(), settings.drive)?;
     let t_end = scenario_time(&request);
+    if t_end.is_nan() || t_end > MAX_DRIVE {
+        return Err(invalid(
+            "goal",
+            format!(
+                "the scenario's time, {t_end} s (its goals' latest time, else its sequence's duration), is beyond the longest drive, {MAX_DRIVE} s"
+            ),
+        ));
+    }
     let mut state = State {
         pos: request.start.position(),
         vel: request.start.velocity(),
         acc: [0.0; 2],
     };
-    let mut rng = settings.noise.map(|n| (Rng(n.seed.max(1)), n));
+    let mut rng = settings.noise.map(|n| (Rng::seeded(n.seed), n));
     let mut executed: Vec<Sample> = vec![];
     let mut cycles = vec![];
     let mut ended = "time";
@@ -311,7 +339,12 @@ pub fn drive(planner: &Planner, request: &Scenario, settings: &Settings) -> Resu
                 break;
             }
         }
-        executed.extend((1..per).map(sample));
+        // The scenario's time ends the last cycle.
+        let rest = ((t_end - t) / dt + 1e-9).floor() as usize;
+        executed.extend((1..per.min(rest + 1)).map(sample));
+        if rest < per {
+            break;
+        }
         let next = sample(per);
         state = State::of(&next);
         if let Some((r, n)) = rng.as_mut() {
@@ -329,20 +362,7 @@ pub fn drive(planner: &Planner, request: &Scenario, settings: &Settings) -> Resu
         .source
         .as_ref()
         .filter(|s| s.reference.len() >= 2)
-        .map(|src| {
-            let d: Vec<f64> = executed
-                .samples
-                .iter()
-                .map(|s| {
-                    let q = crate::eval::replay::reference_at(&src.reference, s.t);
-                    (s.x - q[0]).hypot(s.y - q[1])
-                })
-                .collect();
-            Deviation {
-                mean: d.iter().sum::<f64>() / d.len().max(1) as f64,
-                max: d.iter().copied().fold(0.0, f64::max),
-            }
-        });
+        .map(|src| deviation(&executed, &src.reference));
     let ms: Vec<f64> = cycles.iter().map(|c| c.ms).collect();
     Ok(Run {
         executed,
@@ -352,6 +372,23 @@ pub fn drive(planner: &Planner, request: &Scenario, settings: &Settings) -> Resu
         deviation,
         request,
     })
+}
+
+/// The deviation of a plan's samples from a recorded trajectory `[t, x, y, heading]` at the
+/// same times (interpolated linearly, clamped to its span).
+pub fn deviation(p: &Plan, reference: &[[f64; 4]]) -> Deviation {
+    let d: Vec<f64> = p
+        .samples
+        .iter()
+        .map(|s| {
+            let q = crate::eval::replay::reference_at(reference, s.t);
+            (s.x - q[0]).hypot(s.y - q[1])
+        })
+        .collect();
+    Deviation {
+        mean: d.iter().sum::<f64>() / d.len().max(1) as f64,
+        max: d.iter().copied().fold(0.0, f64::max),
+    }
 }
 
 /// The executed trajectory as a judged plan: the checker's metrics and limits from the start

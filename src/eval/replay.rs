@@ -6,10 +6,12 @@
 //! recording already touches an obstacle (tracking noise, footprints drawn too large) is told
 //! apart from a planner failure.
 
+use crate::eval::drive;
 use crate::model::library::Library;
 use crate::plan;
 use crate::plan::check;
 use crate::plan::collision::{Hit, World};
+use crate::plan::planner::Planner;
 use crate::scenario::Scenario;
 use serde::Serialize;
 
@@ -148,5 +150,75 @@ pub fn evaluate(sc: &Scenario, lib: &Library) -> Result<Replay, String> {
         human_peaks,
         index_peaks: src.human_peak_lon_lat,
         plan,
+    })
+}
+
+/// A replay driven in a closed loop (`primo eval replay --drive`, [`drive::drive`]) and judged
+/// against the human: the executed trajectory's figures as [`Planned`]'s are the one-shot
+/// plan's.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Driven {
+    /// The executed trajectory's first contact with the recorded obstacles.
+    pub collision: Option<Hit>,
+    /// Whether the checker finds every limit kept on the executed trajectory.
+    pub compliant: bool,
+    /// Mean distance between the executed trajectory and the human at the same times, m.
+    pub mean_deviation: f64,
+    /// Largest such distance, m.
+    pub max_deviation: f64,
+    /// The executed trajectory's peaks.
+    pub peaks: Peaks,
+    /// When the executed trajectory first comes within the request's target tolerance of the
+    /// final target (the human's end point, which the human reaches at the replay's end), s.
+    pub reached_at: Option<f64>,
+    /// Cycles, and how many optimised, kept the last plan, braked.
+    pub cycles: usize,
+    /// Cycles that optimised.
+    pub optimised: usize,
+    /// Cycles that kept the last plan.
+    pub kept: usize,
+    /// Cycles that braked.
+    pub braking: usize,
+    /// The cycles' planning times, ms.
+    pub cycle_ms: drive::Timing,
+}
+
+/// Drives a replay scenario in a closed loop at `settings` ([`drive::drive`]) and judges the
+/// executed trajectory against the human's (its `[source]` reference).
+pub fn driven(
+    sc: &Scenario,
+    planner: &Planner,
+    settings: &drive::Settings,
+) -> Result<Driven, String> {
+    let src = sc
+        .source
+        .as_ref()
+        .filter(|s| s.reference.len() >= 2)
+        .ok_or(
+        "the scenario has no [source] reference trajectory; is it a replay (`primo import ngsim`)?",
+    )?;
+    let run = drive::drive(planner, sc, settings).map_err(|e| e.to_string())?;
+    let e = &run.executed;
+    let dev = drive::deviation(e, &src.reference);
+    let target = sc.sequence.last().map(|x| x.target);
+    let reached_at = target.and_then(|g| {
+        e.samples
+            .iter()
+            .find(|s| (s.x - g[0]).hypot(s.y - g[1]) <= sc.planner.target_tolerance)
+            .map(|s| s.t)
+    });
+    let count = |how: &str| run.cycles.iter().filter(|c| c.how == how).count();
+    Ok(Driven {
+        collision: e.collision.clone(),
+        compliant: e.compliance.as_ref().is_some_and(|c| c.compliant),
+        mean_deviation: dev.mean,
+        max_deviation: dev.max,
+        peaks: peaks(&e.points(), e.dt, sc.start.velocity()),
+        reached_at,
+        cycles: run.cycles.len(),
+        optimised: run.cycles.iter().filter(|c| c.optimised).count(),
+        kept: count("kept"),
+        braking: count("braking"),
+        cycle_ms: run.timing,
     })
 }

@@ -21,8 +21,9 @@ use serde::Serialize;
 pub const SUBSAMPLE: f64 = 0.1;
 
 /// How deep a footprint may graze a road boundary from map data (`map = true`) before the
-/// contact counts, m: the depths of the recorded human trajectories that touch the boundaries
-/// derived from NGSIM's lanelets are 0.00-0.01 m.
+/// contact counts, m: the recorded human trajectories of the shipped NGSIM replays that touch
+/// the boundaries derived from the lanelets first touch them 0.00-0.01 m deep and reach 0.05 to
+/// 0.06 m at their deepest (and one starts 1.01 m across one).
 pub const MAP_GRAZE: f64 = 0.05;
 
 enum Geometry {

@@ -81,7 +81,8 @@ pub enum Replan {
     /// Every step. The continuation's optimum is not the running plan's even when nothing
     /// changed: the running primitive's `s` and goals shaped the trajectory before the step
     /// too, which a continuation holds, and constraints before the step drop out, so the plan
-    /// moves a little at every step (measured with perfect tracking: at most 5.2 mm on
+    /// moves a little at every step (measured with perfect tracking, from one step's plan to
+    /// the next: at most 5.2 mm on
     /// `scenarios/double_lane_change.toml`, 6.4 cm on `scenarios/overtaking.toml`, whose
     /// acceleration limit and slower car bind).
     Always,
@@ -187,9 +188,12 @@ fn shifted(request: &Scenario, world: &[Obstacle], t: f64) -> Scenario {
             pose[0] -= t;
         }
     }
+    // Goal alternatives whose time has passed are not planned for (the verdict judges the
+    // request's own goal on the plan in the request's clock, [`Drive::on_clock`]).
+    sc.goal.retain(|g| g.time.is_none_or(|iv| iv[1] - t > 0.0));
     for g in &mut sc.goal {
         if let Some(iv) = g.time.as_mut() {
-            iv[0] -= t;
+            iv[0] = (iv[0] - t).max(0.0);
             iv[1] -= t;
         }
     }
@@ -237,10 +241,22 @@ impl Drive {
         self.last.as_ref()
     }
 
+    /// The running sequence: the request's entries whose kernels still act (those that ended
+    /// long enough ago dropped out), then the lane keeping the horizon added; and when it starts
+    /// in the request's clock, s. Before the first step, the request's.
+    pub fn sequence(&self) -> (&[SequenceEntry], f64) {
+        match &self.running {
+            Some(r) => (&r.sequence, r.t_origin),
+            None => (&self.request.sequence, 0.0),
+        }
+    }
+
     /// One cycle at time `t` (the request's clock; steps after the first must fall on the
     /// output interval `dt` from it): the executed `state` and the obstacles of the `world`
     /// then (their predicted trajectories in the same clock). The first step plans the
-    /// request from `state`; every later one continues the running plan ([`Drive`]). On an
+    /// request from `state`'s position and velocity (its acceleration is the plan's own: a
+    /// plan's start acceleration is not a variable of it); every later one continues the
+    /// running plan ([`Drive`]) with the acceleration too. On an
     /// error of planning the step keeps the last plan or brakes ([`Stepped`]); it is an error
     /// itself only for bad input, or when not even a braking plan exists.
     pub fn step(
@@ -366,10 +382,14 @@ impl Drive {
         if run.end() < t + self.settings.horizon - 1e-9 {
             let mut longer = run.clone();
             let heading = plan.samples.last().map_or(sc.start.heading, |s| s.heading);
-            self.fill(planner.library(), &mut longer, state, t, heading)?;
-            sc.sequence = longer.sequence.clone();
-            if let Ok(p) = planner.plan(&sc) {
-                return self.adopt(planner.library(), p, longer, 0, None, t);
+            if self
+                .fill(planner.library(), &mut longer, state, t, heading)
+                .is_ok()
+            {
+                sc.sequence = longer.sequence.clone();
+                if let Ok(p) = planner.plan(&sc) {
+                    return self.adopt(planner.library(), p, longer, 0, None, t);
+                }
             }
         }
         self.adopt(planner.library(), plan, run, 0, None, t)
@@ -397,7 +417,32 @@ impl Drive {
                 ),
             ));
         }
-        let at = at as usize;
+        let mut at = at as usize;
+        // The entries whose kernels no longer reach the step drop out: the sequence starts anew
+        // at the next one's start, from its goal function's knot there (the same system after
+        // the step, every kernel of them below e^-42; with the paper's kernel widths, which
+        // depend on the whole sequence's duration, they stay).
+        let squared = req.planner.kernel_width == join::KernelWidth::Squared;
+        while squared && run.sequence.len() > 1 && run.first > 0 {
+            let e = &run.sequence[0];
+            let ty = planner
+                .library()
+                .get(&e.primitive)
+                .map_err(PlanError::Library)?;
+            let d = join::round_duration(e.duration, dt);
+            let steps = (d / dt).round() as usize;
+            if t - (run.t_origin + d) <= join::reach(d, &ty.model.widths) || steps > at {
+                break;
+            }
+            run.t_origin += d;
+            run.origin = run.goals[0];
+            run.sequence.remove(0);
+            run.goals.remove(0);
+            run.deltas.remove(0);
+            run.first -= 1;
+            run.at = run.at.saturating_sub(steps);
+            at -= steps;
+        }
         let before = run.sequence.len();
         let heading = self
             .last
@@ -573,6 +618,15 @@ impl Drive {
         for h in plan.collision.iter_mut().chain(plan.graze.iter_mut()) {
             h.t += t;
         }
+        for v in plan
+            .compliance
+            .iter_mut()
+            .flat_map(|c| c.violations.iter_mut())
+        {
+            v.t += t;
+        }
+        plan.metrics.a_max_t += t;
+        plan.metrics.a_max_join_t += t;
         plan.goal = crate::plan::goal::judge(&self.request.goal, &plan.samples);
     }
 
@@ -615,8 +669,17 @@ impl Drive {
         let mut p = last.clone();
         p.samples.drain(..i);
         let s0 = p.samples[0];
-        let sc = shifted(&self.request, world, 0.0);
+        // The world at t (a map boundary's allowance from the pose there), in the request's
+        // clock.
+        let mut sc = shifted(&self.request, world, t);
+        for o in &mut sc.obstacles {
+            for pose in o.trajectory_mut().iter_mut() {
+                pose[0] += t;
+            }
+        }
+        sc.start = StartState::new([s0.x, s0.y], s0.heading, s0.speed);
         let w = World::new(&sc).ok()?;
+        p.optimiser = None;
         p.collision = w.first_contact(&p.poses());
         p.graze = match &p.collision {
             None if w.has_map_boundaries() => w.first_contact_strict(&p.poses()),

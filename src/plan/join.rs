@@ -439,6 +439,15 @@ impl Input for SeqInput {
     }
 }
 
+/// How far beyond its primitive's span a kernel group of a joined sequence acts, s: the group
+/// holding t has a kernel within half a spacing (exponent > -p D^2 / 4 > -1 for the default
+/// widths); beyond this every kernel of a group of these `widths` over `duration` is below
+/// e^-42 of that: p_min (d / T_k)^2 > 43.
+pub fn reach(duration: f64, widths: &[f64]) -> f64 {
+    let pmin = widths.iter().copied().fold(f64::INFINITY, f64::min);
+    duration * (43.0 / pmin).sqrt()
+}
+
 /// A sequence set up for integration.
 struct System {
     input: SeqInput,
@@ -486,10 +495,6 @@ fn system(
             };
             let widths: Vec<f64> = e.ty.model.widths.iter().map(|p| p * factor).collect();
             min_sigma = min_sigma.min(e.duration * primitive::kernel_sigma(&widths));
-            // The group holding t has a kernel within half a spacing (exponent > -p D^2 / 4 >
-            // -1 for the default widths); beyond `reach` every kernel of this group is below
-            // e^-42 of that: p_min (d / T_k)^2 > 43.
-            let pmin = widths.iter().copied().fold(f64::INFINITY, f64::min);
             ForcingGroup::new(
                 Kernels::new(&e.ty.model.centres, &widths),
                 t0k,
@@ -497,7 +502,7 @@ fn system(
                 e.ty.model.alpha_w,
                 rows(e),
             )
-            .with_reach(e.duration * (43.0 / pmin).sqrt())
+            .with_reach(reach(e.duration, &widths))
         })
         .collect();
     let gate = Gate::new(last.model.alpha_z, m, total, dt_k);
@@ -692,6 +697,7 @@ fn angles_and_output(
 /// velocities at the output samples are `p0 + M theta` with the decision vector
 /// `theta = (s^x_1, s^y_1, g_1, ..., s^x_K, s^y_K, g_K)`.
 #[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
 pub struct Affine {
     /// Output times, s.
     pub t: Vec<f64>,

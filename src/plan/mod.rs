@@ -22,6 +22,7 @@ use std::fmt;
 /// How primitives are joined.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
+#[non_exhaustive]
 pub enum JoinMode {
     /// The paper's method (SPEC.md §3): one system, velocity continuous at the joins.
     Proposed,
@@ -31,7 +32,8 @@ pub enum JoinMode {
     /// limits (SPEC.md §4).
     Optimised,
     /// No primitives: braking along the start heading to a stop and standing
-    /// ([`drive::braking`], a drive's last resort).
+    /// ([`drive::braking`], a drive's last resort; [`plan`] brakes from the start at no
+    /// acceleration).
     Braking,
     /// The executed trajectory of a closed-loop drive (`crate::eval::drive`), made of its
     /// steps' plans; not a mode one plan is made in.

@@ -661,7 +661,9 @@ pub enum Obstacle {
         /// footprint whose centre is on that side within this distance collides.
         #[serde(default, skip_serializing_if = "Option::is_none")]
         depth: Option<f64>,
-        /// A boundary from map data (imports write it): a footprint may graze it by at most
+        /// A boundary from map data (`primo import ngsim` writes it on the road's boundaries;
+        /// CommonRoad imports do not, their checker judges the road boundary strictly): a
+        /// footprint may graze it by at most
         /// [`crate::plan::collision::MAP_GRAZE`] (a start pose that already overlaps it may
         /// leave it but not enter deeper), where a vehicle or another obstacle may not be
         /// touched at all; the strict judgement is reported beside.

@@ -486,6 +486,10 @@ enum EvalCmd {
         /// Replay scenario files.
         #[arg(required = true)]
         scenarios: Vec<PathBuf>,
+        /// Drive each in a closed loop too (`primo drive`'s defaults: 10 Hz, a 5 s horizon,
+        /// constant-velocity predictions) and judge the executed trajectory against the human.
+        #[arg(long)]
+        drive: bool,
     },
     /// CommonRoad files: every planning problem imported and planned at the import's limit,
     /// judged by primo's checker (plan or why not, goal parts, peaks, planning time) with the
@@ -761,7 +765,7 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
             kernel_width,
             accel,
         }) => eval_joining(&cli, scenarios, *paper_gate, *kernel_width, *accel),
-        Command::Eval(EvalCmd::Replay { scenarios }) => eval_replay(&cli, scenarios),
+        Command::Eval(EvalCmd::Replay { scenarios, drive }) => eval_replay(&cli, scenarios, *drive),
         Command::Eval(EvalCmd::Commonroad { paths, search }) => {
             eval_commonroad(&cli, paths, (*search).into())
         }
@@ -1029,13 +1033,19 @@ fn eval_commonroad(
     Ok(())
 }
 
-fn eval_replay(cli: &Cli, scenarios: &[PathBuf]) -> Result<(), Failure> {
+fn eval_replay(cli: &Cli, scenarios: &[PathBuf], drive: bool) -> Result<(), Failure> {
+    use primo::eval::replay::Driven;
     let mut rows = vec![];
+    let mut driven: Vec<Option<Result<Driven, String>>> = vec![];
     for path in scenarios {
         let (sc, lib) = load_scenario(cli, path)?;
         eprintln!("replaying {}", path.display());
         let r = primo::eval::replay::evaluate(&sc, &lib)
             .map_err(|m| fail(format!("{}: {m}", path.display())))?;
+        driven.push(drive.then(|| {
+            let planner = primo::plan::planner::Planner::new(lib);
+            primo::eval::replay::driven(&sc, &planner, &Default::default())
+        }));
         rows.push((path.display().to_string(), r));
     }
     if cli.json {
@@ -1071,11 +1081,29 @@ fn eval_replay(cli: &Cli, scenarios: &[PathBuf]) -> Result<(), Failure> {
                 }
                 v
             })
+            .zip(&driven)
+            .map(|(mut v, d)| {
+                match d {
+                    Some(Ok(d)) => {
+                        let mut j = json!(d);
+                        j.as_object_mut().map(|o| o.remove("cycle_ms"));
+                        v["drive"] = j;
+                    }
+                    Some(Err(e)) => v["drive"] = json!({ "error": e }),
+                    None => {}
+                }
+                v
+            })
             .collect();
         let timing: Vec<serde_json::Value> = rows
             .iter()
-            .map(|(path, r)| {
-                json!({"scenario": path, "run_time_s": r.plan.as_ref().ok().map(|p| p.run_time)})
+            .zip(&driven)
+            .map(|((path, r), d)| {
+                let mut t = json!({"scenario": path, "run_time_s": r.plan.as_ref().ok().map(|p| p.run_time)});
+                if let Some(Ok(d)) = d {
+                    t["drive_cycle_ms"] = json!(d.cycle_ms);
+                }
+                t
             })
             .collect();
         println!("{}", json!({ "replays": v, "timing": {"replays": timing} }));
@@ -1130,6 +1158,52 @@ fn eval_replay(cli: &Cli, scenarios: &[PathBuf]) -> Result<(), Failure> {
                 "note: {}: the human's own trajectory touches {} at t = {:.1} s (depth {:.2} m)",
                 r.segment, h.obstacle, h.t, h.depth
             );
+        }
+    }
+    if drive {
+        println!(
+            "closed loop (10 Hz, 5 s horizon, constant-velocity predictions):\n{:<16} {:>5} {:>5} {:>6} {:>6} | {:>11} {:>11} | {:>7} {:>6} {:>5} {:>5}",
+            "segment",
+            "free",
+            "comp",
+            "mean_d",
+            "max_d",
+            "lon_1s e/h",
+            "lat_1s e/h",
+            "reached",
+            "cycles",
+            "kept",
+            "brake"
+        );
+        for ((_, r), d) in rows.iter().zip(&driven) {
+            match d {
+                Some(Ok(d)) => println!(
+                    "{:<16} {:>5} {:>5} {:>6.2} {:>6.2} | {:>5.2}/{:<5.2} {:>5.2}/{:<5.2} | {:>7} {:>6} {:>5} {:>5}",
+                    r.segment,
+                    if d.collision.is_none() { "yes" } else { "no" },
+                    if d.compliant { "yes" } else { "no" },
+                    d.mean_deviation,
+                    d.max_deviation,
+                    d.peaks.lon_1s,
+                    r.human_peaks.lon_1s,
+                    d.peaks.lat_1s,
+                    r.human_peaks.lat_1s,
+                    d.reached_at.map_or("no".to_string(), |t| format!("{t:.1} s")),
+                    d.cycles,
+                    d.kept,
+                    d.braking,
+                ),
+                Some(Err(e)) => println!("{:<16} no drive: {e}", r.segment),
+                None => {}
+            }
+        }
+        for ((_, r), d) in rows.iter().zip(&driven) {
+            if let Some(Ok(d)) = d {
+                eprintln!(
+                    "{}: cycle time p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+                    r.segment, d.cycle_ms.p50, d.cycle_ms.p99, d.cycle_ms.max
+                );
+            }
         }
     }
     Ok(())
@@ -2029,7 +2103,6 @@ fn drive_cmd(cli: &Cli, a: &DriveArgs) -> Result<(), Failure> {
             )));
         }
     }
-    drive::cycle_samples(a.hz, sc.dt).map_err(|why| fail(format!("--hz {}: {why}", a.hz)))?;
     sc.warnings().iter().for_each(|w| eprintln!("warning: {w}"));
     let settings = Settings {
         hz: a.hz,
@@ -2054,6 +2127,8 @@ fn drive_cmd(cli: &Cli, a: &DriveArgs) -> Result<(), Failure> {
         .drive
         .check()
         .map_err(|why| fail(format!("--horizon {}: {why}", a.horizon)))?;
+    drive::cycle_samples(a.hz, sc.dt, a.horizon)
+        .map_err(|why| fail(format!("--hz {}: {why}", a.hz)))?;
     let library = lib.dir.display().to_string();
     let planner = primo::plan::planner::Planner::new(lib);
     let started = std::time::Instant::now();
@@ -2099,7 +2174,8 @@ fn drive_cmd(cli: &Cli, a: &DriveArgs) -> Result<(), Failure> {
             "deviation": run.deviation,
             "steps": run.cycles,
         });
-        v["timing"] = json!({ "run_time_s": run_time, "cycle_ms": run.timing });
+        let each: Vec<f64> = run.cycles.iter().map(|c| c.ms).collect();
+        v["timing"] = json!({ "run_time_s": run_time, "cycle_ms": run.timing, "cycles_ms": each });
         println!("{v}");
         return outcome.result();
     }
