@@ -96,16 +96,21 @@ pub(crate) fn reference_at(r: &[[f64; 4]], t: f64) -> [f64; 2] {
     [a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2])]
 }
 
+/// A replay's `[source]`, with a reference trajectory of at least two poses.
+fn replay_source(sc: &Scenario) -> Result<&crate::scenario::Source, String> {
+    sc.source
+        .as_ref()
+        .filter(|s| s.reference.len() >= 2)
+        .ok_or_else(|| {
+            "the scenario has no [source] reference trajectory; is it a replay (`primo import ngsim`)?"
+                .to_string()
+        })
+}
+
 /// Evaluates a replay scenario: it must have a `[source]` with a reference trajectory of at
 /// least two poses, and `[limits]`.
 pub fn evaluate(sc: &Scenario, lib: &Library) -> Result<Replay, String> {
-    let src = sc
-        .source
-        .as_ref()
-        .filter(|s| s.reference.len() >= 2)
-        .ok_or(
-        "the scenario has no [source] reference trajectory; is it a replay (`primo import ngsim`)?",
-    )?;
+    let src = replay_source(sc)?;
     let limits = sc
         .limits
         .as_ref()
@@ -120,19 +125,12 @@ pub fn evaluate(sc: &Scenario, lib: &Library) -> Result<Replay, String> {
     let planned = plan::plan_optimised(sc, lib).map(|(p, _)| p);
     let run_time = started.elapsed().as_secs_f64();
     let plan = planned.map_err(|e| e.to_string()).map(|p| {
-        let dev: Vec<f64> = p
-            .samples
-            .iter()
-            .map(|s| {
-                let q = reference_at(&src.reference, s.t);
-                (s.x - q[0]).hypot(s.y - q[1])
-            })
-            .collect();
+        let dev = drive::deviation(&p, &src.reference);
         Planned {
             collision: world.first_contact(&p.poses()),
             compliant: p.compliance.as_ref().is_some_and(|c| c.compliant),
-            mean_deviation: dev.iter().sum::<f64>() / dev.len() as f64,
-            max_deviation: dev.iter().copied().fold(0.0, f64::max),
+            mean_deviation: dev.mean,
+            max_deviation: dev.max,
             peaks: peaks(&p.points(), p.dt, v0),
             run_time,
         }
@@ -190,13 +188,7 @@ pub fn driven(
     planner: &Planner,
     settings: &drive::Settings,
 ) -> Result<Driven, String> {
-    let src = sc
-        .source
-        .as_ref()
-        .filter(|s| s.reference.len() >= 2)
-        .ok_or(
-        "the scenario has no [source] reference trajectory; is it a replay (`primo import ngsim`)?",
-    )?;
+    let src = replay_source(sc)?;
     let run = drive::drive(planner, sc, settings).map_err(|e| e.to_string())?;
     let e = &run.executed;
     let dev = drive::deviation(e, &src.reference);
