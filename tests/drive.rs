@@ -335,14 +335,42 @@ fn a_replay_driven_in_a_closed_loop_is_judged_against_the_human() {
     assert!(c.compliant && d.compliant);
     assert_eq!(World::new(&sc).unwrap().first_contact(&e.poses()), None);
     assert_eq!(d.collision, None);
-    let target = sc.sequence[0].target;
+    // The import's goal: within 2 m of the human's end point, within 1 s of the human's end
+    // time, judged here from the reference.
+    let end = reference[reference.len() - 1];
     let reached = e
         .samples
         .iter()
-        .find(|s| (s.x - target[0]).hypot(s.y - target[1]) <= sc.planner.target_tolerance)
+        .find(|s| (s.x - end[1]).hypot(s.y - end[2]) <= 2.0 && (s.t - end[0]).abs() <= 1.0)
         .map(|s| s.t);
     assert_eq!(reached, d.reached_at);
     assert!(reached.is_some());
+    assert_eq!(run.ended, "goal");
+}
+
+/// A replay's goal region (the human's end point, 2 m, +- 1 s) lets a closed loop whose
+/// horizon runs past it keep the sequence's timing: the loop reaches the goal no later than
+/// the sequence's end time, when the human reaches the end point (when the goal's rows held at
+/// the latest time of the goal's interval, the loop slowed to be there then: lane_change_037
+/// reached it 0.8 s late, 4 m behind the human on average).
+#[test]
+fn a_drive_keeps_the_sequences_timing_towards_a_goal_its_horizon_runs_past() {
+    let planner = planner();
+    for name in ["ngsim/lane_change_037.toml", "ngsim/lane_change_008.toml"] {
+        let sc = scenario(name);
+        assert!(!sc.goal.is_empty(), "{name}: the import writes a goal");
+        let duration: f64 = sc.sequence.iter().map(|e| e.duration).sum();
+        assert!(duration < primo::plan::drive::DriveSettings::default().horizon);
+        let run =
+            primo::eval::drive::drive(&planner, &sc, &primo::eval::drive::Settings::default())
+                .unwrap();
+        assert_eq!(run.ended, "goal", "{name}");
+        let end = run.executed.samples.last().unwrap().t;
+        assert!(
+            end <= duration + 1e-9,
+            "{name}: the goal at {end} s, the sequence ends at {duration} s"
+        );
+    }
 }
 
 /// A goal alternative whose time passes during the drive is no longer planned for, and the

@@ -129,8 +129,9 @@ def judge_problem(args, path, pid, scenario, pps, work):
         return row, None
     row["import_ms"] = json.loads(imp.stdout)["timing"]["run_time_s"] * 1e3
     pl, _ = run(
-        [args.primo, "plan", str(toml), "--library", args.library, "--json",
-         "--commonroad-solution", str(xml)]
+        [args.primo, "drive" if args.drive else "plan", str(toml), "--library", args.library,
+         "--json", "--commonroad-solution", str(xml)]
+        + (["--prediction", args.prediction] if args.drive else [])
     )
     row["plan_exit"] = pl.returncode
     try:
@@ -224,6 +225,14 @@ def main():
     ap.add_argument("--json", help="write every row here")
     ap.add_argument("--import-arg", action="append", default=[],
                     help="an extra argument of `primo import commonroad` (repeatable)")
+    ap.add_argument("--drive", action="store_true",
+                    help="judge `primo drive`'s executed trajectory (a closed loop at 10 Hz with "
+                         "constant-velocity predictions) instead of `primo plan`'s plan")
+    ap.add_argument("--prediction", default="recorded",
+                    choices=["recorded", "constant-velocity"],
+                    help="with --drive, how the planner predicts the obstacles (default "
+                         "recorded: a CommonRoad planning problem gives each dynamic obstacle's "
+                         "predicted trajectory, the one the checker judges against)")
     a = ap.parse_args()
     work = Path(a.work)
     work.mkdir(parents=True, exist_ok=True)

@@ -166,8 +166,9 @@ pub struct Driven {
     pub max_deviation: f64,
     /// The executed trajectory's peaks.
     pub peaks: Peaks,
-    /// When the executed trajectory first comes within the request's target tolerance of the
-    /// final target (the human's end point, which the human reaches at the replay's end), s.
+    /// When the executed trajectory first meets the goal (an import's: within 2 m of the human's
+    /// end point, within 1 s of the human's end time), s; without a goal, when it first comes
+    /// within the request's target tolerance of the final target.
     pub reached_at: Option<f64>,
     /// Cycles, and how many optimised, kept the last plan, braked.
     pub cycles: usize,
@@ -192,13 +193,22 @@ pub fn driven(
     let run = drive::drive(planner, sc, settings).map_err(|e| e.to_string())?;
     let e = &run.executed;
     let dev = drive::deviation(e, &src.reference);
-    let target = sc.sequence.last().map(|x| x.target);
-    let reached_at = target.and_then(|g| {
-        e.samples
+    let reached_at = match &e.goal {
+        // The goal (an import writes one about the human's end): when it is first met.
+        Some(g) => g
+            .alternatives
             .iter()
-            .find(|s| (s.x - g[0]).hypot(s.y - g[1]) <= sc.planner.target_tolerance)
-            .map(|s| s.t)
-    });
+            .filter_map(|a| a.reached_at)
+            .min_by(f64::total_cmp),
+        None => sc.sequence.last().and_then(|x| {
+            e.samples
+                .iter()
+                .find(|s| {
+                    (s.x - x.target[0]).hypot(s.y - x.target[1]) <= sc.planner.target_tolerance
+                })
+                .map(|s| s.t)
+        }),
+    };
     let count = |how: &str| run.cycles.iter().filter(|c| c.how == how).count();
     Ok(Driven {
         collision: e.collision.clone(),

@@ -1,7 +1,9 @@
 //! NGSIM replays: a recorded manoeuvre segment becomes a scenario. The ego vehicle starts
 //! where the human started the segment, with the recorded speed and heading and the recorded
 //! footprint; the sequence is one primitive of the segment's kind with the human's duration and
-//! end point as its target; every other vehicle of the recording is a moving box with its
+//! end point as its target, and a goal region around where and when the human ended (within
+//! [`GOAL_RADIUS`] of the end point, within [`GOAL_TIME`] of the end time): a closed loop
+//! (`primo drive`) that slows for traffic reaches it later than the human; every other vehicle of the recording is a moving box with its
 //! recorded footprint and poses over the time it was recorded; the road boundaries are those of
 //! [`super::road`] for the lanelets the human drove on. The acceleration limit is the human's
 //! own: 1.25 times the hypotenuse of the segment's peak longitudinal and lateral accelerations
@@ -15,8 +17,15 @@
 use super::road::{self, Lanelet};
 use super::{read_text, ImportError, Table};
 use crate::scenario::{
-    Limits, Obstacle, Scenario, SequenceEntry, Source, SourceKind, StartState, Vehicle,
+    GoalState, Limits, Obstacle, Region, Scenario, SequenceEntry, Source, SourceKind, StartState,
+    Vehicle,
 };
+
+/// A replay's goal region: a circle of this radius (m) about the human's end point.
+pub const GOAL_RADIUS: f64 = 2.0;
+
+/// A replay's goal time: the human's end time plus or minus this (s).
+pub const GOAL_TIME: f64 = 1.0;
 use std::path::Path;
 
 pub use crate::model::library::LANE_KEEP_SPLIT;
@@ -409,6 +418,15 @@ impl Data {
                 [last.x, last.y],
             )],
         );
+        sc.goal = vec![GoalState::new()
+            .with_region(Region::Circle {
+                center: [last.x, last.y],
+                radius: GOAL_RADIUS,
+            })
+            .with_time(
+                (since(last.t) - GOAL_TIME).max(0.0),
+                since(last.t) + GOAL_TIME,
+            )];
         sc.vehicle = Vehicle::new(first.length, first.width);
         sc.limits = Some(Limits::accel(LIMIT_FACTOR * peak));
         sc.obstacles = obstacles;

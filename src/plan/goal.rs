@@ -206,9 +206,14 @@ const MARGIN_DIRECTION: f64 = 0.02;
 const CIRCLE_SIDES: usize = 16;
 
 /// The optimiser's constraints ([`crate::plan::optimise::EndGoal`]) for the goal `goal` of a
-/// plan of `samples` samples at interval `dt` whose final target is `target`: the alternative
-/// whose time interval the plan reaches and whose region is nearest the target, at the last
-/// sample within its time interval. Convex sufficient conditions: the region's piece nearest
+/// plan of `samples` samples at interval `dt` whose targets are `targets` (each with the time
+/// its primitive ends, s): the alternative and target nearest each other among the
+/// alternatives whose time interval the plan reaches (on a tie, the target whose time is
+/// nearest the interval, then the later), at the sample of the target's time moved into the
+/// alternative's interval. A plan whose sequence
+/// ends in the goal region holds there when its end time is in the interval, not at the
+/// interval's end: a closed loop whose horizon runs past the goal does not slow down to be in
+/// the region at the latest time. Convex sufficient conditions: the region's piece nearest
 /// the target (a box's or convex polygon's sides, a circle's inscribed polygon, a rectangle
 /// inside a non-convex polygon), the velocity in the wedge of the direction interval (when
 /// narrower than a half turn) with its component along the interval's middle within the speed
@@ -216,29 +221,41 @@ const CIRCLE_SIDES: usize = 16;
 /// interval meets the plan's.
 pub fn end_goal(
     goal: &[GoalState],
-    target: [f64; 2],
+    targets: &[([f64; 2], f64)],
     samples: usize,
     dt: f64,
 ) -> Option<crate::plan::optimise::EndGoal> {
     let last = samples.checked_sub(1)?;
-    let mut best: Option<(f64, usize, &GoalState)> = None;
+    type Key = (f64, usize, std::cmp::Reverse<usize>);
+    let mut best: Option<(Key, usize, &GoalState, [f64; 2])> = None;
     for g in goal {
-        let c = match g.time {
-            None => last,
+        // The samples within the alternative's time interval.
+        let (first, end) = match g.time {
+            None => (0, last),
             Some([lo, hi]) => {
-                let c = (((hi + TIME_TOLERANCE) / dt).floor().max(0.0) as usize).min(last);
-                if (c as f64) * dt < lo - TIME_TOLERANCE {
+                let end = (((hi + TIME_TOLERANCE) / dt).floor().max(0.0) as usize).min(last);
+                let first = ((lo - TIME_TOLERANCE) / dt).ceil().max(0.0) as usize;
+                if (end as f64) * dt < lo - TIME_TOLERANCE || first > end {
                     continue;
                 }
-                c
+                (first, end)
             }
         };
-        let d = g.position_distance(target);
-        if best.as_ref().is_none_or(|b| d < b.0) {
-            best = Some((d, c, g));
+        for &(target, at) in targets {
+            let i = (at / dt).round().max(0.0) as usize;
+            // Nearest the region first (to 1 mm), then the target whose time is nearest the
+            // interval, then the later one.
+            let key = (
+                (g.position_distance(target) * 1e3).round(),
+                i.saturating_sub(end) + first.saturating_sub(i),
+                std::cmp::Reverse(i),
+            );
+            if best.as_ref().is_none_or(|b| key < b.0) {
+                best = Some((key, i.clamp(first, end), g, target));
+            }
         }
     }
-    let (_, sample, g) = best?;
+    let (_, sample, g, target) = best?;
     let mut out = crate::plan::optimise::EndGoal {
         sample,
         ..Default::default()
@@ -464,4 +481,48 @@ fn segments_cross(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> bool {
     let (d1, d2) = (cross(c, d, a), cross(c, d, b));
     let (d3, d4) = (cross(a, b, c), cross(a, b, d));
     d1 * d2 < 0.0 && d3 * d4 < 0.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Region;
+
+    fn circle(c: [f64; 2], time: [f64; 2]) -> GoalState {
+        GoalState::new()
+            .with_region(Region::Circle {
+                center: c,
+                radius: 2.0,
+            })
+            .with_time(time[0], time[1])
+    }
+
+    /// The goal's rows hold at the time of the target nearest the region, moved into the
+    /// goal's interval: a plan whose horizon runs past the goal (a closed loop's lane keeping
+    /// after the request's last target) holds them when its sequence ends there, not at the
+    /// interval's end.
+    #[test]
+    fn the_goal_holds_at_its_targets_time_within_the_interval() {
+        let g = [circle([60.0, 0.0], [2.6, 4.6])];
+        let dt = 0.1;
+        // The request's last target at 3.6 s in the region, lane keeping on to 8.6 s.
+        let targets = [([60.0, 0.0], 3.6), ([130.0, 0.0], 8.6)];
+        assert_eq!(end_goal(&g, &targets, 87, dt).unwrap().sample, 36);
+        // Ending before the interval: its first sample; after it: its last.
+        assert_eq!(
+            end_goal(&g, &[([60.0, 0.0], 1.0)], 87, dt).unwrap().sample,
+            26
+        );
+        assert_eq!(
+            end_goal(&g, &[([60.0, 0.0], 7.0)], 87, dt).unwrap().sample,
+            46
+        );
+        // Two targets in the region: the one whose time is in the interval, then the later.
+        let both = [([59.0, 0.0], 1.0), ([61.0, 0.0], 3.0), ([60.5, 0.0], 8.0)];
+        assert_eq!(end_goal(&g, &both, 87, dt).unwrap().sample, 30);
+        let inside = [([59.0, 0.0], 3.0), ([61.0, 0.0], 4.0)];
+        assert_eq!(end_goal(&g, &inside, 87, dt).unwrap().sample, 40);
+        // A plan that ends before the interval starts has no rows.
+        assert!(end_goal(&g, &targets, 20, dt).is_none());
+    }
 }

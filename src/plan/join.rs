@@ -1172,6 +1172,12 @@ impl Basis {
         self.times.len()
     }
 
+    /// The primitives' start times on the output clock, s (a continued sequence's first one
+    /// started before its first sample: negative).
+    pub fn start_times(&self) -> &[f64] {
+        &self.t0
+    }
+
     /// The output interval, s.
     pub fn dt(&self) -> f64 {
         self.h

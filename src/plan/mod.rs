@@ -756,9 +756,13 @@ pub(crate) fn plan_with(
         None
     };
     // The goal region's convex sufficient conditions, at the last sample in its time interval.
-    let end_goal = targets
-        .last()
-        .and_then(|&t| goal::end_goal(&sc.goal, t, basis.samples(), sc.dt));
+    let ends: Vec<([f64; 2], f64)> = r
+        .entries
+        .iter()
+        .zip(basis.start_times())
+        .map(|(e, t0)| (e.goal, t0 + e.duration))
+        .collect();
+    let end_goal = goal::end_goal(&sc.goal, &ends, basis.samples(), sc.dt);
     let optimise = |goal: Option<&crate::plan::optimise::EndGoal>, limits: &Limits, diagnose| {
         crate::plan::optimise::optimise_with(
             &crate::plan::optimise::Problem {
