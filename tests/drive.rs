@@ -373,6 +373,66 @@ fn a_drive_keeps_the_sequences_timing_towards_a_goal_its_horizon_runs_past() {
     }
 }
 
+/// Past the request's sequence the horizon is lane keeping straight on, a guess that knows no
+/// road: where that guess cannot be planned (here a wall across the road 20 m past the goal,
+/// closer than the vehicle stops from 15 m/s within 4 m/s^2: (15^2 / 8) = 28 m), a step plans
+/// the request's sequence alone, as the first step does, instead of keeping its last plan or
+/// braking: every cycle plans, and the drive meets the goal.
+#[test]
+fn a_step_whose_filled_horizon_fails_plans_the_sequence_alone() {
+    let planner = planner();
+    let sc = Scenario::from_toml(
+        "wall.toml",
+        r#"
+dt = 0.1
+[start]
+x = 0.0
+y = 0.0
+heading = 0.0
+speed = 15.0
+[[sequence]]
+primitive = "lane_keep_high"
+duration = 2.0
+target = [30.0, 0.0]
+[vehicle]
+length = 4.5
+width = 1.8
+[limits]
+accel = 4.0
+[[goal]]
+time = [1.8, 2.2]
+[[goal.position]]
+shape = "circle"
+center = [30.0, 0.0]
+radius = 2.0
+[[obstacles]]
+shape = "box"
+id = "wall"
+center = [50.0, 0.0]
+size = [4.0, 100.0]
+"#,
+    )
+    .unwrap();
+    // The wall is in the filled horizon's way: no plan of the sequence and one lane keeping
+    // clears it.
+    let mut filled = sc.clone();
+    filled.goal.clear();
+    filled.sequence.push(primo::scenario::SequenceEntry::new(
+        "lane_keep_high",
+        3.0,
+        [75.0, 0.0],
+    ));
+    assert!(planner.plan(&filled).is_err());
+    let run =
+        primo::eval::drive::drive(&planner, &sc, &primo::eval::drive::Settings::default()).unwrap();
+    assert!(run.cycles.len() > 10);
+    for c in &run.cycles {
+        assert_eq!(c.how, "planned", "at {} s", c.t);
+    }
+    assert_eq!(run.ended, "goal");
+    assert!(run.succeeded());
+}
+
 /// A goal alternative whose time passes during the drive is no longer planned for, and the
 /// drive goes on to the other alternative: every cycle plans (none keeps or brakes), and the
 /// executed trajectory meets the later alternative at the sequence's end point.

@@ -408,11 +408,7 @@ fn judged(request: &Scenario, samples: Vec<Sample>) -> Result<Plan, PlanError> {
         .collect();
     let world = World::new(request).map_err(PlanError::Scenario)?;
     let poses: Vec<[f64; 4]> = samples.iter().map(|s| [s.t, s.x, s.y, s.heading]).collect();
-    let collision = world.first_contact(&poses);
-    let graze = match &collision {
-        None if world.has_map_boundaries() => world.first_contact_strict(&poses),
-        _ => None,
-    };
+    let (collision, graze) = world.verdict(&poses);
     Ok(Plan {
         join: JoinMode::Driven,
         dt: request.dt,

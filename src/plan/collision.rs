@@ -333,7 +333,17 @@ impl World {
                     plo > r + GAP || phi < -r - GAP
                 })
             }
-            Geometry::Polyline(..) => false,
+            // Beyond the footprint's reach from the line's box (in the line's frame).
+            Geometry::Polyline(pl, ..) => {
+                let (oc, os) = (shape[2].cos(), shape[2].sin());
+                let (dx, dy) = (pose[0] - shape[0], pose[1] - shape[1]);
+                let q = [oc * dx + os * dy, -os * dx + oc * dy];
+                let bx = pl.local_aabb();
+                let ex = (bx.mins.x - q[0]).max(q[0] - bx.maxs.x).max(0.0);
+                let ey = (bx.mins.y - q[1]).max(q[1] - bx.maxs.y).max(0.0);
+                let r = self.half_diagonal + GAP;
+                ex * ex + ey * ey > r * r
+            }
         }
     }
 
@@ -461,8 +471,18 @@ impl World {
         bodies: &mut dyn Iterator<Item = &Body>,
         strict: bool,
     ) -> Option<Hit> {
+        let d = self.deepest(t, pose, bodies);
+        if strict {
+            d.strict
+        } else {
+            d.relaxed
+        }
+    }
+
+    /// The deepest contacts at `t` with one of `bodies` by both judgements (one narrow phase).
+    fn deepest(&self, t: f64, pose: [f64; 3], bodies: &mut dyn Iterator<Item = &Body>) -> Deepest {
         let car = Pose2::new(Vec2::new(pose[0], pose[1]), pose[2]);
-        let mut worst: Option<Hit> = None;
+        let mut worst = Deepest::default();
         for b in bodies {
             // The obstacle's pose at t (identity for a static one).
             let obs = if b.trajectory.is_empty() {
@@ -499,7 +519,7 @@ impl World {
             // A boundary whose non-free side holds the centre: back across it by the centre's
             // distance plus the footprint's half width.
             if let Geometry::Polyline(pl, side, depth) = &b.geometry {
-                if let Some((away, dist)) = beyond(pl, *side, &op, pose).filter(|b| b.1 <= *depth) {
+                if let Some((away, dist)) = beyond(pl, *side, obs, pose).filter(|b| b.1 <= *depth) {
                     let h = Hit {
                         t,
                         obstacle: b.id.clone(),
@@ -507,11 +527,7 @@ impl World {
                         away,
                         at: [pose[0], pose[1]],
                     };
-                    if (strict || h.depth > b.allow)
-                        && worst.as_ref().is_none_or(|w| h.depth > w.depth)
-                    {
-                        worst = Some(h);
-                    }
+                    worst.add(h, b.allow);
                     continue;
                 }
             }
@@ -533,10 +549,8 @@ impl World {
                     }),
                     _ => None,
                 };
-            if let Some(h) = hit.filter(|h| strict || h.depth > b.allow) {
-                if worst.as_ref().is_none_or(|w| h.depth > w.depth) {
-                    worst = Some(h);
-                }
+            if let Some(h) = hit {
+                worst.add(h, b.allow);
             }
         }
         worst
@@ -546,7 +560,12 @@ impl World {
     /// sample it belongs to (a contact between two samples is reported at the nearer one),
     /// checking between samples at sub-samples no more than [`SUBSAMPLE`] apart.
     pub fn contacts(&self, poses: &[[f64; 4]]) -> Vec<(usize, Hit)> {
-        self.scan(poses, false, false)
+        let mut out = vec![];
+        self.scan(poses, &mut |i, d| {
+            out.extend(d.relaxed.map(|h| (i, h)));
+            false
+        });
+        out
     }
 
     /// The first contact along sampled poses `(t, x, y, heading)`, checking between samples at
@@ -554,19 +573,42 @@ impl World {
     /// deeper than [`MAP_GRAZE`] (or than the start pose already overlaps it): the relaxed
     /// judgement, the verdict's.
     pub fn first_contact(&self, poses: &[[f64; 4]]) -> Option<Hit> {
-        self.scan(poses, true, false)
-            .into_iter()
-            .next()
-            .map(|(_, h)| h)
+        self.first_contacts(poses).0
     }
 
     /// [`World::first_contact`] with every contact counted, map boundaries' grazes too: the
     /// strict judgement, reported beside the relaxed one.
     pub fn first_contact_strict(&self, poses: &[[f64; 4]]) -> Option<Hit> {
-        self.scan(poses, true, true)
-            .into_iter()
-            .next()
-            .map(|(_, h)| h)
+        let mut first = None;
+        self.scan(poses, &mut |_, d| {
+            first = d.strict;
+            first.is_some()
+        });
+        first
+    }
+
+    /// The first contacts by the relaxed ([`World::first_contact`]) and the strict judgement
+    /// ([`World::first_contact_strict`]) from one scan: the strict one comes no later.
+    pub fn first_contacts(&self, poses: &[[f64; 4]]) -> (Option<Hit>, Option<Hit>) {
+        let (mut relaxed, mut strict) = (None, None);
+        self.scan(poses, &mut |_, d| {
+            if strict.is_none() {
+                strict = d.strict;
+            }
+            relaxed = d.relaxed;
+            relaxed.is_some()
+        });
+        (relaxed, strict)
+    }
+
+    /// A trajectory's collision verdict from one scan: the first contact by the relaxed
+    /// judgement ([`World::first_contact`]), and where there is none and the world has map
+    /// boundaries, the first by the strict one (a graze, [`crate::plan::Plan::graze`]).
+    pub fn verdict(&self, poses: &[[f64; 4]]) -> (Option<Hit>, Option<Hit>) {
+        match self.first_contacts(poses) {
+            (None, strict) if self.has_map_boundaries() => (None, strict),
+            (relaxed, _) => (relaxed, None),
+        }
     }
 
     /// Whether some obstacle is a road boundary from map data (a strict judgement can differ).
@@ -574,22 +616,17 @@ impl World {
         self.bodies.iter().any(|b| b.allow > 0.0)
     }
 
-    fn scan(&self, poses: &[[f64; 4]], first_only: bool, strict: bool) -> Vec<(usize, Hit)> {
-        let mut out = vec![];
+    /// The deepest contacts at each sample and sub-sample along `poses` where there is one,
+    /// in time order, given to `judge` with the index of the output sample it belongs to (the
+    /// nearer one), until `judge` says stop.
+    fn scan(&self, poses: &[[f64; 4]], judge: &mut dyn FnMut(usize, Deepest) -> bool) {
         if self.bodies.is_empty() || poses.is_empty() {
-            return out;
+            return;
         }
         let p0 = poses[0];
-        if let Some(h) = self.at_among(
-            p0[0],
-            [p0[1], p0[2], p0[3]],
-            &mut self.bodies.iter(),
-            strict,
-        ) {
-            out.push((0, h));
-            if first_only {
-                return out;
-            }
+        let d = self.deepest(p0[0], [p0[1], p0[2], p0[3]], &mut self.bodies.iter());
+        if d.strict.is_some() && judge(0, d) {
+            return;
         }
         // Windows of WINDOW intervals share a coarse broad phase; within one, each interval
         // has its own over the window's bodies.
@@ -633,17 +670,34 @@ impl World {
                     } else {
                         q[0] + w * (p[0] - q[0])
                     };
-                    if let Some(h) = self.at_among(t, pose, &mut near.iter().copied(), strict) {
-                        out.push((if w < 0.5 { i - 1 } else { i }, h));
-                        if first_only {
-                            return out;
-                        }
+                    let d = self.deepest(t, pose, &mut near.iter().copied());
+                    if d.strict.is_some() && judge(if w < 0.5 { i - 1 } else { i }, d) {
+                        return;
                     }
                 }
             }
             start = end + 1;
         }
-        out
+    }
+}
+
+/// The deepest contacts at one pose: every contact counted (`strict`), and only those deeper
+/// than their body's allowance (`relaxed`, the verdict's).
+#[derive(Default)]
+struct Deepest {
+    relaxed: Option<Hit>,
+    strict: Option<Hit>,
+}
+
+impl Deepest {
+    /// Adds contact `h` with a body that may be grazed `allow` deep.
+    fn add(&mut self, h: Hit, allow: f64) {
+        if h.depth > allow && self.relaxed.as_ref().is_none_or(|w| h.depth > w.depth) {
+            self.relaxed = Some(h.clone());
+        }
+        if self.strict.as_ref().is_none_or(|w| h.depth > w.depth) {
+            self.strict = Some(h);
+        }
     }
 }
 
@@ -652,49 +706,45 @@ fn angle_diff(a: f64, b: f64) -> f64 {
     d - std::f64::consts::TAU * (d / std::f64::consts::TAU).round()
 }
 
-/// Whether the footprint's centre lies on the non-free side of a boundary: the direction back
-/// to the free side when it does.
-fn beyond(
-    pl: &Polyline,
-    side: Side,
-    pose_of_line: &Pose2,
-    car: [f64; 3],
-) -> Option<([f64; 2], f64)> {
+/// Whether the footprint's centre lies on the non-free side of a boundary at `line` (its pose,
+/// `[x, y, heading]`): the direction back to the free side when it does, and the distance.
+/// Read in the line's own frame (the centre moved into it once), nearest segment by squared
+/// distance.
+fn beyond(pl: &Polyline, side: Side, line: [f64; 3], car: [f64; 3]) -> Option<([f64; 2], f64)> {
     let verts = pl.vertices();
-    // The boundary in the scenario frame.
-    let at = |k: usize| {
-        let q = pose_of_line * verts[k];
-        [q.x, q.y]
-    };
+    let (c, s) = (line[2].cos(), line[2].sin());
+    let (dx, dy) = (car[0] - line[0], car[1] - line[1]);
+    let q = [c * dx + s * dy, -s * dx + c * dy];
     let mut best = (f64::INFINITY, 0.0, [0.0, 0.0], false);
     let last = verts.len().saturating_sub(2);
-    let mut b = at(0);
     for k in 0..verts.len().saturating_sub(1) {
-        let a = b;
-        b = at(k + 1);
+        let (a, b) = ([verts[k].x, verts[k].y], [verts[k + 1].x, verts[k + 1].y]);
         let d = [b[0] - a[0], b[1] - a[1]];
         let len2 = d[0] * d[0] + d[1] * d[1];
         if len2 == 0.0 {
             continue;
         }
-        let raw = ((car[0] - a[0]) * d[0] + (car[1] - a[1]) * d[1]) / len2;
-        let s = raw.clamp(0.0, 1.0);
-        let c = [a[0] + s * d[0], a[1] + s * d[1]];
-        let dist = (car[0] - c[0]).hypot(car[1] - c[1]);
-        if dist < best.0 {
+        let raw = ((q[0] - a[0]) * d[0] + (q[1] - a[1]) * d[1]) / len2;
+        let w = raw.clamp(0.0, 1.0);
+        let (ex, ey) = (q[0] - (a[0] + w * d[0]), q[1] - (a[1] + w * d[1]));
+        let dist2 = ex * ex + ey * ey;
+        if dist2 < best.0 {
             // Left of the segment: positive cross product.
-            let cross = d[0] * (car[1] - a[1]) - d[1] * (car[0] - a[0]);
-            let l = len2.sqrt();
-            let left = [-d[1] / l, d[0] / l];
+            let cross = d[0] * (q[1] - a[1]) - d[1] * (q[0] - a[0]);
             // Nearest to an end of the boundary from beyond it: no side there.
             let outside = (k == 0 && raw < 0.0) || (k == last && raw > 1.0);
-            best = (dist, cross, left, outside);
+            best = (dist2, cross, d, outside);
         }
     }
-    let (dist, cross, left, outside) = best;
-    if outside {
+    let (dist2, cross, d, outside) = best;
+    if outside || !dist2.is_finite() {
         return None;
     }
+    let l = d[0].hypot(d[1]);
+    // The segment's left normal, in the scenario frame.
+    let (nx, ny) = (-d[1] / l, d[0] / l);
+    let left = [c * nx - s * ny, s * nx + c * ny];
+    let dist = dist2.sqrt();
     match side {
         Side::Left if cross < 0.0 => Some((left, dist)),
         Side::Right if cross > 0.0 => Some(([-left[0], -left[1]], dist)),
@@ -832,6 +882,12 @@ mod tests {
         sc.obstacles.push(Obstacle::polygon(
             "tri",
             vec![[0.0, 0.0], [3.0, 0.5], [1.0, 2.5]],
+        ));
+        sc.obstacles.push(Obstacle::polyline(
+            "kerb",
+            vec![[-6.0, 1.0], [-2.0, 1.5], [1.0, 3.0], [2.0, 6.0]],
+            Side::Left,
+            None,
         ));
         let w = World::new(&sc).unwrap();
         let (mut skipped, mut apart, mut touching) = (0, 0, 0);

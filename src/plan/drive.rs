@@ -160,6 +160,8 @@ struct Running {
     active: Active,
     at: usize,
     first: usize,
+    /// How many of the entries are the request's (the rest: lane keeping filling the horizon).
+    own: usize,
 }
 
 impl Running {
@@ -358,7 +360,8 @@ impl Drive {
 
     /// The first step: the request planned from the executed state, then, where it ends before
     /// the horizon, with lane keeping appended along its end heading (the request's own plan
-    /// when that fails: a later step extends it again).
+    /// when that fails, or does not [`holds`] where the request's own plan does: a later step
+    /// extends it again).
     fn first(
         &self,
         planner: &Planner,
@@ -375,6 +378,7 @@ impl Drive {
             active: Active::default(),
             at: 0,
             first: 0,
+            own: self.request.sequence.len(),
         };
         let mut sc = shifted(&self.request, world, t);
         sc.start = self.start_of(state, t);
@@ -387,12 +391,29 @@ impl Drive {
                 .is_ok()
             {
                 sc.sequence = longer.sequence.clone();
-                if let Ok(p) = planner.plan(&sc) {
-                    return self.adopt(planner.library(), p, longer, 0, None, t);
+                match planner.plan(&sc) {
+                    // Plans in the step's clock.
+                    Ok(p)
+                        if holds(&p, self.goal_due(&p, t))
+                            || !holds(&plan, self.goal_due(&plan, t)) =>
+                    {
+                        return self.adopt(planner.library(), p, longer, 0, None, t);
+                    }
+                    _ => {}
                 }
             }
         }
         self.adopt(planner.library(), plan, run, 0, None, t)
+    }
+
+    /// Whether some goal alternative's time has come by the end of `plan`, whose clock is the
+    /// request's moved by `-t`.
+    fn goal_due(&self, plan: &Plan, t: f64) -> bool {
+        let end = t + plan.samples.last().map_or(0.0, |s| s.t);
+        self.request
+            .goal
+            .iter()
+            .any(|g| g.time.is_none_or(|[lo, _]| lo <= end + 1e-9))
     }
 
     /// A later step: the running sequence continued at `t` from `state`.
@@ -440,6 +461,7 @@ impl Drive {
             run.goals.remove(0);
             run.deltas.remove(0);
             run.first -= 1;
+            run.own = run.own.saturating_sub(1);
             run.at = run.at.saturating_sub(steps);
             at -= steps;
         }
@@ -451,6 +473,50 @@ impl Drive {
             .map_or(self.request.start.heading, |s| s.heading);
         self.fill(planner.library(), &mut run, state, t, heading)?;
         let extended = run.sequence.len() > before;
+        // A horizon filled with lane keeping past the request's sequence may fail where the
+        // sequence alone does not (straight on past the goal, across a curving road's edge):
+        // then the running sequence without the filling, as the first step plans.
+        let unfilled = (run.own > run.first && run.own < run.sequence.len()).then(|| {
+            let mut short = run.clone();
+            short.sequence.truncate(run.own);
+            short.goals.truncate(run.own);
+            short.deltas.truncate(run.own);
+            short
+        });
+        let filled = self.planned(planner, run, state, t, world, at, extended);
+        match unfilled {
+            // Plans in the request's clock.
+            Some(short)
+                if !filled
+                    .as_ref()
+                    .is_ok_and(|(p, _)| holds(p, self.goal_due(p, 0.0))) =>
+            {
+                match self.planned(planner, short, state, t, world, at, true) {
+                    Ok(p) if filled.is_err() || holds(&p.0, self.goal_due(&p.0, 0.0)) => Ok(p),
+                    _ => filled,
+                }
+            }
+            _ => filled,
+        }
+    }
+
+    /// A later step's plan of the running sequence `run` continued at output sample `at`
+    /// (time `t`) from `state`: the running plan itself where the state tracks it, the world
+    /// lets it and nothing was `extended`, else optimised (warm from the running plan, cold
+    /// when that fails).
+    #[allow(clippy::too_many_arguments)]
+    fn planned(
+        &self,
+        planner: &Planner,
+        mut run: Running,
+        state: &State,
+        t: f64,
+        world: &[Obstacle],
+        at: usize,
+        extended: bool,
+    ) -> Result<(Plan, Running), PlanError> {
+        let req = &self.request;
+        let dt = req.dt;
         let tracked = self
             .last
             .as_ref()
@@ -680,11 +746,7 @@ impl Drive {
         sc.start = StartState::new([s0.x, s0.y], s0.heading, s0.speed);
         let w = World::new(&sc).ok()?;
         p.optimiser = None;
-        p.collision = w.first_contact(&p.poses());
-        p.graze = match &p.collision {
-            None if w.has_map_boundaries() => w.first_contact_strict(&p.poses()),
-            _ => None,
-        };
+        (p.collision, p.graze) = w.verdict(&p.poses());
         if let Some(l) = self.request.limits.as_ref() {
             let pts = p.points();
             p.compliance = Some(check::compliance(&pts, p.dt, [s0.vx, s0.vy], s0.heading, l));
@@ -703,6 +765,18 @@ impl Drive {
         self.on_clock(&mut plan, t);
         Some(plan)
     }
+}
+
+/// Whether a step's plan is all a request asks within the comfort limit: free of the
+/// obstacles, compliant, not planned within the vehicle's own limit
+/// ([`Plan::beyond_comfort`]), and the goal met where `goal_due` (some alternative's time has
+/// come by the plan's end); a horizon filled past the request's sequence is taken only where it
+/// holds or the sequence alone does not either.
+fn holds(p: &Plan, goal_due: bool) -> bool {
+    p.collision.is_none()
+        && p.compliance.as_ref().is_none_or(|c| c.compliant)
+        && (!goal_due || p.goal.as_ref().is_some_and(|g| g.met))
+        && p.beyond_comfort.is_none()
 }
 
 /// The mean deceleration of a braking plan as a share of the vehicle's own limit.

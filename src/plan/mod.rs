@@ -506,8 +506,7 @@ fn simple_of(sc: &Scenario, r: &Resolved, integrator: &Integrator) -> Result<Joi
 
 fn finish(sc: &Scenario, r: &Resolved, joined: &Joined, mode: JoinMode) -> Plan {
     let mut p = finish_kinematics(sc, r, joined, mode);
-    p.collision = r.world.first_contact(&p.poses());
-    p.graze = grazed(&r.world, &p);
+    (p.collision, p.graze) = r.world.verdict(&p.poses());
     p
 }
 
