@@ -433,6 +433,36 @@ size = [4.0, 100.0]
     assert!(run.succeeded());
 }
 
+/// A drive whose plans need the vehicle's own limit (blocked_lane: a stopped car no plan
+/// within 1.5 m/s^2 clears, the vehicle's own limit 6 m/s^2) is judged within that limit and
+/// says so, as `primo plan` judges such a plan: the executed trajectory's accelerations,
+/// checked here, exceed the comfort limit and keep the vehicle's.
+#[test]
+fn a_drive_beyond_the_comfort_limit_is_judged_within_the_vehicles_own() {
+    let planner = planner();
+    let mut sc = scenario("blocked_lane.toml");
+    sc.vehicle.max_accel = Some(6.0);
+    let run =
+        primo::eval::drive::drive(&planner, &sc, &primo::eval::drive::Settings::default()).unwrap();
+    let e = &run.executed;
+    assert_eq!(e.beyond_comfort, Some(1.5));
+    assert_eq!(e.accel_kept, Some(6.0));
+    let pts = e.points();
+    let judge = |accel: f64| {
+        check::compliance(
+            &pts,
+            sc.dt,
+            sc.start.velocity(),
+            sc.start.heading,
+            &primo::scenario::Limits::accel(accel),
+        )
+        .compliant
+    };
+    assert!(!judge(1.5) && judge(6.0));
+    assert!(run.succeeded());
+    assert_eq!(World::new(&sc).unwrap().first_contact(&e.poses()), None);
+}
+
 /// A goal alternative whose time passes during the drive is no longer planned for, and the
 /// drive goes on to the other alternative: every cycle plans (none keeps or brakes), and the
 /// executed trajectory meets the later alternative at the sequence's end point.

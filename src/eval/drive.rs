@@ -16,7 +16,7 @@ use crate::plan::collision::{pose_at, World};
 use crate::plan::drive::{Drive, DriveSettings, State, Stepped};
 use crate::plan::planner::Planner;
 use crate::plan::{JoinMode, Plan, PlanError, Sample};
-use crate::scenario::{Invalid, Key, Obstacle, Scenario};
+use crate::scenario::{Invalid, Key, Limits, Obstacle, Scenario};
 use serde::Serialize;
 
 /// How the planner predicts the obstacles each cycle.
@@ -285,6 +285,8 @@ pub fn drive(planner: &Planner, request: &Scenario, settings: &Settings) -> Resu
     let mut executed: Vec<Sample> = vec![];
     let mut cycles = vec![];
     let mut ended = "time";
+    // The largest limit a cycle's plan kept beyond the comfort limit (the vehicle's own).
+    let mut kept_beyond: Option<f64> = None;
     for c in 0.. {
         let t = (c * per) as f64 * dt;
         let world = predicted(&request.obstacles, t, settings.prediction);
@@ -302,6 +304,11 @@ pub fn drive(planner: &Planner, request: &Scenario, settings: &Settings) -> Resu
             Stepped::Kept { why } => ("kept", Some(why.clone())),
             Stepped::Braking { why } => ("braking", Some(why.clone())),
         };
+        if step.plan.beyond_comfort.is_some() {
+            if let Some(k) = step.plan.accel_kept {
+                kept_beyond = Some(kept_beyond.map_or(k, |m| m.max(k)));
+            }
+        }
         cycles.push(Cycle {
             t,
             how,
@@ -357,7 +364,7 @@ pub fn drive(planner: &Planner, request: &Scenario, settings: &Settings) -> Resu
             }
         }
     }
-    let executed = judged(&request, executed)?;
+    let executed = judged(&request, executed, kept_beyond)?;
     let deviation = request
         .source
         .as_ref()
@@ -393,7 +400,22 @@ pub fn deviation(p: &Plan, reference: &[[f64; 4]]) -> Deviation {
 
 /// The executed trajectory as a judged plan: the checker's metrics and limits from the start
 /// state and the positions, the collision check against the recorded obstacles, the goal.
-fn judged(request: &Scenario, samples: Vec<Sample>) -> Result<Plan, PlanError> {
+fn judged(
+    request: &Scenario,
+    samples: Vec<Sample>,
+    kept_beyond: Option<f64>,
+) -> Result<Plan, PlanError> {
+    // Where a cycle's plan kept the vehicle's own limit beyond the comfort limit (an
+    // optimised plan that needed it, a braking plan), the executed trajectory is judged within
+    // it and says so, as `primo plan` judges such a plan.
+    let limits = request.limits.map(|l| Limits {
+        accel: kept_beyond.map_or(l.accel, |k| k.max(l.accel)),
+        ..l
+    });
+    let beyond_comfort = request
+        .limits
+        .map(|l| l.accel)
+        .filter(|c| kept_beyond.is_some_and(|k| k > *c));
     let pts: Vec<[f64; 2]> = samples.iter().map(|s| [s.x, s.y]).collect();
     let v0 = request.start.velocity();
     let targets: Vec<[f64; 2]> = request.sequence.iter().map(|e| e.target).collect();
@@ -416,8 +438,7 @@ fn judged(request: &Scenario, samples: Vec<Sample>) -> Result<Plan, PlanError> {
         deltas: vec![],
         iterations: 0,
         metrics: check::metrics(&pts, request.dt, v0, &joins, &targets),
-        compliance: request
-            .limits
+        compliance: limits
             .as_ref()
             .map(|l| check::compliance(&pts, request.dt, v0, request.start.heading, l)),
         rounded: vec![],
@@ -426,8 +447,8 @@ fn judged(request: &Scenario, samples: Vec<Sample>) -> Result<Plan, PlanError> {
         graze,
         target_tolerance: request.planner.target_tolerance,
         goal: crate::plan::goal::judge(&request.goal, &samples),
-        beyond_comfort: None,
-        accel_kept: None,
+        beyond_comfort,
+        accel_kept: beyond_comfort.and(limits.map(|l| l.accel)),
         between_samples: None,
         memory: None,
         targets,

@@ -747,9 +747,24 @@ impl Drive {
         let w = World::new(&sc).ok()?;
         p.optimiser = None;
         (p.collision, p.graze) = w.verdict(&p.poses());
+        // Judged within the limit it keeps (the vehicle's own where it was planned beyond the
+        // comfort limit).
         if let Some(l) = self.request.limits.as_ref() {
+            let l = Limits {
+                accel: p
+                    .accel_kept
+                    .filter(|_| p.beyond_comfort.is_some())
+                    .unwrap_or(l.accel),
+                ..*l
+            };
             let pts = p.points();
-            p.compliance = Some(check::compliance(&pts, p.dt, [s0.vx, s0.vy], s0.heading, l));
+            p.compliance = Some(check::compliance(
+                &pts,
+                p.dt,
+                [s0.vx, s0.vy],
+                s0.heading,
+                &l,
+            ));
         }
         let ok = p.collision.is_none() && p.compliance.as_ref().is_none_or(|c| c.compliant);
         p.goal = crate::plan::goal::judge(&self.request.goal, &p.samples);
@@ -798,11 +813,8 @@ pub const BRAKING_DEFAULT: f64 = 4.0;
 /// obstacles, the goal; the request's targets are not aimed at (their distances are reported).
 pub fn braking(sc: &Scenario, acc0: [f64; 2]) -> Result<Plan, PlanError> {
     let mut sc = sc.clone();
-    let hard = sc
-        .vehicle
-        .max_accel
-        .or(sc.limits.map(|l| l.accel))
-        .unwrap_or(BRAKING_DEFAULT);
+    let comfort = sc.limits.map(|l| l.accel);
+    let hard = sc.vehicle.max_accel.or(comfort).unwrap_or(BRAKING_DEFAULT);
     sc.limits = Some(match sc.limits {
         Some(l) => Limits { accel: hard, ..l },
         None => Limits::accel(hard),
@@ -892,7 +904,13 @@ pub fn braking(sc: &Scenario, acc0: [f64; 2]) -> Result<Plan, PlanError> {
         rounded: vec![],
         world,
     };
-    Ok(super::finish(&sc, &r, &j, super::JoinMode::Braking))
+    let mut plan = super::finish(&sc, &r, &j, super::JoinMode::Braking);
+    // Beyond a comfort limit below the vehicle's own, said as an optimised plan says it.
+    if let Some(comfort) = comfort.filter(|c| *c < hard) {
+        plan.beyond_comfort = Some(comfort);
+        plan.accel_kept = Some(hard);
+    }
+    Ok(plan)
 }
 
 /// The running parameters (`memory`'s iterate and angles) continued in `sc` without
