@@ -377,7 +377,7 @@ fn a_drive_keeps_the_sequences_timing_towards_a_goal_its_horizon_runs_past() {
 /// road: where that guess cannot be planned (here a wall across the road 20 m past the goal,
 /// closer than the vehicle stops from 15 m/s within 4 m/s^2: (15^2 / 8) = 28 m), a step plans
 /// the request's sequence alone, as the first step does, instead of keeping its last plan or
-/// braking: every cycle plans, and the drive meets the goal.
+/// braking: every cycle plans, only the first optimises, and the drive meets the goal.
 #[test]
 fn a_step_whose_filled_horizon_fails_plans_the_sequence_alone() {
     let planner = planner();
@@ -429,6 +429,10 @@ size = [4.0, 100.0]
     for c in &run.cycles {
         assert_eq!(c.how, "planned", "at {} s", c.t);
     }
+    // After the first, the steps continue the sequence's plan as it is (the filling failed
+    // once: they try the sequence alone first, and with perfect tracking it holds).
+    assert!(run.cycles[0].optimised);
+    assert!(run.cycles[1..].iter().all(|c| !c.optimised));
     assert_eq!(run.ended, "goal");
     assert!(run.succeeded());
 }

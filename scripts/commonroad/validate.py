@@ -2,7 +2,8 @@
 """primo's solutions of CommonRoad planning problems, judged by CommonRoad's own code.
 
 For every planning problem of every CommonRoad file given (files, or folders of *.xml /
-*.xml.gz), runs `primo import commonroad` and `primo plan --commonroad-solution`, then reads the
+*.xml.gz), runs `primo import commonroad` and `primo plan --commonroad-solution` (with `--drive`,
+`primo drive --commonroad-solution`: the executed trajectory of a 10 Hz closed loop), then reads the
 solution with commonroad-io's CommonRoadSolutionReader and judges it with the drivability
 checker's functions, each on its own: `starts_at_correct_state`, `solution_feasible` (the
 point-mass model's reconstruction), `obstacle_collision`, `boundary_collision`, `goal_reached`,
@@ -139,6 +140,9 @@ def judge_problem(args, path, pid, scenario, pps, work):
     except json.JSONDecodeError:
         out = {}
     row["plan_ms"] = (out.get("timing") or {}).get("run_time_s", math.nan) * 1e3
+    if "cycle_ms" in (out.get("timing") or {}):
+        # primo drive: the closed loop's planning cycles (p50, p99, max), ms.
+        row["cycle_ms"] = out["timing"]["cycle_ms"]
     if pl.returncode not in (0, 1):
         row["why"] = "plan: " + (pl.stderr.strip().splitlines() or ["?"])[-1][:200]
         return row, None
@@ -333,8 +337,16 @@ def show(rows):
     )
     if times:
         print(
-            f"planning time per problem (primo plan's run_time_s): median "
+            f"planning time per problem (primo's run_time_s, a drive's whole loop): median "
             f"{statistics.median(times):.1f} ms, max {max(times):.1f} ms"
+        )
+    cycles = [r["cycle_ms"] for r in planned if r.get("cycle_ms")]
+    if cycles:
+        print(
+            f"closed loop, per planning cycle: median of the problems' p50 "
+            f"{statistics.median(c['p50'] for c in cycles):.1f} ms, of their p99 "
+            f"{statistics.median(c['p99'] for c in cycles):.1f} ms; slowest cycle "
+            f"{max(c['max'] for c in cycles):.1f} ms"
         )
 
 

@@ -17,9 +17,15 @@
 //! sequence ends before the step's time plus the horizon, lane keeping follows (the library's
 //! type for the speed then, its mean duration, its target straight on from the last goal along
 //! the heading at the end of the running plan at the executed speed), so the vehicle keeps
-//! driving instead of stopping at the last goal. A step that cannot plan keeps the last plan while it is still
-//! collision-free and compliant in the new world, else returns a braking plan (straight on to a
-//! stop within the vehicle's own limit, [`braking`]), and says which ([`Stepped`]).
+//! driving instead of stopping at the last goal. That filling is a guess that knows no road:
+//! where a step with it fails, needs the vehicle's own limit or misses a goal that is due, the
+//! step plans the request's remaining sequence alone (as the first step does), and so do the
+//! following steps while that holds (a filling that failed once mostly fails again, and each
+//! failure costs the optimiser's whole work); past the request's last primitive the filling
+//! is planned again. A step that cannot plan keeps the last plan while it is still
+//! collision-free and compliant in the new world (within the limit it keeps), else returns a
+//! braking plan (straight on to a stop within the vehicle's own limit, [`braking`]), and says
+//! which ([`Stepped`]).
 
 use crate::model::library::Library;
 use crate::plan::check;
@@ -36,8 +42,9 @@ use std::sync::Arc;
 /// Settings of a [`Drive`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DriveSettings {
-    /// How far ahead every step plans at least, s (lane keeping fills what the request's
-    /// sequence leaves).
+    /// How far ahead a step plans at least, s (lane keeping fills what the request's
+    /// sequence leaves; a step whose filling fails plans the sequence alone, see the module's
+    /// documentation).
     pub horizon: f64,
     /// When a step optimises again.
     pub replan: Replan,
@@ -466,6 +473,10 @@ impl Drive {
             at -= steps;
         }
         let before = run.sequence.len();
+        // The last step planned the sequence without the filling (its horizon fell short):
+        // this one tries that first (a filling that failed once mostly fails again, and each
+        // failure costs the optimiser's whole work).
+        let was_short = run.end() < t + self.settings.horizon - 1e-9;
         let heading = self
             .last
             .as_ref()
@@ -483,8 +494,17 @@ impl Drive {
             short.deltas.truncate(run.own);
             short
         });
+        if was_short {
+            if let Some(short) = unfilled.clone() {
+                // The last step's sequence: its plan continued where it still holds.
+                match self.planned(planner, short, state, t, world, at, false) {
+                    Ok(p) if holds(&p.0, self.goal_due(&p.0, 0.0)) => return Ok(p),
+                    _ => {}
+                }
+            }
+        }
         let filled = self.planned(planner, run, state, t, world, at, extended);
-        match unfilled {
+        match unfilled.filter(|_| !was_short) {
             // Plans in the request's clock.
             Some(short)
                 if !filled

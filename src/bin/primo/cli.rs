@@ -142,7 +142,8 @@ enum Command {
 #[derive(Subcommand, Debug)]
 enum ImportCmd {
     /// A replay of an NGSIM segment: the ego starts as the human did and has the human's
-    /// duration and end point as its target; every other recorded vehicle is a moving obstacle.
+    /// duration and end point as its target and a goal within 2 m of that point, within 1 s of
+    /// the human's end time; every other recorded vehicle is a moving obstacle.
     Ngsim {
         /// The recording (the index's `scenario` column).
         #[arg(long)]
