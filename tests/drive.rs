@@ -467,6 +467,36 @@ fn a_drive_beyond_the_comfort_limit_is_judged_within_the_vehicles_own() {
     assert_eq!(World::new(&sc).unwrap().first_contact(&e.poses()), None);
 }
 
+/// Every step plans at least its horizon and little beyond it: the lane keeping that fills
+/// the horizon lasts as long as the horizon needs, at least `FILL_MIN` (a 6 s lane keeping
+/// where 0.5 s was needed planned 11 s ahead), or as long as the request's own sequence. Checked
+/// on every step of a 30 s drive along double_lane_change (its sequence 10 s) from the plans'
+/// own ends.
+#[test]
+fn a_step_plans_its_horizon_and_little_beyond() {
+    let planner = planner();
+    let sc = scenario("double_lane_change.toml");
+    let horizon = DriveSettings::default().horizon;
+    let seq_end: f64 = sc.sequence.iter().map(|e| e.duration).sum();
+    let mut drive = Drive::new(sc.clone()).unwrap();
+    let mut state = start_state(&sc);
+    for k in 0..300 {
+        let t = k as f64 * sc.dt;
+        let step = drive.step(&planner, &state, t, &sc.obstacles).unwrap();
+        assert_eq!(step.how, Stepped::Planned, "at {t} s");
+        let end = step.plan.samples.last().unwrap().t;
+        assert!(
+            end >= t + horizon - 1e-6,
+            "at {t} s the plan ends at {end} s"
+        );
+        assert!(
+            end <= seq_end.max(t + horizon + primo::plan::drive::FILL_MIN) + 1e-6,
+            "at {t} s the plan ends at {end} s"
+        );
+        state = State::of(at(&step.plan, t + sc.dt));
+    }
+}
+
 /// A goal alternative whose time passes during the drive is no longer planned for, and the
 /// drive goes on to the other alternative: every cycle plans (none keeps or brakes), and the
 /// executed trajectory meets the later alternative at the sequence's end point.

@@ -273,10 +273,22 @@ impl World {
     /// `[x, y, heading]`) are more than 1e-9 m apart along a separating axis (the footprint's
     /// axes, the polygon's edge normals; for a ball its distance to the footprint): then they
     /// do not touch, and parry's contact query (which decides every other case) is skipped.
+    #[cfg(test)]
     fn apart(&self, pose: [f64; 3], geometry: &Geometry, shape: [f64; 3]) -> bool {
+        self.apart_at(pose, pose[2].sin_cos(), geometry, shape)
+    }
+
+    /// `World::apart` with the footprint's heading given as its `(sin, cos)` (computed once
+    /// per pose for every body).
+    fn apart_at(
+        &self,
+        pose: [f64; 3],
+        (s, c): (f64, f64),
+        geometry: &Geometry,
+        shape: [f64; 3],
+    ) -> bool {
         const GAP: f64 = 1e-9;
         let (hl, hw) = (self.footprint.half_extents.x, self.footprint.half_extents.y);
-        let (c, s) = (pose[2].cos(), pose[2].sin());
         // A world point in the footprint's frame.
         let local = |x: f64, y: f64| {
             let (dx, dy) = (x - pose[0], y - pose[1]);
@@ -333,17 +345,8 @@ impl World {
                     plo > r + GAP || phi < -r - GAP
                 })
             }
-            // Beyond the footprint's reach from the line's box (in the line's frame).
-            Geometry::Polyline(pl, ..) => {
-                let (oc, os) = (shape[2].cos(), shape[2].sin());
-                let (dx, dy) = (pose[0] - shape[0], pose[1] - shape[1]);
-                let q = [oc * dx + os * dy, -os * dx + oc * dy];
-                let bx = pl.local_aabb();
-                let ex = (bx.mins.x - q[0]).max(q[0] - bx.maxs.x).max(0.0);
-                let ey = (bx.mins.y - q[1]).max(q[1] - bx.maxs.y).max(0.0);
-                let r = self.half_diagonal + GAP;
-                ex * ex + ey * ey > r * r
-            }
+            // Culled by its distance from the footprint's centre (`World::deepest`).
+            Geometry::Polyline(..) => false,
         }
     }
 
@@ -482,6 +485,7 @@ impl World {
     /// The deepest contacts at `t` with one of `bodies` by both judgements (one narrow phase).
     fn deepest(&self, t: f64, pose: [f64; 3], bodies: &mut dyn Iterator<Item = &Body>) -> Deepest {
         let car = Pose2::new(Vec2::new(pose[0], pose[1]), pose[2]);
+        let heading = pose[2].sin_cos();
         let mut worst = Deepest::default();
         for b in bodies {
             // The obstacle's pose at t (identity for a static one).
@@ -519,7 +523,8 @@ impl World {
             // A boundary whose non-free side holds the centre: back across it by the centre's
             // distance plus the footprint's half width.
             if let Geometry::Polyline(pl, side, depth) = &b.geometry {
-                if let Some((away, dist)) = beyond(pl, *side, obs, pose).filter(|b| b.1 <= *depth) {
+                let (dist, crossed) = beyond(pl, *side, obs, pose);
+                if let Some(away) = crossed.filter(|_| dist <= *depth) {
                     let h = Hit {
                         t,
                         obstacle: b.id.clone(),
@@ -530,12 +535,16 @@ impl World {
                     worst.add(h, b.allow);
                     continue;
                 }
+                // The footprint lies within its half diagonal of its centre.
+                if dist > self.half_diagonal + 1e-9 {
+                    continue;
+                }
             }
             let at_shape = match b.geometry {
                 Geometry::Ball(_) => [dc[0], dc[1], obs[2]],
                 _ => obs,
             };
-            if self.apart(pose, &b.geometry, at_shape) {
+            if self.apart_at(pose, heading, &b.geometry, at_shape) {
                 continue;
             }
             let hit =
@@ -706,11 +715,11 @@ fn angle_diff(a: f64, b: f64) -> f64 {
     d - std::f64::consts::TAU * (d / std::f64::consts::TAU).round()
 }
 
-/// Whether the footprint's centre lies on the non-free side of a boundary at `line` (its pose,
-/// `[x, y, heading]`): the direction back to the free side when it does, and the distance.
-/// Read in the line's own frame (the centre moved into it once), nearest segment by squared
-/// distance.
-fn beyond(pl: &Polyline, side: Side, line: [f64; 3], car: [f64; 3]) -> Option<([f64; 2], f64)> {
+/// The footprint's centre against a boundary at `line` (its pose, `[x, y, heading]`): its
+/// distance from the line, and when it lies on the non-free side, the direction back to the
+/// free side. Read in the line's own frame (the centre moved into it once), nearest segment by
+/// squared distance.
+fn beyond(pl: &Polyline, side: Side, line: [f64; 3], car: [f64; 3]) -> (f64, Option<[f64; 2]>) {
     let verts = pl.vertices();
     let (c, s) = (line[2].cos(), line[2].sin());
     let (dx, dy) = (car[0] - line[0], car[1] - line[1]);
@@ -737,18 +746,18 @@ fn beyond(pl: &Polyline, side: Side, line: [f64; 3], car: [f64; 3]) -> Option<([
         }
     }
     let (dist2, cross, d, outside) = best;
+    let dist = dist2.sqrt();
     if outside || !dist2.is_finite() {
-        return None;
+        return (dist, None);
     }
     let l = d[0].hypot(d[1]);
     // The segment's left normal, in the scenario frame.
     let (nx, ny) = (-d[1] / l, d[0] / l);
     let left = [c * nx - s * ny, s * nx + c * ny];
-    let dist = dist2.sqrt();
     match side {
-        Side::Left if cross < 0.0 => Some((left, dist)),
-        Side::Right if cross > 0.0 => Some(([-left[0], -left[1]], dist)),
-        _ => None,
+        Side::Left if cross < 0.0 => (dist, Some(left)),
+        Side::Right if cross > 0.0 => (dist, Some([-left[0], -left[1]])),
+        _ => (dist, None),
     }
 }
 

@@ -169,6 +169,8 @@ struct Running {
     first: usize,
     /// How many of the entries are the request's (the rest: lane keeping filling the horizon).
     own: usize,
+    /// Whether the horizon's filling failed and the plan is the request's sequence alone.
+    short: bool,
 }
 
 impl Running {
@@ -351,7 +353,13 @@ impl Drive {
                 )
             })?;
             let ty = lib.get(id).map_err(PlanError::Library)?;
-            let duration = join::round_duration(ty.nominal.duration, dt).max(dt);
+            // As long as the horizon needs, at least FILL_MIN, at most the type's mean.
+            let needed = t + self.settings.horizon - run.end();
+            let duration = join::round_duration(
+                needed.clamp(FILL_MIN.min(ty.nominal.duration), ty.nominal.duration),
+                dt,
+            )
+            .max(dt);
             let from = run.goals.last().copied().unwrap_or(state.pos);
             let reach = speed * duration;
             let target = [
@@ -386,6 +394,7 @@ impl Drive {
             at: 0,
             first: 0,
             own: self.request.sequence.len(),
+            short: false,
         };
         let mut sc = shifted(&self.request, world, t);
         sc.start = self.start_of(state, t);
@@ -410,7 +419,15 @@ impl Drive {
                 }
             }
         }
-        self.adopt(planner.library(), plan, run, 0, None, t)
+        let short = run.end() < t + self.settings.horizon - 1e-9;
+        self.adopt(
+            planner.library(),
+            plan,
+            Running { short, ..run },
+            0,
+            None,
+            t,
+        )
     }
 
     /// Whether some goal alternative's time has come by the end of `plan`, whose clock is the
@@ -473,10 +490,11 @@ impl Drive {
             at -= steps;
         }
         let before = run.sequence.len();
-        // The last step planned the sequence without the filling (its horizon fell short):
-        // this one tries that first (a filling that failed once mostly fails again, and each
+        // The last step planned the sequence without the filling (the filling failed): this
+        // one tries that first (a filling that failed once mostly fails again, and each
         // failure costs the optimiser's whole work).
-        let was_short = run.end() < t + self.settings.horizon - 1e-9;
+        let was_short = run.short;
+        run.short = false;
         let heading = self
             .last
             .as_ref()
@@ -492,6 +510,7 @@ impl Drive {
             short.sequence.truncate(run.own);
             short.goals.truncate(run.own);
             short.deltas.truncate(run.own);
+            short.short = true;
             short
         });
         if was_short {
@@ -801,6 +820,13 @@ impl Drive {
         Some(plan)
     }
 }
+
+/// The shortest lane keeping that fills a horizon, s: a filling lasts as long as the horizon
+/// needs (its type's mean duration at most), so that a step plans little beyond the horizon
+/// (a 6 s lane keeping where 0.5 s is needed planned the next 11 s, and judged the other
+/// vehicles' constant-velocity predictions that far); a primitive much shorter than its
+/// demonstrations is not asked for.
+pub const FILL_MIN: f64 = 2.0;
 
 /// Whether a step's plan is all a request asks within the comfort limit: free of the
 /// obstacles, compliant, not planned within the vehicle's own limit
