@@ -467,17 +467,25 @@ fn a_drive_beyond_the_comfort_limit_is_judged_within_the_vehicles_own() {
     assert_eq!(World::new(&sc).unwrap().first_contact(&e.poses()), None);
 }
 
-/// Every step plans at least its horizon and little beyond it: the lane keeping that fills
-/// the horizon lasts as long as the horizon needs, at least `FILL_MIN` (a 6 s lane keeping
-/// where 0.5 s was needed planned 11 s ahead), or as long as the request's own sequence. Checked
-/// on every step of a 30 s drive along double_lane_change (its sequence 10 s) from the plans'
-/// own ends.
+/// Every step plans at least its horizon, and no more beyond it than one lane keeping of the
+/// library's longest mean duration (or as long as the request's own sequence): a step whose
+/// sequence first stops covering the horizon fills it (when a step inferred a failed filling
+/// from a horizon the sequence no longer covered, this one never filled it). Checked on every
+/// step of a 30 s drive along double_lane_change (its sequence 10 s) from the plans' own ends.
 #[test]
 fn a_step_plans_its_horizon_and_little_beyond() {
     let planner = planner();
     let sc = scenario("double_lane_change.toml");
     let horizon = DriveSettings::default().horizon;
     let seq_end: f64 = sc.sequence.iter().map(|e| e.duration).sum();
+    let fill = planner
+        .library()
+        .types
+        .values()
+        .filter(|ty| ty.id.starts_with("lane_keep"))
+        .map(|ty| ty.nominal.duration)
+        .fold(0.0, f64::max);
+    assert!(fill > 0.0);
     let mut drive = Drive::new(sc.clone()).unwrap();
     let mut state = start_state(&sc);
     for k in 0..300 {
@@ -490,7 +498,7 @@ fn a_step_plans_its_horizon_and_little_beyond() {
             "at {t} s the plan ends at {end} s"
         );
         assert!(
-            end <= seq_end.max(t + horizon + primo::plan::drive::FILL_MIN) + 1e-6,
+            end <= seq_end.max(t + horizon + fill) + 0.1 + 1e-6,
             "at {t} s the plan ends at {end} s"
         );
         state = State::of(at(&step.plan, t + sc.dt));
@@ -572,4 +580,59 @@ fn a_long_drive_keeps_its_running_sequence_short() {
         &sc.limits.unwrap(),
     );
     assert!(c.compliant, "{:?}", c.violations);
+}
+
+/// A drive whose first step has no plan (turn_005: the first step cannot clear a road edge
+/// within the limit and brakes) continues the request's sequence from the executed state at the
+/// later steps, so the executed trajectory, re-sampled every 0.01 s, has no acceleration step at
+/// any re-planning instant: its second differences either side of an instant, each from one
+/// plan's positions alone and extrapolated to the instant, agree within 0.1 m/s^2 (the same
+/// extrapolation of a smooth trajectory's is off by its snap times 0.01 s squared). A fresh
+/// plan at a later step started with its primitives' own acceleration: 5.8 m/s^2 off here at 0.6 s.
+#[test]
+fn a_drive_whose_first_step_brakes_has_no_acceleration_step_where_it_plans_again() {
+    let planner = planner();
+    let sc = scenario("ngsim/turn_005.toml");
+    let run = primo::eval::drive::drive(&planner, &sc, &Default::default()).unwrap();
+    assert_eq!(run.cycles[0].how, "braking");
+    assert!(run.cycles.iter().skip(1).any(|c| c.optimised));
+    let seams = run
+        .seams
+        .as_ref()
+        .expect("every cycle's plan is re-sampled");
+    let (h, m) = (seams.interval, (sc.dt / seams.interval).round() as usize);
+    assert_eq!(m, 10);
+    // The re-sampled trajectory is the executed one at the output times.
+    let e = &run.executed.samples;
+    assert_eq!(seams.points.len(), (e.len() - 1) * m + 1);
+    for (i, s) in e.iter().enumerate() {
+        let q = seams.points[i * m];
+        assert!((q[0] - s.x).hypot(q[1] - s.y) < 1e-9, "at {} s", s.t);
+    }
+    // Second differences, computed here.
+    let p = &seams.points;
+    let acc = |c: usize| [0, 1].map(|k| (p[c + 1][k] - 2.0 * p[c][k] + p[c - 1][k]) / (h * h));
+    let mut worst: f64 = 0.0;
+    let mut judged = 0;
+    for c in run.cycles.iter().skip(1) {
+        let k = (c.t / h).round() as usize;
+        if k + 3 >= p.len() {
+            continue;
+        }
+        let standing = at(&run.executed, c.t).speed <= 1e-3;
+        if standing {
+            continue;
+        }
+        let (l2, l1, r1, r2) = (acc(k - 2), acc(k - 1), acc(k + 1), acc(k + 2));
+        let step = [0, 1].map(|j| (2.0 * r1[j] - r2[j]) - (2.0 * l1[j] - l2[j]));
+        worst = worst.max(step[0].hypot(step[1]));
+        judged += 1;
+    }
+    assert!(judged >= run.cycles.len() / 2, "{judged} instants judged");
+    assert!(worst < 0.1, "an acceleration step of {worst} m/s^2");
+    assert!(
+        seams.step <= worst + 1e-9 && seams.step < 0.1,
+        "{}",
+        seams.step
+    );
 }

@@ -14,6 +14,7 @@
 use crate::plan::check;
 use crate::plan::collision::{pose_at, World};
 use crate::plan::drive::{Drive, DriveSettings, State, Stepped};
+use crate::plan::join::STANDING;
 use crate::plan::planner::Planner;
 use crate::plan::{JoinMode, Plan, PlanError, Sample};
 use crate::scenario::{Invalid, Key, Limits, Obstacle, Scenario};
@@ -104,6 +105,41 @@ pub struct Deviation {
     pub max: f64,
 }
 
+/// The executed trajectory between its samples and at its re-planning instants: the
+/// positions of each cycle's plan re-sampled every `interval` over the cycle (the plans' own
+/// fine re-sampling, [`crate::plan::BetweenSamples`]), joined, and the jerk from them alone
+/// (the change of consecutive second differences over `interval`, as the checker computes it):
+/// at a cycle's start the second difference takes one position of the last cycle's plan and
+/// one of the new plan's, so an acceleration step there shows as a jerk of the step over the
+/// interval.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Seams {
+    /// The re-sampling interval, s.
+    pub interval: f64,
+    /// How many re-planning instants (cycle starts after the first, but where the vehicle
+    /// comes to its stop: the acceleration step there is the stop's) were judged.
+    pub instants: usize,
+    /// The largest jerk at a re-planning instant (the two jerk values whose second difference
+    /// spans it), m/s^3.
+    pub jerk: f64,
+    /// Its time, s.
+    pub at: f64,
+    /// The largest acceleration step at a re-planning instant: the new plan's second
+    /// differences extrapolated back to the instant (`2 a_{k+1} - a_{k+2}`, positions of the new
+    /// plan alone) against the last plan's extrapolated forward (`2 a_{k-1} - a_{k-2}`), m/s^2
+    /// (a smooth trajectory's is of the order of its snap times the interval squared).
+    pub step: f64,
+    /// Its time, s.
+    pub step_at: f64,
+    /// The largest jerk anywhere on the re-sampled executed trajectory, m/s^3.
+    pub peak_jerk: f64,
+    /// The largest acceleration, m/s^2.
+    pub peak_accel: f64,
+    /// The re-sampled positions, from the start every `interval`.
+    #[serde(skip)]
+    pub points: Vec<[f64; 2]>,
+}
+
 /// A closed-loop drive's result.
 #[derive(Clone, Debug)]
 pub struct Run {
@@ -118,6 +154,10 @@ pub struct Run {
     pub ended: &'static str,
     /// The deviation from the human (replays).
     pub deviation: Option<Deviation>,
+    /// The executed trajectory re-sampled between its samples and judged at its re-planning
+    /// instants; None where some cycle's plan has no fine re-sampling (no limits, or an output
+    /// interval already as fine as [`check::FINE_DT`]).
+    pub seams: Option<Seams>,
     /// The request driven (for `sequence = "auto"`, the selected sequence's).
     pub request: Scenario,
 }
@@ -283,6 +323,13 @@ pub fn drive(planner: &Planner, request: &Scenario, settings: &Settings) -> Resu
     };
     let mut rng = settings.noise.map(|n| (Rng::seeded(n.seed), n));
     let mut executed: Vec<Sample> = vec![];
+    // The executed trajectory re-sampled (None once a cycle's plan has no fine re-sampling).
+    let interval = check::fine_interval(dt);
+    let m = (dt / interval).round() as usize;
+    let mut fine: Option<Vec<[f64; 2]>> = (interval < dt).then(Vec::new);
+    let mut instants = vec![];
+    // Whether the vehicle stood at the last cycle's start.
+    let mut stood = false;
     let mut cycles = vec![];
     let mut ended = "time";
     // The largest limit a cycle's plan kept beyond the comfort limit (the vehicle's own).
@@ -331,6 +378,29 @@ pub fn drive(planner: &Planner, request: &Scenario, settings: &Settings) -> Resu
             }
             s
         };
+        // This cycle's fine positions (the plan's last one held should it end sooner): the
+        // last cycle's end replaced by this one's start.
+        let points = step
+            .plan
+            .between_samples
+            .as_ref()
+            .filter(|b| !b.points.is_empty() && (b.interval - interval).abs() < 1e-12)
+            .map(|b| &b.points);
+        let point = |i: usize| points.map(|p| p[(from * m + i).min(p.len() - 1)]);
+        match (fine.as_mut(), point(0)) {
+            (Some(f), Some(p0)) => {
+                // A re-planning instant, unless the vehicle comes to its stop there (the
+                // acceleration step is the stop's).
+                let standing = check::norm(state.vel[0], state.vel[1]) <= STANDING;
+                let replanned = f.pop().is_some();
+                if replanned && (stood || !standing) {
+                    instants.push(f.len());
+                }
+                stood = standing;
+                f.push(p0);
+            }
+            _ => fine = None,
+        }
         let mut first = sample(0);
         // The executed state is the cycle's first sample (the plan starts there unless it was
         // kept from an earlier step).
@@ -349,6 +419,9 @@ pub fn drive(planner: &Planner, request: &Scenario, settings: &Settings) -> Resu
         // The scenario's time ends the last cycle.
         let rest = ((t_end - t) / dt + 1e-9).floor() as usize;
         executed.extend((1..per.min(rest + 1)).map(sample));
+        if let Some(f) = fine.as_mut() {
+            f.extend((1..=per.min(rest) * m).filter_map(point));
+        }
         if rest < per {
             break;
         }
@@ -370,8 +443,10 @@ pub fn drive(planner: &Planner, request: &Scenario, settings: &Settings) -> Resu
         .as_ref()
         .filter(|s| s.reference.len() >= 2)
         .map(|src| deviation(&executed, &src.reference));
+    let seams = fine.map(|f| seams(f, interval, request.start.velocity(), &instants));
     let ms: Vec<f64> = cycles.iter().map(|c| c.ms).collect();
     Ok(Run {
+        seams,
         executed,
         timing: timing(&ms),
         cycles,
@@ -379,6 +454,55 @@ pub fn drive(planner: &Planner, request: &Scenario, settings: &Settings) -> Resu
         deviation,
         request,
     })
+}
+
+/// The jerk of positions `points` (every `interval`, start velocity `v0`) at the samples
+/// `instants` and everywhere ([`Seams`]).
+pub fn seams(points: Vec<[f64; 2]>, interval: f64, v0: [f64; 2], instants: &[usize]) -> Seams {
+    let a = check::accelerations(&points, interval, v0).a;
+    // The jerk from second difference c to c + 1.
+    let jerk = |c: usize| match (a.get(c), a.get(c + 1)) {
+        (Some(x), Some(y)) => check::norm(y[0] - x[0], y[1] - x[1]) / interval,
+        _ => 0.0,
+    };
+    let (mut worst, mut at) = (0.0, 0.0);
+    let (mut step, mut step_at) = (0.0, 0.0);
+    for &k in instants {
+        if let (Some(l2), Some(l1), Some(r1), Some(r2)) = (
+            k.checked_sub(2).and_then(|c| a.get(c)),
+            k.checked_sub(1).and_then(|c| a.get(c)),
+            a.get(k + 1),
+            a.get(k + 2),
+        ) {
+            let d = check::norm(
+                (2.0 * r1[0] - r2[0]) - (2.0 * l1[0] - l2[0]),
+                (2.0 * r1[1] - r2[1]) - (2.0 * l1[1] - l2[1]),
+            );
+            if d > step || d.is_nan() {
+                (step, step_at) = (d, k as f64 * interval);
+            }
+        }
+        for c in [k.saturating_sub(1), k] {
+            let j = jerk(c);
+            if j > worst || j.is_nan() {
+                (worst, at) = (j, k as f64 * interval);
+            }
+        }
+    }
+    Seams {
+        interval,
+        instants: instants.len(),
+        jerk: worst,
+        at,
+        step,
+        step_at,
+        peak_jerk: (0..a.len()).map(jerk).fold(0.0, f64::max),
+        peak_accel: a
+            .iter()
+            .map(|v| check::norm(v[0], v[1]))
+            .fold(0.0, f64::max),
+        points,
+    }
 }
 
 /// The deviation of a plan's samples from a recorded trajectory `[t, x, y, heading]` at the
@@ -465,5 +589,50 @@ impl Run {
             && e.compliance.as_ref().is_none_or(|c| c.compliant)
             && e.goal.as_ref().is_none_or(|g| g.met)
             && e.missed_targets().is_empty()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Positions of a path whose acceleration is `a1` before `tk` and `a2` after (position and
+    /// velocity continuous), every `h`: the step at the instant is `|a2 - a1|` exactly (second
+    /// differences of a quadratic are exact), and a cubic's (acceleration linear) is 0.
+    #[test]
+    fn an_acceleration_step_at_an_instant_is_measured_as_it_is() {
+        let (h, tk, v0) = (0.01, 1.0, [10.0, 0.0]);
+        let (a1, a2) = ([0.5, -0.2], [-1.5, 0.8]);
+        let p = |t: f64| {
+            let d = |a: [f64; 2], s: f64, p0: [f64; 2], v: [f64; 2]| {
+                [0, 1].map(|k| p0[k] + v[k] * s + 0.5 * a[k] * s * s)
+            };
+            if t <= tk {
+                d(a1, t, [0.0; 2], v0)
+            } else {
+                let pk = d(a1, tk, [0.0; 2], v0);
+                let vk = [0, 1].map(|k| v0[k] + a1[k] * tk);
+                d(a2, t - tk, pk, vk)
+            }
+        };
+        let points: Vec<[f64; 2]> = (0..=200).map(|i| p(i as f64 * h)).collect();
+        let s = seams(points, h, v0, &[100]);
+        let want = (a2[0] - a1[0]).hypot(a2[1] - a1[1]);
+        assert!((s.step - want).abs() < 1e-6, "{} vs {want}", s.step);
+        assert!((s.step_at - tk).abs() < 1e-12);
+        // The jerk at the instant: half the step over the interval on either side.
+        assert!((s.jerk - 0.5 * want / h).abs() < 1e-3, "{}", s.jerk);
+        let cubic: Vec<[f64; 2]> = (0..=200)
+            .map(|i| {
+                let t = i as f64 * h;
+                [10.0 * t + 0.3 * t * t + 0.7 * t * t * t, -0.4 * t * t * t]
+            })
+            .collect();
+        let s = seams(cubic, h, [10.0, 0.0], &[50, 100, 150]);
+        assert!(s.step < 1e-6, "{}", s.step);
+        // Its jerk is 6 (0.7, -0.4) everywhere but the first difference (from v0 alone).
+        let j = 6.0 * 0.7f64.hypot(0.4);
+        assert!((s.jerk - j).abs() < 1e-4, "{} vs {j}", s.jerk);
+        assert_eq!(s.instants, 3);
     }
 }

@@ -65,6 +65,9 @@ pub struct Planned {
     pub max_deviation: f64,
     /// The plan's peaks.
     pub peaks: Peaks,
+    /// The plan's peak jerk re-sampled between its samples ([`drive::seams`] of its fine
+    /// positions), m/s^3.
+    pub peak_jerk: Option<f64>,
     /// Planning time, s.
     pub run_time: f64,
 }
@@ -132,6 +135,10 @@ pub fn evaluate(sc: &Scenario, lib: &Library) -> Result<Replay, String> {
             mean_deviation: dev.mean,
             max_deviation: dev.max,
             peaks: peaks(&p.points(), p.dt, v0),
+            peak_jerk: p
+                .between_samples
+                .as_ref()
+                .map(|b| drive::seams(b.points.clone(), b.interval, v0, &[]).peak_jerk),
             run_time,
         }
     });
@@ -166,6 +173,13 @@ pub struct Driven {
     pub max_deviation: f64,
     /// The executed trajectory's peaks.
     pub peaks: Peaks,
+    /// The executed trajectory re-sampled between its samples: the largest jerk at a
+    /// re-planning instant and anywhere ([`drive::Seams`]), m/s^3.
+    pub seam_jerk: Option<f64>,
+    /// The largest acceleration step at a re-planning instant ([`drive::Seams::step`]), m/s^2.
+    pub seam_step: Option<f64>,
+    /// The largest jerk anywhere on it, m/s^3.
+    pub peak_jerk: Option<f64>,
     /// When the executed trajectory first meets the goal (an import's: within 2 m of the human's
     /// end point, within 1 s of the human's end time), s; without a goal, when it first comes
     /// within the request's target tolerance of the final target.
@@ -216,6 +230,9 @@ pub fn driven(
         mean_deviation: dev.mean,
         max_deviation: dev.max,
         peaks: peaks(&e.points(), e.dt, sc.start.velocity()),
+        seam_jerk: run.seams.as_ref().map(|s| s.jerk),
+        seam_step: run.seams.as_ref().map(|s| s.step),
+        peak_jerk: run.seams.as_ref().map(|s| s.peak_jerk),
         reached_at,
         cycles: run.cycles.len(),
         optimised: run.cycles.iter().filter(|c| c.optimised).count(),

@@ -299,7 +299,16 @@ impl Drive {
             ));
         }
         let planned = match self.running.clone() {
-            None => self.first(planner, state, t, world),
+            None => {
+                let first = self.first(planner, state, t, world);
+                if first.is_err() {
+                    // Later steps continue the request's sequence as proposed from here, so
+                    // that their start acceleration is the executed one (a fresh plan's
+                    // start acceleration is its primitives', a step of it at the restart).
+                    self.running = self.proposed(planner, state, t);
+                }
+                first
+            }
             Some(run) => self.continued(planner, run, state, t, world),
         };
         let step = match planned {
@@ -353,13 +362,10 @@ impl Drive {
                 )
             })?;
             let ty = lib.get(id).map_err(PlanError::Library)?;
-            // As long as the horizon needs, at least FILL_MIN, at most the type's mean.
-            let needed = t + self.settings.horizon - run.end();
-            let duration = join::round_duration(
-                needed.clamp(FILL_MIN.min(ty.nominal.duration), ty.nominal.duration),
-                dt,
-            )
-            .max(dt);
+            // The type's mean duration: a filling as long as the horizon needs (2 s at least)
+            // was re-filled so often that the CommonRoad benchmark's closed loop took 2.4 times
+            // the work (its slowest cycle 1.96 s against 0.38 s).
+            let duration = join::round_duration(ty.nominal.duration, dt).max(dt);
             let from = run.goals.last().copied().unwrap_or(state.pos);
             let reach = speed * duration;
             let target = [
@@ -384,18 +390,7 @@ impl Drive {
         t: f64,
         world: &[Obstacle],
     ) -> Result<(Plan, Running), PlanError> {
-        let run = Running {
-            sequence: self.request.sequence.clone(),
-            goals: self.request.sequence.iter().map(|e| e.target).collect(),
-            deltas: vec![0.0; self.request.sequence.len()],
-            origin: state.pos,
-            t_origin: t,
-            active: Active::default(),
-            at: 0,
-            first: 0,
-            own: self.request.sequence.len(),
-            short: false,
-        };
+        let run = self.fresh(state, t);
         let mut sc = shifted(&self.request, world, t);
         sc.start = self.start_of(state, t);
         let plan = planner.plan(&sc)?;
@@ -428,6 +423,34 @@ impl Drive {
             None,
             t,
         )
+    }
+
+    /// The request's sequence, not yet planned, from `state` at `t`.
+    fn fresh(&self, state: &State, t: f64) -> Running {
+        Running {
+            sequence: self.request.sequence.clone(),
+            goals: self.request.sequence.iter().map(|e| e.target).collect(),
+            deltas: vec![0.0; self.request.sequence.len()],
+            origin: state.pos,
+            t_origin: t,
+            active: Active::default(),
+            at: 0,
+            first: 0,
+            own: self.request.sequence.len(),
+            short: false,
+        }
+    }
+
+    /// The request's sequence as proposed from `state` at `t` (joined with its own `s`, no
+    /// limits, no obstacles): the running sequence of a drive whose first step has no plan.
+    fn proposed(&self, planner: &Planner, state: &State, t: f64) -> Option<Running> {
+        let mut sc = shifted(&self.request, &[], t);
+        sc.start = self.start_of(state, t);
+        sc.limits = None;
+        let plan = planner.plan(&sc).ok()?;
+        self.adopt(planner.library(), plan, self.fresh(state, t), 0, None, t)
+            .ok()
+            .map(|(_, run)| run)
     }
 
     /// Whether some goal alternative's time has come by the end of `plan`, whose clock is the
@@ -797,13 +820,20 @@ impl Drive {
                 ..*l
             };
             let pts = p.points();
-            p.compliance = Some(check::compliance(
-                &pts,
-                p.dt,
-                [s0.vx, s0.vy],
-                s0.heading,
-                &l,
-            ));
+            let mut c = check::compliance(&pts, p.dt, [s0.vx, s0.vy], s0.heading, &l);
+            // Between the samples too, from t on (its re-sampled positions with its samples).
+            if let Some(b) = p.between_samples.as_mut() {
+                let m = (p.dt / b.interval).round() as usize;
+                b.points.drain(..(i * m).min(b.points.len()));
+                b.peaks = check::between_samples(&b.points, b.interval, [s0.vx, s0.vy], &l);
+                c.violations
+                    .extend(check::between_samples_violations(&b.peaks));
+                c.compliant = c.violations.is_empty();
+            }
+            p.compliance = Some(c);
+        } else if let Some(b) = p.between_samples.as_mut() {
+            let m = (p.dt / b.interval).round() as usize;
+            b.points.drain(..(i * m).min(b.points.len()));
         }
         let ok = p.collision.is_none() && p.compliance.as_ref().is_none_or(|c| c.compliant);
         p.goal = crate::plan::goal::judge(&self.request.goal, &p.samples);
@@ -820,13 +850,6 @@ impl Drive {
         Some(plan)
     }
 }
-
-/// The shortest lane keeping that fills a horizon, s: a filling lasts as long as the horizon
-/// needs (its type's mean duration at most), so that a step plans little beyond the horizon
-/// (a 6 s lane keeping where 0.5 s is needed planned the next 11 s, and judged the other
-/// vehicles' constant-velocity predictions that far); a primitive much shorter than its
-/// demonstrations is not asked for.
-pub const FILL_MIN: f64 = 2.0;
 
 /// Whether a step's plan is all a request asks within the comfort limit: free of the
 /// obstacles, compliant, not planned within the vehicle's own limit
@@ -865,8 +888,59 @@ pub fn braking(sc: &Scenario, acc0: [f64; 2]) -> Result<Plan, PlanError> {
         Some(l) => Limits { accel: hard, ..l },
         None => Limits::accel(hard),
     });
-    let h = sc.dt;
-    let dir = [sc.start.heading.cos(), sc.start.heading.sin()];
+    let j = braked(&sc.start, acc0, hard, sc.dt);
+    let world = Arc::new(World::new(&sc).map_err(PlanError::Scenario)?);
+    let r = super::Resolved {
+        start: join::Start {
+            pos: sc.start.position(),
+            vel: sc.start.velocity(),
+            heading: sc.start.heading,
+        },
+        entries: vec![],
+        rounded: vec![],
+        world,
+    };
+    let mut plan = super::finish(&sc, &r, &j, super::JoinMode::Braking);
+    // Between the samples, as an optimised plan is judged: the same closed form every
+    // fine interval (padded with its standing end to the plan's span).
+    let interval = check::fine_interval(sc.dt);
+    if let (true, Some(limits), Some(last)) = (
+        interval < sc.dt,
+        sc.limits.as_ref(),
+        j.t.len().checked_sub(1),
+    ) {
+        let m = (sc.dt / interval).round() as usize;
+        let mut points = braked(&sc.start, acc0, hard, interval).points();
+        let end = points
+            .last()
+            .copied()
+            .unwrap_or_else(|| sc.start.position());
+        points.resize(last * m + 1, end);
+        let peaks = check::between_samples(&points, interval, sc.start.velocity(), limits);
+        if let Some(c) = plan.compliance.as_mut() {
+            c.violations
+                .extend(check::between_samples_violations(&peaks));
+            c.compliant = c.violations.is_empty();
+        }
+        plan.between_samples = Some(super::BetweenSamples {
+            interval,
+            peaks,
+            points,
+        });
+    }
+    // Beyond a comfort limit below the vehicle's own, said as an optimised plan says it.
+    if let Some(comfort) = comfort.filter(|c| *c < hard) {
+        plan.beyond_comfort = Some(comfort);
+        plan.accel_kept = Some(hard);
+    }
+    Ok(plan)
+}
+
+/// The braking trajectory of [`braking`] from `start` with the acceleration `acc0` to
+/// [`BRAKING_SHARE`] of `hard`, sampled every `h` (exact at every interval: the acceleration is
+/// linear within each).
+fn braked(start: &StartState, acc0: [f64; 2], hard: f64, h: f64) -> join::Joined {
+    let dir = [start.heading.cos(), start.heading.sin()];
     let decel = [
         -BRAKING_SHARE * hard * dir[0],
         -BRAKING_SHARE * hard * dir[1],
@@ -879,11 +953,11 @@ pub fn braking(sc: &Scenario, acc0: [f64; 2]) -> Result<Plan, PlanError> {
         ]
     };
     let mut j = join::Joined {
-        deltas: vec![sc.start.heading],
+        deltas: vec![start.heading],
         t0: vec![0.0],
         ..Default::default()
     };
-    let (mut p, mut v) = (sc.start.position(), sc.start.velocity());
+    let (mut p, mut v) = (start.position(), start.velocity());
     let mut a = acc0;
     let mut stood: Option<f64> = None;
     for i in 0.. {
@@ -939,24 +1013,7 @@ pub fn braking(sc: &Scenario, acc0: [f64; 2]) -> Result<Plan, PlanError> {
         a = [0.0; 2];
         stood = Some(t + h);
     }
-    let world = Arc::new(World::new(&sc).map_err(PlanError::Scenario)?);
-    let r = super::Resolved {
-        start: join::Start {
-            pos: sc.start.position(),
-            vel: sc.start.velocity(),
-            heading: sc.start.heading,
-        },
-        entries: vec![],
-        rounded: vec![],
-        world,
-    };
-    let mut plan = super::finish(&sc, &r, &j, super::JoinMode::Braking);
-    // Beyond a comfort limit below the vehicle's own, said as an optimised plan says it.
-    if let Some(comfort) = comfort.filter(|c| *c < hard) {
-        plan.beyond_comfort = Some(comfort);
-        plan.accel_kept = Some(hard);
-    }
-    Ok(plan)
+    j
 }
 
 /// The running parameters (`memory`'s iterate and angles) continued in `sc` without

@@ -1077,6 +1077,7 @@ fn eval_replay(cli: &Cli, scenarios: &[PathBuf], drive: bool) -> Result<(), Fail
                         v["plan_peak_accel"] = json!(p.peaks.accel);
                         v["plan_peak_lon_1s"] = json!(p.peaks.lon_1s);
                         v["plan_peak_lat_1s"] = json!(p.peaks.lat_1s);
+                        v["plan_peak_jerk"] = json!(p.peak_jerk);
                     }
                     Err(e) => v["error"] = json!(e),
                 }
@@ -2173,6 +2174,7 @@ fn drive_cmd(cli: &Cli, a: &DriveArgs) -> Result<(), Failure> {
             "braking": count("braking"),
             "optimised": optimised,
             "deviation": run.deviation,
+            "seams": run.seams,
             "steps": run.cycles,
         });
         let each: Vec<f64> = run.cycles.iter().map(|c| c.ms).collect();
@@ -2212,6 +2214,12 @@ fn drive_cmd(cli: &Cli, a: &DriveArgs) -> Result<(), Failure> {
         println!(
             "  deviation from the human: mean {:.3} m, max {:.3} m",
             d.mean, d.max
+        );
+    }
+    if let Some(s) = &run.seams {
+        println!(
+            "  re-sampled every {} s: jerk at the {} re-planning instants at most {:.2} m/s^3 (t = {:.1} s), anywhere {:.2} m/s^3",
+            s.interval, s.instants, s.jerk, s.at, s.peak_jerk
         );
     }
     print_plan_summary(p, &run.request, "executed");
