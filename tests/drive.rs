@@ -582,17 +582,17 @@ fn a_long_drive_keeps_its_running_sequence_short() {
     assert!(c.compliant, "{:?}", c.violations);
 }
 
-/// A drive whose first step has no plan (turn_005: the first step cannot clear a road edge
-/// within the limit and brakes) continues the request's sequence from the executed state at the
-/// later steps, so the executed trajectory, re-sampled every 0.01 s, has no acceleration step at
-/// any re-planning instant: its second differences either side of an instant, each from one
-/// plan's positions alone and extrapolated to the instant, agree within 0.1 m/s^2 (the same
-/// extrapolation of a smooth trajectory's is off by its snap times 0.01 s squared). A fresh
-/// plan at a later step started with its primitives' own acceleration: 5.8 m/s^2 off here at 0.6 s.
+/// A drive whose first step has no plan (lane_keep_007: the first step brakes) continues the
+/// request's sequence from the executed state at the later steps, so the executed trajectory,
+/// re-sampled every 0.01 s, has no acceleration step at any re-planning instant: its second
+/// differences either side of an instant, each from one plan's positions alone and
+/// extrapolated to the instant, agree within 0.1 m/s^2 (the same extrapolation of a smooth
+/// trajectory's is off by its snap times 0.01 s squared). A fresh plan at a later step started
+/// with its primitives' own acceleration: 3.9 m/s^2 off here.
 #[test]
 fn a_drive_whose_first_step_brakes_has_no_acceleration_step_where_it_plans_again() {
     let planner = planner();
-    let sc = scenario("ngsim/turn_005.toml");
+    let sc = scenario("ngsim/lane_keep_007.toml");
     let run = primo::eval::drive::drive(&planner, &sc, &Default::default()).unwrap();
     assert_eq!(run.cycles[0].how, "braking");
     assert!(run.cycles.iter().skip(1).any(|c| c.optimised));
