@@ -189,20 +189,6 @@ fn a_replay_follows_the_recording() {
             assert_eq!(g.contains_position(p), inside, "{d} m from the end point");
         }
     }
-    // The goal: within 2 m of the human's end point, within 1 s of the human's end time.
-    assert_eq!(sc.goal.len(), 1);
-    let end_t = num(last, 5) - num(first, 5);
-    let g = &sc.goal[0];
-    let [lo, hi] = g.time.unwrap();
-    assert!((lo - (end_t - 1.0)).abs() < 1e-6 && (hi - (end_t + 1.0)).abs() < 1e-6);
-    assert!(g.velocity.is_none() && g.orientation.is_none());
-    let end = [num(last, 6), num(last, 7)];
-    for (d, inside) in [(1.99, true), (2.01, false)] {
-        for a in [0.0, 1.0, 2.5] {
-            let p = [end[0] + d * f64::cos(a), end[1] + d * f64::sin(a)];
-            assert_eq!(g.contains_position(p), inside, "{d} m from the end point");
-        }
-    }
     assert_eq!(
         [sc.vehicle.length, sc.vehicle.width],
         [num(first, 3), num(first, 4)]

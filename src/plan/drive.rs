@@ -820,17 +820,19 @@ impl Drive {
                 ..*l
             };
             let pts = p.points();
-            let mut c = check::compliance(&pts, p.dt, [s0.vx, s0.vy], s0.heading, &l);
+            p.compliance = Some(check::compliance(
+                &pts,
+                p.dt,
+                [s0.vx, s0.vy],
+                s0.heading,
+                &l,
+            ));
             // Between the samples too, from t on (its re-sampled positions with its samples).
-            if let Some(b) = p.between_samples.as_mut() {
+            if let Some(b) = p.between_samples.take() {
                 let m = (p.dt / b.interval).round() as usize;
-                b.points.drain(..(i * m).min(b.points.len()));
-                b.peaks = check::between_samples(&b.points, b.interval, [s0.vx, s0.vy], &l);
-                c.violations
-                    .extend(check::between_samples_violations(&b.peaks));
-                c.compliant = c.violations.is_empty();
+                let points = b.points[(i * m).min(b.points.len())..].to_vec();
+                p.judge_between(b.interval, points, [s0.vx, s0.vy], &l);
             }
-            p.compliance = Some(c);
         } else if let Some(b) = p.between_samples.as_mut() {
             let m = (p.dt / b.interval).round() as usize;
             b.points.drain(..(i * m).min(b.points.len()));
@@ -916,17 +918,7 @@ pub fn braking(sc: &Scenario, acc0: [f64; 2]) -> Result<Plan, PlanError> {
             .copied()
             .unwrap_or_else(|| sc.start.position());
         points.resize(last * m + 1, end);
-        let peaks = check::between_samples(&points, interval, sc.start.velocity(), limits);
-        if let Some(c) = plan.compliance.as_mut() {
-            c.violations
-                .extend(check::between_samples_violations(&peaks));
-            c.compliant = c.violations.is_empty();
-        }
-        plan.between_samples = Some(super::BetweenSamples {
-            interval,
-            peaks,
-            points,
-        });
+        plan.judge_between(interval, points, sc.start.velocity(), limits);
     }
     // Beyond a comfort limit below the vehicle's own, said as an optimised plan says it.
     if let Some(comfort) = comfort.filter(|c| *c < hard) {
@@ -1032,17 +1024,7 @@ fn held(sc: &Scenario, lib: &Library, cont: &Continued, memory: &Memory) -> Opti
     if let (Some(fine), Some(limits)) = (cont.fine.as_ref(), sc.limits.as_ref()) {
         let interval = check::fine_interval(sc.dt);
         let points = fine.positions(&r.start, &joined.deltas, &memory.theta);
-        let peaks = check::between_samples(&points, interval, r.start.vel, limits);
-        if let Some(c) = plan.compliance.as_mut() {
-            c.violations
-                .extend(check::between_samples_violations(&peaks));
-            c.compliant = c.violations.is_empty();
-        }
-        plan.between_samples = Some(super::BetweenSamples {
-            interval,
-            peaks,
-            points,
-        });
+        plan.judge_between(interval, points, r.start.vel, limits);
     }
     let valid = plan.collision.is_none() && plan.compliance.as_ref().is_none_or(|c| c.compliant);
     plan.memory = Some(Arc::new(Memory {

@@ -263,6 +263,29 @@ pub struct Memory {
 }
 
 impl Plan {
+    /// Judges the plan between its samples: `points`, its positions re-sampled every
+    /// `interval` from its first sample (velocity `v0` there), are judged against `limits` and
+    /// a peak over its limit is a violation in the verdict.
+    pub(crate) fn judge_between(
+        &mut self,
+        interval: f64,
+        points: Vec<[f64; 2]>,
+        v0: [f64; 2],
+        limits: &Limits,
+    ) {
+        let peaks = check::between_samples(&points, interval, v0, limits);
+        if let Some(c) = self.compliance.as_mut() {
+            c.violations
+                .extend(check::between_samples_violations(&peaks));
+            c.compliant = c.violations.is_empty();
+        }
+        self.between_samples = Some(BetweenSamples {
+            interval,
+            peaks,
+            points,
+        });
+    }
+
     /// Positions as points.
     pub fn points(&self) -> Vec<[f64; 2]> {
         self.samples.iter().map(|s| [s.x, s.y]).collect()
