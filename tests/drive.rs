@@ -636,3 +636,74 @@ fn a_drive_whose_first_step_brakes_has_no_acceleration_step_where_it_plans_again
         seams.step
     );
 }
+
+/// A braking plan that no longer holds goes on as it was when the next step cannot plan
+/// either: the same stop, not a new braking plan from its own trajectory (that one would start
+/// its ramp to the deceleration again and brake less hard, re-headed along the velocity of the
+/// moment: near a standstill a stale lateral acceleration turned a CommonRoad drive round, a
+/// step 1.07 m backwards). A wall 20 m ahead at 15 m/s cannot be stopped for within 4 m/s^2.
+#[test]
+fn a_braking_plan_that_no_longer_holds_goes_on_braking() {
+    let planner = planner();
+    let sc = scenario("double_lane_change.toml");
+    let mut drive = Drive::new(sc.clone()).unwrap();
+    let plan = drive
+        .step(&planner, &start_state(&sc), 0.0, &sc.obstacles)
+        .unwrap()
+        .plan;
+    let ahead = State::of(at(&plan, 1.0));
+    let mut world = sc.obstacles.clone();
+    world.push(primo::scenario::Obstacle::oriented_box(
+        "wall",
+        [ahead.pos[0] + 20.0, 1.75],
+        [1.0, 12.0],
+        0.0,
+    ));
+    let first = drive.step(&planner, &ahead, 1.0, &world).unwrap();
+    assert!(
+        matches!(first.how, Stepped::Braking { .. }),
+        "{:?}",
+        first.how
+    );
+    assert!(
+        first.plan.collision.is_some(),
+        "the stop cannot clear the wall"
+    );
+    let next = State::of(at(&first.plan, 1.1));
+    let second = drive.step(&planner, &next, 1.1, &world).unwrap();
+    assert!(
+        matches!(second.how, Stepped::Braking { .. }),
+        "{:?}",
+        second.how
+    );
+    // The first braking plan from 1.1 s on, sample for sample.
+    let rest: Vec<_> = first
+        .plan
+        .samples
+        .iter()
+        .filter(|s| s.t >= 1.1 - 1e-9)
+        .collect();
+    assert_eq!(second.plan.samples.len(), rest.len());
+    for (a, b) in second.plan.samples.iter().zip(rest) {
+        assert!((a.t - b.t).abs() < 1e-9);
+        assert!(
+            (a.x - b.x).abs() < 1e-12 && (a.y - b.y).abs() < 1e-12 && (a.ax - b.ax).abs() < 1e-12
+        );
+    }
+    // A new braking plan from the same state decelerates less at first (its ramp anew).
+    let fresh = primo::plan::drive::braking(
+        &{
+            let mut s = sc.clone();
+            s.start = primo::scenario::StartState::new(
+                next.pos,
+                at(&first.plan, 1.1).heading,
+                at(&first.plan, 1.1).speed,
+            );
+            s
+        },
+        next.acc,
+    )
+    .unwrap();
+    let decel = |p: &Plan, k: usize| p.samples[k].speed - p.samples[k + 1].speed;
+    assert!(decel(&second.plan, 1) > decel(&fresh, 1) + 1e-6);
+}

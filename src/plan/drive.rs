@@ -768,15 +768,25 @@ impl Drive {
         error: PlanError,
     ) -> Result<Step, PlanError> {
         let why = error.to_string();
-        if let Some(kept) = self
-            .last
-            .as_ref()
-            .and_then(|p| self.still_holds(p, t, world))
-        {
-            return Ok(Step {
-                plan: kept,
-                how: Stepped::Kept { why },
-            });
+        let last = self.last.as_ref().and_then(|p| self.rejudged(p, t, world));
+        match last {
+            Some((kept, true)) => {
+                return Ok(Step {
+                    plan: kept,
+                    how: Stepped::Kept { why },
+                })
+            }
+            // A braking plan goes on as it was, though it no longer holds: a new one from its
+            // own trajectory would start its ramp again, braking less hard, along the
+            // velocity of the moment (re-headed so every cycle, a vehicle near a standstill
+            // was turned round by its stale lateral acceleration).
+            Some((braking, false)) if braking.join == super::JoinMode::Braking => {
+                return Ok(Step {
+                    plan: braking,
+                    how: Stepped::Braking { why },
+                })
+            }
+            _ => {}
         }
         match self.braking(state, t, world) {
             Some(plan) => Ok(Step {
@@ -788,8 +798,9 @@ impl Drive {
     }
 
     /// The last plan from `t` on, judged again (collisions in `world`, the limits from its
-    /// sample at `t`): Some while it is collision-free and compliant.
-    fn still_holds(&self, last: &Plan, t: f64, world: &[Obstacle]) -> Option<Plan> {
+    /// sample at `t`), and whether it is still collision-free and compliant; None where less
+    /// than two of its intervals remain.
+    fn rejudged(&self, last: &Plan, t: f64, world: &[Obstacle]) -> Option<(Plan, bool)> {
         let i = last.samples.iter().position(|s| s.t >= t - 1e-9)?;
         if i + 2 >= last.samples.len() {
             return None;
@@ -840,7 +851,7 @@ impl Drive {
         let ok = p.collision.is_none() && p.compliance.as_ref().is_none_or(|c| c.compliant);
         p.goal = crate::plan::goal::judge(&self.request.goal, &p.samples);
         p.memory = None;
-        ok.then_some(p)
+        Some((p, ok))
     }
 
     /// A braking plan from `state` at `t` in `world` ([`braking`]), in the request's clock.
