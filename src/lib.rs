@@ -170,6 +170,95 @@ impl std::error::Error for Error {
     }
 }
 
+/// What kind of failure an error is: the command line's error kinds (docs/errors.md, the JSON
+/// error's `kind`), each with its one exit status. The binary and the Python bindings
+/// (`python/`: one exception class per kind) both classify errors here.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum ErrorKind {
+    /// The input is wrong: a malformed or missing file, a bad value, an unknown type (exit 2).
+    Input,
+    /// An output could not be written (exit 4).
+    Output,
+    /// No plan keeps the limits, proven; the message names the smallest feasible limit (exit 3).
+    Infeasible,
+    /// An obstacle blocks every plan the optimiser finds: "cannot avoid" (exit 3).
+    Blocked,
+    /// The optimiser's work budget or the caller's time limit ran out (exit 3).
+    Budget,
+    /// An iteration did not settle (exit 3).
+    NoConvergence,
+    /// The convex solver stopped (exit 3).
+    Solver,
+    /// `sequence = "auto"`: no candidate was planned at all (exit 3).
+    NoCandidate,
+}
+
+impl ErrorKind {
+    /// Every kind, in the order of docs/errors.md's table.
+    pub const ALL: [ErrorKind; 8] = [
+        ErrorKind::Input,
+        ErrorKind::Infeasible,
+        ErrorKind::Blocked,
+        ErrorKind::Budget,
+        ErrorKind::NoConvergence,
+        ErrorKind::Solver,
+        ErrorKind::NoCandidate,
+        ErrorKind::Output,
+    ];
+
+    /// The JSON error's `kind`: `input`, `output`, `infeasible`, `blocked`, `budget`,
+    /// `no_convergence`, `solver`, `no_candidate`.
+    pub fn name(self) -> &'static str {
+        match self {
+            ErrorKind::Input => "input",
+            ErrorKind::Output => "output",
+            ErrorKind::Infeasible => "infeasible",
+            ErrorKind::Blocked => "blocked",
+            ErrorKind::Budget => "budget",
+            ErrorKind::NoConvergence => "no_convergence",
+            ErrorKind::Solver => "solver",
+            ErrorKind::NoCandidate => "no_candidate",
+        }
+    }
+
+    /// The command line's exit status: 2 wrong input, 3 no plan, 4 an output not written.
+    pub fn status(self) -> i32 {
+        match self {
+            ErrorKind::Input => 2,
+            ErrorKind::Output => 4,
+            _ => 3,
+        }
+    }
+}
+
+impl Error {
+    /// The kind of failure: wrong input, an output not written, or why no plan was found.
+    pub fn kind(&self) -> ErrorKind {
+        use plan::join::JoinError;
+        use plan::optimise::OptimiseError as O;
+        match self {
+            Error::Write { .. }
+            | Error::Library(model::library::LibraryError::Io {
+                action: "write", ..
+            }) => ErrorKind::Output,
+            Error::Plan(plan::PlanError::Join(JoinError::NoConvergence { .. })) => {
+                ErrorKind::NoConvergence
+            }
+            Error::Plan(plan::PlanError::Optimise(o)) => match o {
+                O::Infeasible { .. } => ErrorKind::Infeasible,
+                O::Collision { .. } => ErrorKind::Blocked,
+                O::TimeLimit { .. } | O::Budget { .. } => ErrorKind::Budget,
+                O::Join(JoinError::NoConvergence { .. }) => ErrorKind::NoConvergence,
+                O::Solver { .. } => ErrorKind::Solver,
+                // A request the optimiser cannot join at all is wrong input.
+                O::Join(_) => ErrorKind::Input,
+            },
+            _ => ErrorKind::Input,
+        }
+    }
+}
+
 macro_rules! from_error {
     ($($t:ty => $v:ident),*) => {$(
         impl From<$t> for Error {

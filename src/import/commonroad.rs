@@ -582,9 +582,29 @@ pub fn import_with(
     search: Search,
     lib: &Library,
 ) -> Result<Scenario, ImportError> {
-    let name = file.display().to_string();
     let text = read_text(file)?;
-    let doc = roxmltree::Document::parse(&text).map_err(|e| not_xml(&name, e))?;
+    import_text(
+        &file.display().to_string(),
+        &text,
+        sequence,
+        problem,
+        search,
+        lib,
+    )
+}
+
+/// [`import_with`] of a CommonRoad document held in memory (as commonroad-io's writer makes
+/// it: the Python bindings' `primo.commonroad`); `name` names it in errors.
+pub fn import_text(
+    name: &str,
+    text: &str,
+    sequence: Option<&[(String, f64)]>,
+    problem: Option<u64>,
+    search: Search,
+    lib: &Library,
+) -> Result<Scenario, ImportError> {
+    let name = name.to_string();
+    let doc = roxmltree::Document::parse(text).map_err(|e| not_xml(&name, e))?;
     let root = doc.root_element();
     let mut r = Reader {
         file: name.clone(),

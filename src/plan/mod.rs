@@ -286,6 +286,35 @@ impl Plan {
         });
     }
 
+    /// Why the plan is not a success, one sentence each (empty: it keeps every limit, touches
+    /// no obstacle and meets its goal, or without one ends at its final target): what
+    /// `primo plan` prints for its exit status 1.
+    pub fn problems(&self) -> Vec<String> {
+        let mut problems = vec![];
+        for v in self.compliance.iter().flat_map(|c| &c.violations) {
+            problems.push(format!(
+                "breaks the {} limit {}: {:.4} at t = {:.2} s",
+                v.limit, v.bound, v.worst, v.t
+            ));
+        }
+        if let Some(h) = &self.collision {
+            problems.push(format!(
+                "touches obstacle {:?} at t = {:.2} s (by {:.3} m)",
+                h.obstacle, h.t, h.depth
+            ));
+        }
+        for m in self.missed_targets() {
+            problems.push(format!(
+                "misses its final target sequence[{}].target by {:.3} m, more than planner.target_tolerance = {} m",
+                m.index, m.distance, m.tolerance
+            ));
+        }
+        if let Some(g) = self.goal.as_ref().filter(|g| !g.met) {
+            problems.push(g.to_string());
+        }
+        problems
+    }
+
     /// Positions as points.
     pub fn points(&self) -> Vec<[f64; 2]> {
         self.samples.iter().map(|s| [s.x, s.y]).collect()

@@ -590,76 +590,55 @@ impl Failure {
 impl<E: Into<Error>> From<E> for Failure {
     fn from(e: E) -> Self {
         let e = e.into();
-        let f = Failure::new(status::INPUT, "input", e.to_string());
+        // The kind and its exit status are the library's (`primo::ErrorKind`); the details
+        // are the JSON document's further keys.
+        let kind = e.kind();
+        let f = Failure::new(kind.status(), kind.name(), e.to_string());
         match &e {
-            Error::Write { path, .. } => {
-                let mut f = f.with("path", json!(path));
-                f.code = status::OUTPUT;
-                f.kind = "output";
-                f
-            }
-            Error::Library(primo::model::library::LibraryError::Io {
+            Error::Write { path, .. }
+            | Error::Library(primo::model::library::LibraryError::Io {
                 path,
                 action: "write",
                 ..
-            }) => {
-                let mut f = f.with("path", json!(path));
-                f.code = status::OUTPUT;
-                f.kind = "output";
-                f
-            }
+            }) => f.with("path", json!(path)),
             Error::Plan(PlanError::Optimise(o)) => no_plan(f, o),
             Error::Plan(PlanError::Join(JoinError::NoConvergence { iterations, .. })) => {
-                let mut f = f.with("iterations", json!(iterations));
-                f.code = status::NO_PLAN;
-                f.kind = "no_convergence";
-                f
+                f.with("iterations", json!(iterations))
             }
             _ => f,
         }
     }
 }
 
-/// The exit status and kind of an optimiser error: no plan was found (3), except for a request
-/// it cannot join at all (2).
+/// The JSON error's further keys for an optimiser error.
 fn no_plan(f: Failure, e: &OptimiseError) -> Failure {
-    let (kind, f) = match e {
+    match e {
         OptimiseError::Infeasible {
             limit,
             bound,
             smallest,
             at,
             likely_causes,
-        } => (
-            "infeasible",
-            f.with("limit", json!(limit))
-                .with("bound", json!(bound))
-                .with("smallest_feasible", json!(smallest))
-                .with("binding_t", json!(at))
-                .with(
-                    "likely_causes",
-                    json!(likely_causes
-                        .iter()
-                        .map(|w| w.to_string())
-                        .collect::<Vec<_>>()),
-                ),
-        ),
-        OptimiseError::Collision { obstacle, t, .. } => (
-            "blocked",
-            f.with("obstacle", json!(obstacle)).with("t", json!(t)),
-        ),
-        // The optimiser's budget ran out: its work budget or the caller's wall-clock deadline.
-        OptimiseError::TimeLimit { .. } | OptimiseError::Budget { .. } => ("budget", f),
-        OptimiseError::Join(JoinError::NoConvergence { iterations, .. }) => {
-            ("no_convergence", f.with("iterations", json!(iterations)))
+        } => f
+            .with("limit", json!(limit))
+            .with("bound", json!(bound))
+            .with("smallest_feasible", json!(smallest))
+            .with("binding_t", json!(at))
+            .with(
+                "likely_causes",
+                json!(likely_causes
+                    .iter()
+                    .map(|w| w.to_string())
+                    .collect::<Vec<_>>()),
+            ),
+        OptimiseError::Collision { obstacle, t, .. } => {
+            f.with("obstacle", json!(obstacle)).with("t", json!(t))
         }
-        OptimiseError::Solver { status } => ("solver", f.with("solver_status", json!(status))),
-        OptimiseError::Join(_) => return f,
-    };
-    Failure {
-        code: status::NO_PLAN,
-        kind,
-        ..f
+        OptimiseError::Join(JoinError::NoConvergence { iterations, .. }) => {
+            f.with("iterations", json!(iterations))
+        }
+        OptimiseError::Solver { status } => f.with("solver_status", json!(status)),
+        _ => f,
     }
 }
 
@@ -1859,29 +1838,9 @@ impl Outcome {
 /// violations), the obstacle it touches, and the final target it misses
 /// (`Plan::missed_targets()`) or, for a request with a `[[goal]]`, the goal it misses.
 fn plan_status(p: &Plan) -> Outcome {
-    let mut problems = vec![];
-    for v in p.compliance.iter().flat_map(|c| &c.violations) {
-        problems.push(format!(
-            "breaks the {} limit {}: {:.4} at t = {:.2} s",
-            v.limit, v.bound, v.worst, v.t
-        ));
+    Outcome {
+        problems: p.problems(),
     }
-    if let Some(h) = &p.collision {
-        problems.push(format!(
-            "touches obstacle {:?} at t = {:.2} s (by {:.3} m)",
-            h.obstacle, h.t, h.depth
-        ));
-    }
-    for m in p.missed_targets() {
-        problems.push(format!(
-            "misses its final target sequence[{}].target by {:.3} m, more than planner.target_tolerance = {} m",
-            m.index, m.distance, m.tolerance
-        ));
-    }
-    if let Some(g) = p.goal.as_ref().filter(|g| !g.met) {
-        problems.push(g.to_string());
-    }
-    Outcome { problems }
 }
 
 /// `--out`'s format must be known before planning (wrong input, exit 2).
@@ -2282,7 +2241,7 @@ fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(),
     let no_candidate = || {
         Failure::new(
             status::NO_PLAN,
-            "no_candidate",
+            primo::ErrorKind::NoCandidate.name(),
             "no candidate is compliant and collision-free (see the reasons above): raise the limits, add longer durations or other sequences",
         )
         .with("candidates", json!(sel.ranking.len()))
