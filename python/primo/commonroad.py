@@ -45,7 +45,8 @@ class CommonRoadPlan:
     solution: Solution
     #: The request primo planned (the import of the problem).
     request: _primo.Request
-    #: The time primo took to import and plan, s (written into the solution).
+    #: The time taken to write the problem as XML (commonroad-io's writer, most of it for a
+    #: large map), import and plan it, s (written into the solution).
     computation_time: float
 
 

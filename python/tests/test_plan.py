@@ -4,6 +4,8 @@ the command line's error kind."""
 
 import json
 import math
+import subprocess
+import sys
 import tomllib
 
 import numpy as np
@@ -72,10 +74,19 @@ def test_a_request_is_a_path_toml_text_a_dict_or_a_request(planner):
     assert primo.Request(d).to_dict()["start"]["y"] == d["start"]["y"]
 
 
-def test_the_five_lines_of_the_readme(planner):
-    plan = planner.plan(str(ROOT / "scenarios" / "double_lane_change.toml"))
-    assert plan.t.shape == (len(plan),)
-    assert plan.t[0] == 0.0 and plan.t[-1] == pytest.approx(plan.dt * (len(plan) - 1))
+def test_the_five_lines_of_the_readme_are_the_example_and_print_the_plans_shape(cli, tmp_path):
+    readme = (ROOT / "README.md").read_text()
+    section = readme.split("\n## Python\n", 1)[1].split("\n## ", 1)[0]
+    block = section.split("```python\n", 1)[1].split("```", 1)[0]
+    example = ROOT / "python" / "examples" / "plan.py"
+    assert block == example.read_text()
+    assert len(block.strip().splitlines()) == 5
+    printed = subprocess.run([sys.executable, example], cwd=ROOT, capture_output=True,
+                             text=True, check=True).stdout
+    status, doc = cli("plan", ROOT / "scenarios" / "double_lane_change.toml")
+    assert status == 0
+    assert printed == f"({doc['samples']},)\n"
+    assert f"prints `({doc['samples']},)`" in section
 
 
 def test_library_types_and_figures(library):
