@@ -172,7 +172,9 @@ impl std::error::Error for Error {
 
 /// What kind of failure an error is: the command line's error kinds (docs/errors.md, the JSON
 /// error's `kind`), each with its one exit status. The binary and the Python bindings
-/// (`python/`: one exception class per kind) both classify errors here.
+/// (`python/`: one exception class per kind) both classify errors here. (The contract's other
+/// kinds are not errors of the library: `missed` is a returned plan's verdict,
+/// [`plan::Plan::problems`]; `usage` is the binary's argument parser's.)
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 #[non_exhaustive]
 pub enum ErrorKind {
@@ -254,8 +256,82 @@ impl Error {
                 // A request the optimiser cannot join at all is wrong input.
                 O::Join(_) => ErrorKind::Input,
             },
-            _ => ErrorKind::Input,
+            Error::Csv(_)
+            | Error::Demo(_)
+            | Error::Learn(_)
+            | Error::Library(_)
+            | Error::Regen(_)
+            | Error::Scenario(_)
+            | Error::Plan(_)
+            | Error::Solution(_) => ErrorKind::Input,
+            #[cfg(feature = "import")]
+            Error::Import(_) => ErrorKind::Input,
         }
+    }
+
+    /// What the error document says beside its kind and message (docs/errors.md): `path` of
+    /// an output; `limit`, `bound`, `smallest_feasible`, `binding_t`, `likely_causes` of an
+    /// infeasible limit; `obstacle` and `t` of a blocking obstacle; `iterations` of an
+    /// iteration that did not settle; `solver_status` of a stopped solver. Empty otherwise.
+    pub fn details(&self) -> serde_json::Map<String, serde_json::Value> {
+        use plan::join::JoinError;
+        use plan::optimise::OptimiseError as O;
+        use serde_json::json;
+        let mut d = serde_json::Map::new();
+        let mut put = |k: &str, v: serde_json::Value| {
+            d.insert(k.to_string(), v);
+        };
+        match self {
+            Error::Write { path, .. }
+            | Error::Library(model::library::LibraryError::Io {
+                path,
+                action: "write",
+                ..
+            }) => put("path", json!(path)),
+            Error::Plan(plan::PlanError::Join(JoinError::NoConvergence { iterations, .. }))
+            | Error::Plan(plan::PlanError::Optimise(O::Join(JoinError::NoConvergence {
+                iterations,
+                ..
+            }))) => put("iterations", json!(iterations)),
+            Error::Plan(plan::PlanError::Optimise(o)) => match o {
+                O::Infeasible {
+                    limit,
+                    bound,
+                    smallest,
+                    at,
+                    likely_causes,
+                } => {
+                    put("limit", json!(limit));
+                    put("bound", json!(bound));
+                    put("smallest_feasible", json!(smallest));
+                    put("binding_t", json!(at));
+                    put(
+                        "likely_causes",
+                        json!(likely_causes
+                            .iter()
+                            .map(|w| w.to_string())
+                            .collect::<Vec<_>>()),
+                    );
+                }
+                O::Collision { obstacle, t, .. } => {
+                    put("obstacle", json!(obstacle));
+                    put("t", json!(t));
+                }
+                O::Solver { status } => put("solver_status", json!(status)),
+                O::TimeLimit { .. } | O::Budget { .. } | O::Join(_) => {}
+            },
+            Error::Csv(_)
+            | Error::Demo(_)
+            | Error::Learn(_)
+            | Error::Library(_)
+            | Error::Regen(_)
+            | Error::Scenario(_)
+            | Error::Plan(_)
+            | Error::Solution(_) => {}
+            #[cfg(feature = "import")]
+            Error::Import(_) => {}
+        }
+        d
     }
 }
 

@@ -591,3 +591,29 @@ fn a_later_stage_is_planned_only_without_an_accepted_candidate() {
     let again = Scenario::from_toml("staged.toml", &text).unwrap();
     assert_eq!(again.select.unwrap().candidates[1].stage, 1);
 }
+
+/// `Planner::plan_verified` reports the smallest feasible limit `primo plan` reports: the
+/// value with which the request plans, found by planning (the unverified estimate of
+/// `Planner::plan` may be lower), and the request does plan with it.
+#[test]
+fn a_verified_infeasible_limit_is_the_command_lines_and_plans() {
+    let planner = Planner::new(lib());
+    let mut sc = request();
+    sc.obstacles.clear();
+    sc.limits = Some(Limits::accel(0.1));
+    let smallest = |e: PlanError| match e {
+        PlanError::Optimise(primo::plan::optimise::OptimiseError::Infeasible {
+            smallest: Some(s),
+            ..
+        }) => s,
+        other => panic!("not an infeasible limit: {other}"),
+    };
+    let verified = smallest(planner.plan_verified(&sc).unwrap_err());
+    let cli = smallest(plan::plan_optimised(&sc, &lib()).unwrap_err());
+    assert_eq!(verified.to_bits(), cli.to_bits());
+    let estimate = smallest(planner.plan(&sc).unwrap_err());
+    assert!(estimate <= verified * (1.0 + 1e-12), "{estimate} > {verified}");
+    sc.limits = Some(Limits::accel(verified));
+    let p = planner.plan(&sc).expect("the verified limit plans");
+    assert!(p.compliance.as_ref().unwrap().compliant);
+}

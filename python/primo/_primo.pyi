@@ -35,10 +35,12 @@ __all__ = [
 ]
 
 _Array = npt.NDArray[np.float64]
-#: A request: a ``Request``, a scenario file's path, scenario TOML text (a string with a
-#: newline or ``=``) or a dict in the scenario file's layout (docs/scenario.md).
-_RequestLike = Union["Request", str, "os.PathLike[str]", Mapping[str, Any]]
+#: A request: a ``Request``, a scenario file's path, scenario TOML text (a string that names
+#: no file and has a newline or ``=``) or a dict in the scenario file's layout (docs/scenario.md).
+_RequestLike = Union["Request", str, "os.PathLike[str]", dict[str, Any]]
 _Point = tuple[float, float]
+#: Two numbers: a tuple, a list or a numpy array of two.
+_Pair = Union[Sequence[float], npt.NDArray[np.float64]]
 
 class PrimoError(Exception):
     """Any error of primo. ``kind`` is the command line's error kind (docs/errors.md),
@@ -46,6 +48,9 @@ class PrimoError(Exception):
 
     kind: Optional[str]
     status: Optional[int]
+    #: The command line's JSON error keys beside kind and message (``limit``,
+    #: ``smallest_feasible``, ``obstacle``, ``t``, ``path``, ...; docs/errors.md).
+    details: dict[str, Any]
 
 class InputError(PrimoError):
     """The input is wrong: a malformed or missing file, a bad value, an unknown type (2)."""
@@ -74,6 +79,9 @@ class SolverError(NoPlanError):
 class NoCandidateError(NoPlanError):
     """``sequence = "auto"``: no candidate was planned at all."""
 
+    #: The selection that ranks the candidates with why each failed (from ``Planner.plan``).
+    selection: "Selection"
+
 @final
 class PrimitiveType:
     """One learned primitive type and its figures."""
@@ -85,6 +93,9 @@ class PrimitiveType:
         """The number of basis shapes."""
     @property
     def q(self) -> int:
+        """The number of demonstrations it was learned from, Q."""
+    @property
+    def kernels(self) -> int:
         """The number of kernels."""
     @property
     def duration(self) -> float:
@@ -129,7 +140,7 @@ class Request:
     @staticmethod
     def from_toml(text: str, name: str = "<string>") -> "Request": ...
     @staticmethod
-    def from_dict(d: Mapping[str, Any]) -> "Request": ...
+    def from_dict(d: dict[str, Any]) -> "Request": ...
     def to_toml(self) -> str: ...
     def to_dict(self) -> dict[str, Any]: ...
     @property
@@ -141,6 +152,9 @@ class Request:
     def dt(self) -> float:
         """The output interval, s."""
     @property
+    def warnings(self) -> list[str]:
+        """What the scenario reader warns of (``primo plan``'s ``warning: ...`` lines)."""
+    @property
     def selects(self) -> bool:
         """Whether its sequence is chosen by selection (``sequence = "auto"``)."""
 
@@ -148,19 +162,32 @@ class Request:
 class Plan:
     """A planned trajectory: samples as numpy arrays (a copy each time they are read)."""
 
-    t: _Array
-    x: _Array
-    y: _Array
-    vx: _Array
-    vy: _Array
-    ax: _Array
-    ay: _Array
-    heading: _Array
-    speed: _Array
-    a_lon: _Array
-    a_lat: _Array
-    jerk: _Array
-    curvature: _Array
+    @property
+    def t(self) -> _Array: ...
+    @property
+    def x(self) -> _Array: ...
+    @property
+    def y(self) -> _Array: ...
+    @property
+    def vx(self) -> _Array: ...
+    @property
+    def vy(self) -> _Array: ...
+    @property
+    def ax(self) -> _Array: ...
+    @property
+    def ay(self) -> _Array: ...
+    @property
+    def heading(self) -> _Array: ...
+    @property
+    def speed(self) -> _Array: ...
+    @property
+    def a_lon(self) -> _Array: ...
+    @property
+    def a_lat(self) -> _Array: ...
+    @property
+    def jerk(self) -> _Array: ...
+    @property
+    def curvature(self) -> _Array: ...
     @property
     def dt(self) -> float: ...
     def __len__(self) -> int: ...
@@ -220,7 +247,7 @@ class Planner:
     def plan(self, request: _RequestLike) -> Plan:
         """Plans as ``primo plan`` does (``NoPlanError``, ``InputError``)."""
     def select(self, request: _RequestLike) -> Selection: ...
-    def replan(self, previous: Plan, position: _Point, heading: float, speed: float) -> Plan: ...
+    def replan(self, previous: Plan, position: _Pair, heading: float, speed: float) -> Plan: ...
     def clear(self) -> None: ...
     @property
     def cached_bases(self) -> int: ...
@@ -229,9 +256,12 @@ class Planner:
 class Step:
     """One closed-loop step's result."""
 
-    plan: Plan
-    how: Literal["planned", "kept", "braking"]
-    why: Optional[str]
+    @property
+    def plan(self) -> Plan: ...
+    @property
+    def how(self) -> Literal["planned", "kept", "braking"]: ...
+    @property
+    def why(self) -> Optional[str]: ...
 
 @final
 class Drive:
@@ -247,9 +277,9 @@ class Drive:
     def step(
         self,
         t: float,
-        position: _Point,
-        velocity: _Point,
-        acceleration: _Point = ...,  # (0.0, 0.0)
+        position: _Pair,
+        velocity: _Pair,
+        acceleration: _Pair = ...,  # [0.0, 0.0]
         obstacles: Optional[Sequence[Mapping[str, Any]]] = None,
     ) -> Step: ...
     @property
@@ -279,6 +309,9 @@ def drive(
     horizon: Optional[float] = None,
     prediction: Literal["constant_velocity", "recorded"] = "constant_velocity",
     replan: Literal["when_needed", "always"] = "when_needed",
+    noise_position: float = 0.0,
+    noise_speed: float = 0.0,
+    seed: int = 1,
 ) -> DriveRun: ...
 def import_commonroad(
     xml: str,

@@ -95,10 +95,12 @@ fn class_of(py: Python<'_>, kind: ErrorKind) -> Bound<'_, pyo3::types::PyType> {
     }
 }
 
-/// A failure on the Rust side: a crate error or one of these bindings' own.
+/// A failure on the Rust side: a crate error, one of these bindings' own, or a selection
+/// without any candidate's plan (its ranking goes with the exception).
 enum Fail {
     Core(primo::Error),
     Kind(ErrorKind, String),
+    NoCandidate(String, Selection),
 }
 
 impl<E: Into<primo::Error>> From<E> for Fail {
@@ -109,13 +111,28 @@ impl<E: Into<primo::Error>> From<E> for Fail {
 
 impl From<Fail> for PyErr {
     fn from(f: Fail) -> PyErr {
-        let (kind, message) = match f {
-            Fail::Core(e) => (e.kind(), e.to_string()),
-            Fail::Kind(k, m) => (k, m),
-        };
-        Python::attach(|py| match class_of(py, kind).call1((message.clone(),)) {
-            Ok(v) => PyErr::from_value(v),
-            Err(e) => e,
+        Python::attach(|py| {
+            let (kind, message, details, selection) = match f {
+                Fail::Core(e) => (
+                    e.kind(),
+                    e.to_string(),
+                    serde_json::Value::Object(e.details()),
+                    None,
+                ),
+                Fail::Kind(k, m) => (k, m, serde_json::json!({}), None),
+                Fail::NoCandidate(m, s) => {
+                    (ErrorKind::NoCandidate, m, serde_json::json!({}), Some(s))
+                }
+            };
+            let made = (|| -> PyResult<PyErr> {
+                let e = class_of(py, kind).call1((message.clone(),))?;
+                e.setattr("details", to_py(py, &details)?)?;
+                if let Some(s) = selection {
+                    e.setattr("selection", Py::new(py, s)?)?;
+                }
+                Ok(PyErr::from_value(e))
+            })();
+            made.unwrap_or_else(|e| e)
         })
     }
 }
@@ -203,10 +220,16 @@ impl PrimitiveType {
         self.ty.j()
     }
 
-    /// The number of kernels `Q`.
+    /// The number of demonstrations it was learned from, `Q`.
     #[getter]
     fn q(&self) -> usize {
         self.ty.q()
+    }
+
+    /// The number of kernels.
+    #[getter]
+    fn kernels(&self) -> usize {
+        self.ty.model.kernels()
     }
 
     /// The demonstrations' mean duration, s.
@@ -251,10 +274,11 @@ impl PrimitiveType {
 
     fn __repr__(&self) -> String {
         format!(
-            "PrimitiveType({:?}, J={}, Q={}, duration={})",
+            "PrimitiveType({:?}, J={}, Q={}, kernels={}, duration={})",
             self.ty.id,
             self.ty.j(),
             self.ty.q(),
+            self.ty.model.kernels(),
             self.ty.nominal.duration
         )
     }
@@ -272,17 +296,26 @@ struct Request {
     file: Option<PathBuf>,
 }
 
-/// A dict or other mapping as TOML text, through JSON (the crate's reader then validates it).
+/// Python data as JSON text (`json.dumps`, no NaN or infinity).
+fn json_text(obj: &Bound<'_, PyAny>) -> PyResult<String> {
+    let kwargs = PyDict::new(obj.py());
+    kwargs.set_item("allow_nan", false)?;
+    obj.py()
+        .import("json")?
+        .call_method("dumps", (obj,), Some(&kwargs))?
+        .extract()
+}
+
+/// A dict as TOML text, through JSON (the crate's reader then validates it).
 fn toml_of_mapping(obj: &Bound<'_, PyAny>) -> Result<String, Fail> {
-    let text: String = obj
-        .py()
-        .import("json")
-        .and_then(|j| j.call_method1("dumps", (obj,)))
-        .and_then(|s| s.extract())
-        .map_err(|e| input(format!("the request dict is not JSON-like data: {e}")))?;
+    let text = json_text(obj).map_err(|e| {
+        input(format!(
+            "the request dict holds what a scenario file cannot (only str, int, float, bool, lists and dicts; no NaN or infinity): {e}"
+        ))
+    })?;
     let value: toml::Value = serde_json::from_str(&text).map_err(|e| {
         input(format!(
-            "the request dict cannot be TOML (None is no TOML value): {e}"
+            "the request dict holds what a scenario file cannot (None is no TOML value): {e}"
         ))
     })?;
     toml::to_string(&value).map_err(|e| input(format!("the request dict cannot be TOML: {e}")))
@@ -302,8 +335,9 @@ impl Request {
         }
         if let Ok(s) = obj.cast::<PyString>() {
             let s = s.to_string();
-            // TOML text has a key = value line; a path has neither a newline nor `=`.
-            if s.contains('\n') || s.contains('=') {
+            // An existing file is a path; else TOML text has a newline or a `key = value`, and
+            // anything else is a path (a missing one: an error naming it).
+            if !std::path::Path::new(&s).is_file() && (s.contains('\n') || s.contains('=')) {
                 return Ok(Request {
                     sc: Arc::new(Scenario::from_toml("<string>", &s)?),
                     file: None,
@@ -333,8 +367,8 @@ impl Request {
 
 #[pymethods]
 impl Request {
-    /// A request from a TOML file, a dict, or TOML text (a string with a newline or `=`;
-    /// any other string is a path).
+    /// A request from a TOML file, a dict, or TOML text (a string that names no file and has a
+    /// newline or `=`; any other string is a path).
     #[new]
     fn new(request: &Bound<'_, PyAny>) -> PyResult<Request> {
         Ok(Request::from_any(request)?)
@@ -393,6 +427,12 @@ impl Request {
     #[getter]
     fn dt(&self) -> f64 {
         self.sc.dt
+    }
+
+    /// What the scenario reader warns of (what `primo plan` prints as `warning: ...`).
+    #[getter]
+    fn warnings(&self) -> Vec<String> {
+        self.sc.warnings().iter().map(|w| w.to_string()).collect()
     }
 
     /// Whether the sequence is chosen by selection (`sequence = "auto"`).
@@ -709,15 +749,16 @@ fn plan_as_cli(planner: &primo::Planner, sc: &Arc<Scenario>) -> Result<Plan, Fai
             sel,
             request: sc.clone(),
         };
-        return s.plan().ok_or_else(|| {
-            Fail::Kind(
-                ErrorKind::NoCandidate,
-                "no candidate is compliant and collision-free (see the ranking of Planner.select): raise the limits, add longer durations or other sequences".into(),
-            )
-        });
+        return match s.plan() {
+            Some(p) => Ok(p),
+            None => Err(Fail::NoCandidate(
+                "no candidate is compliant and collision-free (the exception's selection ranks them with the reasons): raise the limits, add longer durations or other sequences".into(),
+                s,
+            )),
+        };
     }
     Ok(Plan {
-        p: planner.plan(sc)?,
+        p: planner.plan_verified(sc)?,
         request: sc.clone(),
     })
 }
@@ -745,10 +786,13 @@ impl Planner {
         }
     }
 
-    /// Plans `request` (a `primo.Request`, a TOML path, TOML text or a dict) as `primo plan`
-    /// does: with `[limits]` the optimiser's plan, otherwise the proposed joining; a
-    /// `sequence = "auto"` request's chosen candidate. A returned plan may still miss (see
-    /// `Plan.ok`); no plan at all is a `NoPlanError`, wrong input an `InputError`.
+    /// Plans `request` (a `primo.Request`, a TOML path, TOML text or a dict) as `primo plan
+    /// --library DIR` does: with `[limits]` the optimiser's plan, otherwise the proposed
+    /// joining; a `sequence = "auto"` request's chosen candidate. The planner's library is
+    /// used whatever `library` the request names. A returned plan may still miss (see
+    /// `Plan.ok`); no plan at all is a `NoPlanError` (a `NoCandidateError` carries the
+    /// `selection` that ranks the candidates), wrong input an `InputError`; every exception
+    /// has the command line's JSON error keys beside kind and message as `details`.
     fn plan(&self, py: Python<'_>, request: &Bound<'_, PyAny>) -> PyResult<Plan> {
         let sc = Request::from_any(request)?.sc;
         let planner = self.inner.clone();
@@ -770,11 +814,11 @@ impl Planner {
         &self,
         py: Python<'_>,
         previous: &Plan,
-        position: (f64, f64),
+        position: [f64; 2],
         heading: f64,
         speed: f64,
     ) -> PyResult<Plan> {
-        let start = primo::scenario::StartState::new([position.0, position.1], heading, speed);
+        let start = primo::scenario::StartState::new(position, heading, speed);
         let planner = self.inner.clone();
         let p = py
             .detach(|| planner.replan(&previous.p, start))
@@ -812,6 +856,9 @@ fn _time_rust_plans(
     request: &Request,
     n: usize,
 ) -> PyResult<Vec<f64>> {
+    if n > 1_000_000 {
+        return Err(input(format!("n = {n}: at most a million calls")).into());
+    }
     let planner = planner.inner.clone();
     let sc = request.sc.clone();
     Ok(py.detach(move || -> Result<Vec<f64>, Fail> {
@@ -830,11 +877,11 @@ fn _time_rust_plans(
 // Driving
 
 /// The vehicle's executed state at a step.
-fn state_of(position: (f64, f64), velocity: (f64, f64), acceleration: (f64, f64)) -> State {
+fn state_of(position: [f64; 2], velocity: [f64; 2], acceleration: [f64; 2]) -> State {
     State {
-        pos: [position.0, position.1],
-        vel: [velocity.0, velocity.1],
-        acc: [acceleration.0, acceleration.1],
+        pos: position,
+        vel: velocity,
+        acc: acceleration,
     }
 }
 
@@ -847,12 +894,7 @@ fn world_of(
     let Some(o) = obstacles else {
         return Ok(request.obstacles.clone());
     };
-    let text: String = o
-        .py()
-        .import("json")
-        .and_then(|j| j.call_method1("dumps", (o,)))
-        .and_then(|s| s.extract())
-        .map_err(|e| input(format!("obstacles: not a list of dicts: {e}")))?;
+    let text = json_text(o).map_err(|e| input(format!("obstacles: not a list of dicts: {e}")))?;
     serde_json::from_str(&text).map_err(|e| {
         input(format!(
             "obstacles: not a list of the scenario's [[obstacles]] tables: {e}"
@@ -890,6 +932,8 @@ fn replan_of(replan: &str) -> Result<Replan, Fail> {
 struct Drive {
     inner: Mutex<primo::plan::drive::Drive>,
     planner: Arc<primo::Planner>,
+    /// The request driven (the drive never changes it): read without the lock.
+    request: Arc<Scenario>,
 }
 
 #[pymethods]
@@ -914,11 +958,13 @@ impl Drive {
         settings.replan = replan_of(replan)?;
         let inner = planner.inner.clone();
         let request = py.detach(|| driven_request(&inner, &sc))?;
-        let drive =
-            primo::plan::drive::Drive::with_settings(request, settings).map_err(Fail::from)?;
+        let request = Arc::new(request);
+        let drive = primo::plan::drive::Drive::with_settings((*request).clone(), settings)
+            .map_err(Fail::from)?;
         Ok(Drive {
             inner: Mutex::new(drive),
             planner: inner,
+            request,
         })
     }
 
@@ -928,18 +974,19 @@ impl Drive {
     /// scenario's `[[obstacles]]` layout, their trajectories in the same clock). Returns the
     /// step's plan and how it came about; an error only for bad input or when not even a
     /// braking plan exists.
-    #[pyo3(signature = (t, position, velocity, acceleration = (0.0, 0.0), obstacles = None))]
+    #[pyo3(signature = (t, position, velocity, acceleration = [0.0, 0.0], obstacles = None))]
     fn step(
         &self,
         py: Python<'_>,
         t: f64,
-        position: (f64, f64),
-        velocity: (f64, f64),
-        acceleration: (f64, f64),
+        position: [f64; 2],
+        velocity: [f64; 2],
+        acceleration: [f64; 2],
         obstacles: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Step> {
         let state = state_of(position, velocity, acceleration);
-        let request = Arc::new(self.locked()?.request().clone());
+        let request = self.request.clone();
+        // The lock is taken with the GIL released: a step of another thread blocks only this one.
         let world = world_of(&request, obstacles)?;
         let planner = self.planner.clone();
         let inner = &self.inner;
@@ -967,22 +1014,20 @@ impl Drive {
 
     /// The request driven (for a selection: the chosen candidate's).
     #[getter]
-    fn request(&self) -> PyResult<Request> {
-        Ok(Request {
-            sc: Arc::new(self.locked()?.request().clone()),
+    fn request(&self) -> Request {
+        Request {
+            sc: self.request.clone(),
             file: None,
-        })
-    }
-}
-
-impl Drive {
-    fn locked(&self) -> Result<std::sync::MutexGuard<'_, primo::plan::drive::Drive>, Fail> {
-        self.inner.lock().map_err(|_| poisoned())
+        }
     }
 }
 
 fn poisoned() -> Fail {
-    input("the drive was stopped by an earlier panic and cannot go on")
+    Fail::Kind(
+        ErrorKind::Input,
+        "the drive was stopped by a panic in an earlier step and cannot go on: make a new Drive"
+            .into(),
+    )
 }
 
 /// One step's result.
@@ -1057,9 +1102,11 @@ impl DriveRun {
 
 /// Drives `request` in a closed loop as `primo drive` does: `hz` cycles per second, each
 /// planning at least `horizon` s ahead, obstacles predicted at constant velocity
-/// (`prediction="constant_velocity"`) or by their recorded future (`"recorded"`).
+/// (`prediction="constant_velocity"`) or by their recorded future (`"recorded"`); with
+/// `noise_position` (m) or `noise_speed` (m/s) a seeded tracking disturbance.
 #[pyfunction]
-#[pyo3(signature = (planner, request, hz = 10.0, horizon = None, prediction = "constant_velocity", replan = "when_needed"))]
+#[pyo3(signature = (planner, request, hz = 10.0, horizon = None, prediction = "constant_velocity", replan = "when_needed", noise_position = 0.0, noise_speed = 0.0, seed = 1))]
+#[allow(clippy::too_many_arguments)]
 fn drive(
     py: Python<'_>,
     planner: &Planner,
@@ -1068,8 +1115,19 @@ fn drive(
     horizon: Option<f64>,
     prediction: &str,
     replan: &str,
+    noise_position: f64,
+    noise_speed: f64,
+    seed: u64,
 ) -> PyResult<DriveRun> {
-    use primo::eval::drive::{Prediction, Settings};
+    use primo::eval::drive::{Noise, Prediction, Settings};
+    for (name, v) in [
+        ("noise_position", noise_position),
+        ("noise_speed", noise_speed),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(input(format!("{name} = {v}: not a standard deviation (>= 0)")).into());
+        }
+    }
     let sc = Request::from_any(request)?.sc;
     let mut settings = Settings {
         hz,
@@ -1089,6 +1147,11 @@ fn drive(
             .into())
         }
     };
+    settings.noise = (noise_position > 0.0 || noise_speed > 0.0).then_some(Noise {
+        seed,
+        position: noise_position,
+        speed: noise_speed,
+    });
     settings
         .drive
         .check()

@@ -24,6 +24,19 @@ def test_drive_is_the_command_lines_drive(cli, planner, tmp_path):
     assert len(run.cycle_ms) == len(run.cycles)
 
 
+def test_a_noisy_drive_is_the_command_lines(cli, planner, tmp_path):
+    out = tmp_path / "noisy.csv"
+    status, doc = cli("drive", REPLAY, "--library", ROOT / "library", "--noise-position",
+                      "0.2", "--noise-speed", "0.3", "--seed", "7", "--out", out)
+    assert status in (0, 1), doc
+    run = primo.drive(planner, REPLAY, noise_position=0.2, noise_speed=0.3, seed=7)
+    assert run.executed.to_csv() == out.read_text()
+    calm = primo.drive(planner, REPLAY)
+    assert calm.executed.to_csv() != run.executed.to_csv()
+    with pytest.raises(primo.InputError, match="noise_speed"):
+        primo.drive(planner, REPLAY, noise_speed=-1.0)
+
+
 def test_a_loop_of_steps_drives_as_the_crates_loop(planner):
     run = primo.drive(planner, REPLAY, prediction="recorded")
     executed = run.executed
@@ -49,9 +62,10 @@ def test_a_loop_of_steps_drives_as_the_crates_loop(planner):
         k = int(np.searchsorted(plan.t, t + per * executed.dt - 1e-9 * executed.dt))
         if k >= len(plan):
             break
+        # Positions as tuples, velocities as lists, accelerations as numpy arrays: any pair.
         pos = (plan.x[k], plan.y[k])
-        vel = (plan.vx[k], plan.vy[k])
-        acc = (plan.ax[k], plan.ay[k])
+        vel = [plan.vx[k], plan.vy[k]]
+        acc = np.array([plan.ax[k], plan.ay[k]])
 
 
 def test_a_step_of_bad_input_is_an_input_error(planner):

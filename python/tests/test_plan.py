@@ -58,14 +58,18 @@ def test_a_shipped_scenario_plans_as_the_command_line_plans_it(cli, planner, sce
         np.testing.assert_array_equal(column, table[:, k], err_msg=name)
 
 
-def test_a_request_is_a_path_toml_text_a_dict_or_a_request(planner):
+def test_a_request_is_a_path_toml_text_a_dict_or_a_request(planner, tmp_path):
     path = ROOT / "scenarios" / "parked_car.toml"
     text = path.read_text()
     with open(path, "rb") as f:
         d = tomllib.load(f)
     want = planner.plan(path).to_csv()
-    for form in (str(path), text, d, primo.Request(d), primo.Request.load(path),
-                 primo.Request.from_toml(text)):
+    # A file whose path has a `=` in it is a path, not TOML text.
+    odd = tmp_path / "lr=0.1" / "scenario.toml"
+    odd.parent.mkdir()
+    odd.write_text(text.replace('library = "../library"', f'library = "{ROOT / "library"}"'))
+    for form in (str(path), path, text, d, primo.Request(d), primo.Request.load(path),
+                 primo.Request.from_toml(text), str(odd)):
         assert planner.plan(form).to_csv() == want, type(form)
     # A request made in code: the scenario's own start moved 1 m to the left.
     d["start"]["y"] = d["start"]["y"] + 1.0
@@ -99,6 +103,8 @@ def test_library_types_and_figures(library):
             raw = tomllib.load(f)
         assert ty.id == i == raw["id"]
         assert ty.j == raw["learning"]["j"]
+        assert ty.q == len(raw["shape"]["s_x"]) == len(raw["learning"]["segments"])
+        assert ty.kernels == len(raw["model"]["centres"])
         assert ty.duration == raw["nominal"]["duration"]
         assert ty.duration_range == tuple(raw["nominal"]["duration_range"])
         assert ty.goal == tuple(raw["nominal"]["goal"])
@@ -187,16 +193,26 @@ def test_a_failure_raises_the_class_of_the_command_lines_kind(cli, planner, tmp_
             planner.plan(f)
         assert type(e.value) is CLASSES[kind], name
         assert (e.value.kind, e.value.status) == (kind, status), name
-        if kind != "no_candidate":
+        details = {k: v for k, v in doc["error"].items() if k not in ("kind", "message", "status")}
+        if kind == "no_candidate":
+            # The command line's message points at the ranking it printed; the exception
+            # carries the selection.
+            assert e.value.selection.ranking == doc["ranking"]
+            assert e.value.selection.plan is None
+        else:
             assert str(e.value) == doc["error"]["message"], name
+            assert e.value.details == details, name
         seen.add(kind)
     assert seen == {"input", "infeasible", "budget", "blocked", "no_candidate"}
 
 
 def test_an_output_that_cannot_be_written_is_an_output_error(planner, tmp_path):
     plan = planner.plan(ROOT / "scenarios" / "parked_car.toml")
-    with pytest.raises(primo.OutputError, match="cannot write"):
-        plan.write(tmp_path / "no" / "such" / "dir" / "plan.csv")
+    missing = tmp_path / "no" / "such" / "dir" / "plan.csv"
+    with pytest.raises(primo.OutputError, match="cannot write") as e:
+        plan.write(missing)
+    assert e.value.details == {"path": str(missing)}
+    assert not missing.parent.exists()
     with pytest.raises(primo.InputError, match="extension"):
         plan.write(tmp_path / "plan.txt")
     plan.write(tmp_path / "plan.json")
@@ -207,8 +223,10 @@ def test_an_output_that_cannot_be_written_is_an_output_error(planner, tmp_path):
 def test_bad_requests_name_what_is_wrong(planner):
     with pytest.raises(primo.InputError, match="TOML text or a dict, not int"):
         planner.plan(42)
-    with pytest.raises(primo.InputError, match="TOML"):
+    with pytest.raises(primo.InputError, match="None is no TOML value"):
         planner.plan({"dt": None})
+    with pytest.raises(primo.InputError, match="no NaN"):
+        planner.plan({"dt": float("nan")})
     with pytest.raises(primo.InputError, match="start"):
         planner.plan({"dt": 0.1})
     with pytest.raises(primo.InputError, match="replan"):

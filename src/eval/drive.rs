@@ -11,6 +11,7 @@
 //! is judged by the independent checks: the collision check against the obstacles as recorded,
 //! the checker's limits from the start state and its positions alone, the goal.
 
+use crate::model::rng::Rng;
 use crate::plan::check;
 use crate::plan::collision::{pose_at, World};
 use crate::plan::drive::{Drive, DriveSettings, State, Stepped};
@@ -222,30 +223,6 @@ pub fn predicted(obstacles: &[Obstacle], t: f64, how: Prediction) -> Vec<Obstacl
             Some(p)
         })
         .collect()
-}
-
-/// A small deterministic generator (xorshift) with normal samples (Box-Muller).
-struct Rng(u64);
-
-impl Rng {
-    /// A generator for `seed` (every seed its own stream: splitmix64 of it, never 0).
-    fn seeded(seed: u64) -> Rng {
-        let mut z = seed.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        Rng((z ^ (z >> 31)) | 1)
-    }
-
-    fn uniform(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    }
-    fn normal(&mut self) -> f64 {
-        let (u, v) = (self.uniform(), self.uniform());
-        (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
-    }
 }
 
 /// The output intervals `dt` in one cycle at `hz` cycles per second: a whole number of them, at

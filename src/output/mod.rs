@@ -1,7 +1,8 @@
-//! Formats out: a plan's samples as CSV or JSON and their reader ([`samples`]), the SVG
-//! picture ([`svg`]), a
-//! CommonRoad solution ([`commonroad`]).
+//! Formats out: a plan's samples as CSV or JSON and their reader ([`samples`]), the plan's SVG
+//! picture ([`svg`]), a learned type's figures and picture ([`show`]), a CommonRoad solution
+//! ([`commonroad`]).
 
 pub mod commonroad;
 pub mod samples;
+pub mod show;
 pub mod svg;

@@ -86,23 +86,23 @@ impl<'a> Figure<'a> {
     }
 }
 
-/// A data-to-pixel frame.
-struct Frame {
-    x0: f64,
-    y0: f64,
-    w: f64,
-    h: f64,
-    xmin: f64,
-    xmax: f64,
-    ymin: f64,
-    ymax: f64,
+/// A data-to-pixel frame: the panel's box in pixels and the data range it shows.
+pub(crate) struct Frame {
+    pub(crate) x0: f64,
+    pub(crate) y0: f64,
+    pub(crate) w: f64,
+    pub(crate) h: f64,
+    pub(crate) xmin: f64,
+    pub(crate) xmax: f64,
+    pub(crate) ymin: f64,
+    pub(crate) ymax: f64,
 }
 
 impl Frame {
-    fn x(&self, v: f64) -> f64 {
+    pub(crate) fn x(&self, v: f64) -> f64 {
         self.x0 + (v - self.xmin) / (self.xmax - self.xmin) * self.w
     }
-    fn y(&self, v: f64) -> f64 {
+    pub(crate) fn y(&self, v: f64) -> f64 {
         self.y0 + self.h - (v - self.ymin) / (self.ymax - self.ymin) * self.h
     }
     /// Pixels per metre (x; equal-aspect frames have the same in y).
@@ -150,7 +150,7 @@ pub fn ticks(lo: f64, hi: f64, n: usize) -> Vec<f64> {
 }
 
 /// A tick label: as few decimals as the step needs.
-fn label(v: f64, step: f64) -> String {
+pub(crate) fn label(v: f64, step: f64) -> String {
     let decimals = if step >= 1.0 {
         0
     } else {
@@ -166,7 +166,7 @@ fn label(v: f64, step: f64) -> String {
 
 /// Text for XML: the five special characters escaped, the characters XML 1.0 forbids (control
 /// characters but tab, newline and carriage return; U+FFFE, U+FFFF) dropped.
-fn esc(s: &str) -> String {
+pub(crate) fn esc(s: &str) -> String {
     s.chars()
         .filter(|&c| {
             !((c < ' ' && !matches!(c, '\t' | '\n' | '\r')) || c == '\u{fffe}' || c == '\u{ffff}')
@@ -178,13 +178,18 @@ fn esc(s: &str) -> String {
         .replace('"', "&quot;")
 }
 
-fn path_d(f: &Frame, pts: impl Iterator<Item = (f64, f64)>) -> String {
+pub(crate) fn path_d(f: &Frame, pts: impl Iterator<Item = (f64, f64)>) -> String {
     pts.map(|(x, y)| format!("{:.2},{:.2}", f.x(x), f.y(y)))
         .collect::<Vec<_>>()
         .join(" ")
 }
 
-fn polyline(out: &mut String, f: &Frame, pts: impl Iterator<Item = (f64, f64)>, style: &str) {
+pub(crate) fn polyline(
+    out: &mut String,
+    f: &Frame,
+    pts: impl Iterator<Item = (f64, f64)>,
+    style: &str,
+) {
     let fill = if style.contains("fill=") {
         ""
     } else {
@@ -198,7 +203,7 @@ fn polyline(out: &mut String, f: &Frame, pts: impl Iterator<Item = (f64, f64)>, 
 }
 
 /// A closed outline as a polygon element, with a tooltip.
-fn polygon(out: &mut String, f: &Frame, pts: &[(f64, f64)], style: &str, tip: &str) {
+pub(crate) fn polygon(out: &mut String, f: &Frame, pts: &[(f64, f64)], style: &str, tip: &str) {
     let _ = writeln!(
         out,
         r#"<polygon {style} points="{}"><title>{}</title></polygon>"#,
@@ -208,7 +213,7 @@ fn polygon(out: &mut String, f: &Frame, pts: &[(f64, f64)], style: &str, tip: &s
 }
 
 /// The frame's box, round ticks and labels.
-fn axes(out: &mut String, f: &Frame, xlabel: &str, ylabel: &str) {
+pub(crate) fn axes(out: &mut String, f: &Frame, xlabel: &str, ylabel: &str) {
     let _ = writeln!(
         out,
         r##"<rect x="{:.1}" y="{:.1}" width="{:.1}" height="{:.1}" fill="none" stroke="#888"/>"##,

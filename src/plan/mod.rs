@@ -1038,7 +1038,7 @@ fn shown(v: f64) -> f64 {
 /// then the gap between the last failing and the passing value is halved, at most
 /// [`NARROW_ROUNDS`] times, to 0.25 %. The value returned is the smallest with which the
 /// planner returned a compliant plan (when none did, the last one tried).
-fn verified(e: PlanError, sc: &Scenario, lib: &Library) -> PlanError {
+pub(crate) fn verified(e: PlanError, sc: &Scenario, lib: &Library) -> PlanError {
     use crate::plan::optimise::OptimiseError::Infeasible;
     let PlanError::Optimise(Infeasible {
         limit,

@@ -162,10 +162,20 @@ impl Planner {
 
     /// Plans `request`: with `[limits]` the optimiser's plan (checked by the independent
     /// checker, collision-free), otherwise the proposed joining. The plan remembers what a
-    /// [`Planner::replan`] reuses.
+    /// [`Planner::replan`] reuses. An infeasible limit's smallest feasible value is the
+    /// optimiser's estimate ([`Planner::plan_verified`] verifies it).
     pub fn plan(&self, request: &Scenario) -> Result<Plan, PlanError> {
         let bases = |e: &[Entry], h: f64, js: &JoinSettings| self.basis(e, h, js);
         Ok(plan::plan_with(request, &self.lib, &bases, PlanWith::default())?.0)
+    }
+
+    /// [`Planner::plan`], and on an infeasible limit its smallest feasible value verified as
+    /// [`crate::plan::plan_optimised`] (`primo plan`) verifies it: planned again at the value
+    /// until one plans (a few more plans, only on that error; a planning loop that only needs
+    /// to know that no plan exists calls [`Planner::plan`]).
+    pub fn plan_verified(&self, request: &Scenario) -> Result<Plan, PlanError> {
+        self.plan(request)
+            .map_err(|e| plan::verified(e, request, &self.lib))
     }
 
     /// Re-plans `previous`'s request from `start`, once (the vehicle moved on; sequence, targets,

@@ -16,8 +16,7 @@ use primo::model::library::{Library, PrimitiveType};
 use primo::model::primitive::Model;
 use primo::model::regen::{self, Request};
 use primo::output::samples;
-use primo::plan::join::{JoinError, KernelWidth};
-use primo::plan::optimise::OptimiseError;
+use primo::plan::join::KernelWidth;
 use primo::plan::{self, JoinMode, Plan, PlanError};
 use primo::scenario::Scenario;
 use primo::Error;
@@ -118,6 +117,10 @@ enum Command {
     Learn(LearnArgs),
     /// Regenerate one primitive and write its trajectory as CSV (local frame).
     Regen(RegenArgs),
+    /// Show a learned type: its figures and, with --svg, a picture of its demonstrations, its
+    /// mean regeneration with a band of sampled ones, its basis shapes and singular values.
+    /// Without a type: the library's types with their figures.
+    Show(ShowArgs),
     /// Plan a scenario file: join its primitives and write the trajectory, a summary and, on
     /// request, a picture.
     Plan(PlanArgs),
@@ -418,6 +421,21 @@ const DEFAULT_SMOOTHING: &str = "0.3";
 const DEFAULT_MAX_ACCEL: &str = "8";
 
 #[derive(Args, Debug)]
+struct ShowArgs {
+    /// Type id (none: list the library's types).
+    type_id: Option<String>,
+    /// Write the type's picture (SVG) here.
+    #[arg(long)]
+    svg: Option<PathBuf>,
+    /// The demonstrations to draw (default: the file the type records, its learned segments).
+    #[arg(long)]
+    demos: Option<PathBuf>,
+    /// Seed of the sampled fine-tuning parameters of the band.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+#[derive(Args, Debug)]
 #[command(allow_negative_numbers = true)]
 struct RegenArgs {
     /// Type id.
@@ -590,55 +608,12 @@ impl Failure {
 impl<E: Into<Error>> From<E> for Failure {
     fn from(e: E) -> Self {
         let e = e.into();
-        // The kind and its exit status are the library's (`primo::ErrorKind`); the details
-        // are the JSON document's further keys.
+        // The kind, its exit status and the document's further keys are the library's
+        // (`primo::ErrorKind`, `Error::details`).
         let kind = e.kind();
-        let f = Failure::new(kind.status(), kind.name(), e.to_string());
-        match &e {
-            Error::Write { path, .. }
-            | Error::Library(primo::model::library::LibraryError::Io {
-                path,
-                action: "write",
-                ..
-            }) => f.with("path", json!(path)),
-            Error::Plan(PlanError::Optimise(o)) => no_plan(f, o),
-            Error::Plan(PlanError::Join(JoinError::NoConvergence { iterations, .. })) => {
-                f.with("iterations", json!(iterations))
-            }
-            _ => f,
-        }
-    }
-}
-
-/// The JSON error's further keys for an optimiser error.
-fn no_plan(f: Failure, e: &OptimiseError) -> Failure {
-    match e {
-        OptimiseError::Infeasible {
-            limit,
-            bound,
-            smallest,
-            at,
-            likely_causes,
-        } => f
-            .with("limit", json!(limit))
-            .with("bound", json!(bound))
-            .with("smallest_feasible", json!(smallest))
-            .with("binding_t", json!(at))
-            .with(
-                "likely_causes",
-                json!(likely_causes
-                    .iter()
-                    .map(|w| w.to_string())
-                    .collect::<Vec<_>>()),
-            ),
-        OptimiseError::Collision { obstacle, t, .. } => {
-            f.with("obstacle", json!(obstacle)).with("t", json!(t))
-        }
-        OptimiseError::Join(JoinError::NoConvergence { iterations, .. }) => {
-            f.with("iterations", json!(iterations))
-        }
-        OptimiseError::Solver { status } => f.with("solver_status", json!(status)),
-        _ => f,
+        let mut f = Failure::new(kind.status(), kind.name(), e.to_string());
+        f.details = e.details();
+        f
     }
 }
 
@@ -727,6 +702,7 @@ pub fn run(cli: Cli) -> Result<(), Failure> {
         }
         Command::Learn(a) => learn_cmd(&cli, a),
         Command::Regen(a) => regen_cmd(&cli, a),
+        Command::Show(a) => show_cmd(&cli, a),
         Command::Eval(EvalCmd::Representation { demos, holdout, j }) => {
             eval_representation(&cli, demos, *holdout, j)
         }
@@ -1436,6 +1412,111 @@ fn learn_cmd(cli: &Cli, a: &LearnArgs) -> Result<(), Failure> {
             acc.mean_v
         );
     }
+    Ok(())
+}
+
+fn show_cmd(cli: &Cli, a: &ShowArgs) -> Result<(), Failure> {
+    use primo::output::show;
+    let lib = Library::load(&cli.library_dir())?;
+    let Some(id) = &a.type_id else {
+        if a.svg.is_some() || a.demos.is_some() {
+            return Err(fail(
+                "--svg and --demos need a type: primo show TYPE --svg FILE",
+            ));
+        }
+        let all: Vec<serde_json::Value> = lib.types.values().map(show::figures).collect();
+        if cli.json {
+            println!(
+                "{}",
+                json!({"library": lib.dir.display().to_string(), "types": all})
+            );
+            return Ok(());
+        }
+        println!("library {}: {} types", lib.dir.display(), all.len());
+        println!(
+            "{:<18} {:>2} {:>3} {:>7}  {:<18} {:<12} {:<18}",
+            "type", "J", "Q", "kernels", "duration s", "speed m/s", "mean goal m"
+        );
+        for f in &all {
+            let r = |k: &str| {
+                format!(
+                    "{:.1}-{:.1}",
+                    f[k][0].as_f64().unwrap_or(f64::NAN),
+                    f[k][1].as_f64().unwrap_or(f64::NAN)
+                )
+            };
+            println!(
+                "{:<18} {:>2} {:>3} {:>7}  {:<18} {:<12} ({:.1}, {:.1})",
+                f["id"].as_str().unwrap_or("?"),
+                f["j"],
+                f["q"],
+                f["kernels"],
+                format!(
+                    "{:.2} ({})",
+                    f["duration"].as_f64().unwrap_or(f64::NAN),
+                    r("duration_range")
+                ),
+                r("speed_range"),
+                f["goal"][0].as_f64().unwrap_or(f64::NAN),
+                f["goal"][1].as_f64().unwrap_or(f64::NAN)
+            );
+        }
+        return Ok(());
+    };
+    let ty = lib.get(id)?;
+    check_outputs([&a.svg])?;
+    let shown = if a.svg.is_some() || cli.json {
+        let (path, only_learned) = match &a.demos {
+            Some(p) => (p.clone(), false),
+            None => (ty.demos_path(&lib.dir), true),
+        };
+        let read = primo::learn::demo::read_file(&path).map_err(|e| e.to_string());
+        let demos = show::Demos::of(ty, &path, read, only_learned);
+        if let Some(why) = &demos.missing {
+            eprintln!("note: demonstrations not drawn: {why}");
+        }
+        Some(show::shown(ty, demos, a.seed, show::BAND_SAMPLES)?)
+    } else {
+        None
+    };
+    if let (Some(svg), Some(s)) = (&a.svg, &shown) {
+        write_outputs(vec![(svg.clone(), show::picture(s).into_bytes())])?;
+    }
+    if cli.json {
+        let mut v = json!(shown);
+        v["library"] = json!(lib.dir.display().to_string());
+        println!("{v}");
+        return Ok(());
+    }
+    let f = show::figures(ty);
+    println!("{} (library {})", ty.id, lib.dir.display());
+    println!(
+        "  J = {} basis shapes of {} kernels, learned from Q = {} demonstrations ({} rejected) of {}",
+        f["j"], f["kernels"], f["q"], f["rejected"], ty.learning.demos
+    );
+    let pair = |r: [f64; 2]| format!("{:.2}-{:.2}", r[0], r[1]);
+    let n = &ty.nominal;
+    println!(
+        "  duration mean {:.2} s, range {} s; start speed {} m/s",
+        n.duration,
+        pair(n.duration_range),
+        pair(n.speed0_range)
+    );
+    println!(
+        "  mean goal ({:.2}, {:.2}) m, x {} m, y {} m (the start's frame)",
+        n.goal[0],
+        n.goal[1],
+        pair(n.goal_x_range),
+        pair(n.goal_y_range)
+    );
+    let sv = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{x:.3e}"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    println!("  singular values x: {}", sv(&ty.shape.singular_values_x));
+    println!("  singular values y: {}", sv(&ty.shape.singular_values_y));
     Ok(())
 }
 
