@@ -27,6 +27,10 @@ plan "$work/USA_US101-3_3_T-1.toml" --svg "$out/commonroad_US101-3_3.svg"
 # A closed loop: the executed trajectory of a drive past the slower car.
 "$PRIMO" drive scenarios/overtaking.toml --library library --svg "$out/drive_overtaking.svg" \
     > /dev/null 2>&1
+# Learned types: a lane change and a turn (`primo show`; the band's seed is the default).
+"$PRIMO" show lane_change_left --library library --svg "$out/show_lane_change_left.svg" \
+    > /dev/null 2>&1
+"$PRIMO" show turn_left --library library --svg "$out/show_turn_left.svg" > /dev/null 2>&1
 # A run without a plan (exit 3): the plan before optimising and the car that blocks it.
 status=0
 plan scenarios/blocked_lane.toml --svg "$out/blocked_lane.svg" || status=$?

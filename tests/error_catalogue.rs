@@ -228,6 +228,7 @@ fn setup(id: &str, dir: &Path) -> Vec<String> {
         "drive-rate" => vec!["drive", "scenario.toml", "--hz", "3"],
         "drive-horizon" => vec!["drive", "scenario.toml", "--horizon", "0"],
         "drive-noise" => vec!["drive", "scenario.toml", "--noise-position", "-1"],
+        "show-without-type" => vec!["show", "--svg", "type.svg"],
         "unreadable-file" => vec!["plan", "nothere.toml"],
         "library-format" => {
             lib_edit(dir, "lane_keep.toml", "format = 1", "format = 2");

@@ -612,7 +612,10 @@ fn a_verified_infeasible_limit_is_the_command_lines_and_plans() {
     let cli = smallest(plan::plan_optimised(&sc, &lib()).unwrap_err());
     assert_eq!(verified.to_bits(), cli.to_bits());
     let estimate = smallest(planner.plan(&sc).unwrap_err());
-    assert!(estimate <= verified * (1.0 + 1e-12), "{estimate} > {verified}");
+    assert!(
+        estimate <= verified * (1.0 + 1e-12),
+        "{estimate} > {verified}"
+    );
     sc.limits = Some(Limits::accel(verified));
     let p = planner.plan(&sc).expect("the verified limit plans");
     assert!(p.compliance.as_ref().unwrap().compliant);

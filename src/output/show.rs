@@ -115,18 +115,31 @@ pub struct Shown {
     /// How many regenerations were sampled.
     pub samples: usize,
     /// The nominal regeneration (mean duration, goal, `s` and start velocity) at `t`.
-    #[serde(skip)]
+    #[serde(serialize_with = "mean_json")]
     pub mean: regen::Trajectory,
-    /// The sampled regenerations' positions at the same times: mean and standard deviation
-    /// per axis.
-    #[serde(skip)]
+    /// The sampled regenerations' positions at the same times, per axis (x, y): their mean and
+    /// standard deviation.
+    #[serde(serialize_with = "band_json")]
     pub band: [[Vec<f64>; 2]; 2],
     /// A few of the sampled regenerations' paths, drawn faintly.
     #[serde(skip)]
     pub drawn_samples: Vec<[Vec<f64>; 2]>,
-    /// The basis shapes over the phase `u = t / T` (x axis: J curves, y axis: J curves).
+    /// The basis shapes `phi_j` over the phase `u = t / T` (x axis: J curves, y axis: J
+    /// curves; as learned, not normalised).
     #[serde(skip)]
     pub basis: [Vec<Vec<f64>>; 2],
+}
+
+fn mean_json<S: serde::Serializer>(m: &regen::Trajectory, s: S) -> Result<S::Ok, S::Error> {
+    json!({"t": m.t, "x": m.p[0], "y": m.p[1]}).serialize(s)
+}
+
+fn band_json<S: serde::Serializer>(b: &[[Vec<f64>; 2]; 2], s: S) -> Result<S::Ok, S::Error> {
+    json!({
+        "x": {"mean": b[0][0], "sd": b[0][1]},
+        "y": {"mean": b[1][0], "sd": b[1][1]},
+    })
+    .serialize(s)
 }
 
 /// Draws `n` samples of `s` from `N(mean, cov)` (Cholesky factor; a covariance that is not
@@ -348,11 +361,18 @@ pub fn picture(s: &Shown) -> String {
         ymin: y0,
         ymax: y1,
     };
+    // How much taller a metre of y is drawn than a metre of x.
+    let stretch = (fr.h / (fr.ymax - fr.ymin)) / (fr.w / (fr.xmax - fr.xmin));
+    let scale = if (stretch - 1.0).abs() < 0.1 {
+        String::new()
+    } else {
+        format!(" (y drawn {stretch:.1} times the x scale)")
+    };
     axes(
         &mut out,
         &fr,
         "x along the start heading, m",
-        "path in the start's frame (y exaggerated): demonstrations grey, mean regeneration black, sampled regenerations blue",
+        &format!("path in the start's frame{scale}: demonstrations grey, mean regeneration black, sampled regenerations blue"),
     );
     let _ = writeln!(out, r#"<g id="demonstrations">"#);
     for d in demos {
@@ -451,8 +471,21 @@ pub fn picture(s: &Shown) -> String {
         );
     }
 
-    // 4. The basis shapes.
-    let (lo, hi) = range(s.basis.iter().flatten().flatten().copied());
+    // 4. The basis shapes, each scaled to a peak of 1 (their sizes are the weights'; the
+    // singular values below rank them).
+    let unit: Vec<Vec<Vec<f64>>> = s
+        .basis
+        .iter()
+        .map(|axis| {
+            axis.iter()
+                .map(|c| {
+                    let peak = c.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+                    c.iter().map(|v| v / peak).collect()
+                })
+                .collect()
+        })
+        .collect();
+    let (lo, hi) = (-1.05, 1.05);
     let fr = Frame {
         x0: PAD,
         y0: panel(3),
@@ -467,14 +500,14 @@ pub fn picture(s: &Shown) -> String {
         &mut out,
         &fr,
         "phase t / T",
-        "basis shapes phi_j (x solid, y dashed), one colour per j",
+        "basis shapes phi_j, each scaled to a peak of 1 (x solid, y dashed), one colour per j",
     );
     let _ = writeln!(out, r#"<g id="basis">"#);
     let u: Vec<f64> = (0..BASIS_POINTS)
         .map(|i| i as f64 / (BASIS_POINTS - 1) as f64)
         .collect();
     for (a, dash) in [(0, ""), (1, r#" stroke-dasharray="6 3""#)] {
-        for (jj, curve) in s.basis[a].iter().enumerate() {
+        for (jj, curve) in unit[a].iter().enumerate() {
             let c = COLOURS[jj % COLOURS.len()];
             let _ = writeln!(out, "<g><title>phi_{} {}</title>", jj + 1, ["x", "y"][a]);
             polyline(

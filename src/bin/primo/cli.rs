@@ -1417,13 +1417,13 @@ fn learn_cmd(cli: &Cli, a: &LearnArgs) -> Result<(), Failure> {
 
 fn show_cmd(cli: &Cli, a: &ShowArgs) -> Result<(), Failure> {
     use primo::output::show;
+    if a.type_id.is_none() && (a.svg.is_some() || a.demos.is_some()) {
+        return Err(fail(
+            "--svg and --demos need a type: primo show TYPE --svg FILE",
+        ));
+    }
     let lib = Library::load(&cli.library_dir())?;
     let Some(id) = &a.type_id else {
-        if a.svg.is_some() || a.demos.is_some() {
-            return Err(fail(
-                "--svg and --demos need a type: primo show TYPE --svg FILE",
-            ));
-        }
         let all: Vec<serde_json::Value> = lib.types.values().map(show::figures).collect();
         if cli.json {
             println!(
