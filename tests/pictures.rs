@@ -301,3 +301,53 @@ fn the_committed_pictures_are_what_the_script_draws() {
     }
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// `--html` embeds the plan's own samples (the `--out` file of the same run, to the page's
+/// millimetre) and every obstacle, and an obstacle id that would end the page's script
+/// (`</script>`) stays inside its JSON string. The page in a browser: scripts/html/check.sh.
+#[test]
+fn the_html_page_holds_the_plans_samples_and_cannot_be_broken_by_an_id() {
+    let d = tmp("html");
+    let text = std::fs::read_to_string(format!("{ROOT}/scenarios/parked_car.toml"))
+        .unwrap()
+        .replace("id = \"parked_car\"", "id = \"car</script><b>x\"")
+        .replace(
+            "library = \"../library\"",
+            &format!("library = \"{ROOT}/library\""),
+        );
+    assert!(text.contains("car</script>"));
+    std::fs::write(d.join("s.toml"), text).unwrap();
+    let (code, err) = primo(
+        &d,
+        &["plan", "s.toml", "--html", "p.html", "--out", "p.csv"],
+    );
+    assert_eq!(code, Some(0), "{err}");
+    let page = std::fs::read_to_string(d.join("p.html")).unwrap();
+    // Two scripts, two ends: the id did not end one.
+    assert_eq!(page.matches("</script>").count(), 2);
+    let data = page
+        .split(r#"<script id="data" type="application/json">"#)
+        .nth(1)
+        .unwrap()
+        .split("</script>")
+        .next()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_str(data).unwrap();
+    assert_eq!(v["obstacles"][0]["id"], "car</script><b>x");
+    let csv = std::fs::read_to_string(d.join("p.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    let xs = v["x"].as_array().unwrap();
+    assert_eq!(xs.len(), rows.len());
+    for (r, x) in rows.iter().zip(xs) {
+        assert!(
+            (r[1] - x.as_f64().unwrap()).abs() <= 5e-4,
+            "{} vs {x}",
+            r[1]
+        );
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -282,7 +282,7 @@ fn outline(o: &Obstacle) -> Vec<(f64, f64)> {
 }
 
 /// The outline of `o` at time `t` (scenario frame), None where it does not exist then.
-fn outline_at(o: &Obstacle, t: f64) -> Option<Vec<(f64, f64)>> {
+pub(crate) fn outline_at(o: &Obstacle, t: f64) -> Option<Vec<(f64, f64)>> {
     let shape = outline(o);
     let traj = o.trajectory();
     if traj.is_empty() {

@@ -218,6 +218,10 @@ struct PlanArgs {
     /// scene as an inset), the lateral offset, speed, accelerations and jerk.
     #[arg(long)]
     svg: Option<PathBuf>,
+    /// Write the plan as one self-contained HTML page here: the vehicle and every obstacle
+    /// animated over time, a time slider, play/pause, speed and acceleration plots.
+    #[arg(long)]
+    html: Option<PathBuf>,
     /// The picture's layers to draw (default all): boundaries, obstacles, human, unoptimised,
     /// path, footprints, closest, targets, start, inset; a layer left out of the list is not
     /// drawn.
@@ -276,6 +280,10 @@ struct DriveArgs {
     /// plan).
     #[arg(long)]
     svg: Option<PathBuf>,
+    /// Write the drive as one self-contained HTML page here: the vehicle and every obstacle
+    /// animated over time, a time slider, play/pause, speed and acceleration plots.
+    #[arg(long)]
+    html: Option<PathBuf>,
     /// Write the executed trajectory as a CommonRoad solution here (the scenario must come
     /// from `primo import commonroad`).
     #[arg(long)]
@@ -1918,6 +1926,17 @@ impl Outcome {
 /// The verdict on a returned plan, in one place: every limit it breaks (the checker's
 /// violations), the obstacle it touches, and the final target it misses
 /// (`Plan::missed_targets()`) or, for a request with a `[[goal]]`, the goal it misses.
+/// The HTML page of a plan, its verdict under the title.
+fn html_page(sc: &Scenario, p: &Plan, title: &str) -> String {
+    let problems = p.problems();
+    let verdict = if problems.is_empty() {
+        "success: keeps every limit, touches no obstacle and meets its goal".to_string()
+    } else {
+        format!("not a success: {}", problems.join("; "))
+    };
+    primo::output::html::page(sc, p, title, &verdict)
+}
+
 fn plan_status(p: &Plan) -> Outcome {
     Outcome {
         problems: p.problems(),
@@ -2037,7 +2056,13 @@ fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
     let (sc, lib) = load_scenario(cli, &a.scenario)?;
     // Every output is checked before planning.
     check_samples_path(&a.out)?;
-    check_outputs([&a.out, &a.svg, &a.commonroad_solution, &a.between_out])?;
+    check_outputs([
+        &a.out,
+        &a.svg,
+        &a.commonroad_solution,
+        &a.between_out,
+        &a.html,
+    ])?;
     check_between_out(&sc, a)?;
     figure(a)?;
     sc.warnings().iter().for_each(|w| eprintln!("warning: {w}"));
@@ -2081,6 +2106,10 @@ fn plan_cmd(cli: &Cli, a: &PlanArgs) -> Result<(), Failure> {
     if let Some(path) = &a.commonroad_solution {
         let xml = primo::output::commonroad::solution(&sc, &p, run_time)?;
         outputs.push((path.clone(), xml.into_bytes()));
+    }
+    if let Some(path) = &a.html {
+        let title = a.scenario.display().to_string();
+        outputs.push((path.clone(), html_page(&sc, &p, &title).into_bytes()));
     }
     write_outputs(outputs)?;
     if cli.json {
@@ -2134,7 +2163,7 @@ fn drive_cmd(cli: &Cli, a: &DriveArgs) -> Result<(), Failure> {
     use primo::plan::drive::{DriveSettings, Replan};
     let (sc, lib) = load_scenario(cli, &a.scenario)?;
     check_samples_path(&a.out)?;
-    check_outputs([&a.out, &a.svg, &a.commonroad_solution])?;
+    check_outputs([&a.out, &a.svg, &a.commonroad_solution, &a.html])?;
     for (flag, v) in [
         ("--noise-position", a.noise_position),
         ("--noise-speed", a.noise_speed),
@@ -2193,6 +2222,13 @@ fn drive_cmd(cli: &Cli, a: &DriveArgs) -> Result<(), Failure> {
     if let Some(path) = &a.commonroad_solution {
         let xml = primo::output::commonroad::solution(&run.request, p, run_time)?;
         outputs.push((path.clone(), xml.into_bytes()));
+    }
+    if let Some(path) = &a.html {
+        let title = format!("{} (driven)", a.scenario.display());
+        outputs.push((
+            path.clone(),
+            html_page(&run.request, p, &title).into_bytes(),
+        ));
     }
     write_outputs(outputs)?;
     let count = |how: &str| run.cycles.iter().filter(|c| c.how == how).count();
@@ -2310,6 +2346,13 @@ fn select_cmd(cli: &Cli, a: &PlanArgs, sc: Scenario, lib: Library) -> Result<(),
         if let Some(path) = &a.commonroad_solution {
             let xml = primo::output::commonroad::solution(&w.request(&sc), p, run_time)?;
             outputs.push((path.clone(), xml.into_bytes()));
+        }
+        if let Some(path) = &a.html {
+            let title = a.scenario.display().to_string();
+            outputs.push((
+                path.clone(),
+                html_page(&w.request(&sc), p, &title).into_bytes(),
+            ));
         }
         write_outputs(outputs)?;
     }
