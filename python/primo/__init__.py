@@ -20,50 +20,8 @@ Errors are exceptions, one class per error kind of the command line's contract
 ``kind`` and ``status`` as class attributes.
 """
 
-from ._primo import (
-    BlockedError,
-    BudgetError,
-    Drive,
-    DriveRun,
-    InfeasibleError,
-    InputError,
-    Library,
-    NoCandidateError,
-    NoConvergenceError,
-    NoPlanError,
-    OutputError,
-    Plan,
-    Planner,
-    PrimitiveType,
-    PrimoError,
-    Request,
-    Selection,
-    SolverError,
-    Step,
-    __version__,
-    drive,
-)
+from . import _primo
+from ._primo import *  # noqa: F401,F403 (the classes, exceptions and functions; typed in _primo.pyi)
 
-__all__ = [
-    "BlockedError",
-    "BudgetError",
-    "Drive",
-    "DriveRun",
-    "InfeasibleError",
-    "InputError",
-    "Library",
-    "NoCandidateError",
-    "NoConvergenceError",
-    "NoPlanError",
-    "OutputError",
-    "Plan",
-    "Planner",
-    "PrimitiveType",
-    "PrimoError",
-    "Request",
-    "Selection",
-    "SolverError",
-    "Step",
-    "__version__",
-    "drive",
-]
+__version__ = _primo.__version__
+__all__ = [name for name in _primo.__all__ if not name.startswith("_")]

@@ -18,14 +18,14 @@ import dataclasses
 import os
 import tempfile
 import time
-from typing import Optional, Union
+from typing import Literal, Optional, Union
 
-from commonroad.common.file_writer import CommonRoadFileWriter
-from commonroad.common.solution import CommonRoadSolutionReader, Solution
-from commonroad.common.writer.file_writer_interface import OverwriteExistingFile
-from commonroad.planning.planning_problem import PlanningProblem, PlanningProblemSet
-from commonroad.scenario.scenario import Scenario
-from commonroad.scenario.trajectory import Trajectory
+from commonroad.common.file_writer import CommonRoadFileWriter  # type: ignore[import-untyped]
+from commonroad.common.solution import CommonRoadSolutionReader, Solution  # type: ignore[import-untyped]
+from commonroad.common.writer.file_writer_interface import OverwriteExistingFile  # type: ignore[import-untyped]
+from commonroad.planning.planning_problem import PlanningProblem, PlanningProblemSet  # type: ignore[import-untyped]
+from commonroad.scenario.scenario import Scenario  # type: ignore[import-untyped]
+from commonroad.scenario.trajectory import Trajectory  # type: ignore[import-untyped]
 
 from . import _primo
 
@@ -71,7 +71,9 @@ def to_xml(scenario: Scenario, planning_problem: PlanningProblem) -> str:
             return f.read()
 
 
-def _library_of(planner: Union[_primo.Planner, _primo.Library, str, os.PathLike]):
+def _library_of(
+    planner: Union[_primo.Planner, _primo.Library, str, os.PathLike],
+) -> tuple[_primo.Planner, _primo.Library]:
     if isinstance(planner, _primo.Planner):
         return planner, planner.library
     if isinstance(planner, _primo.Library):
@@ -84,7 +86,7 @@ def to_request(
     scenario: Scenario,
     planning_problem: PlanningProblem,
     library: Union[_primo.Planner, _primo.Library, str, os.PathLike],
-    search: str = "proposals",
+    search: Literal["proposals", "wide"] = "proposals",
 ) -> _primo.Request:
     """The primo request of ``planning_problem`` in ``scenario``, by the crate's CommonRoad
     import (``primo import commonroad``); ``search`` is ``"proposals"`` or ``"wide"``."""
@@ -102,7 +104,7 @@ def plan(
     scenario: Scenario,
     planning_problem: PlanningProblem,
     planner: Union[_primo.Planner, _primo.Library, str, os.PathLike],
-    search: str = "proposals",
+    search: Literal["proposals", "wide"] = "proposals",
     computation_time: Optional[float] = None,
 ) -> CommonRoadPlan:
     """Plans ``planning_problem`` of ``scenario`` with ``planner`` (a ``primo.Planner``, a
@@ -113,10 +115,10 @@ def plan(
     raises a ``primo.NoPlanError``, a problem primo cannot import a ``primo.InputError``.
     ``computation_time`` (s) is written into the solution; by default the time taken here.
     """
-    planner, lib = _library_of(planner)
+    pl, lib = _library_of(planner)
     started = time.perf_counter()
     request = to_request(scenario, planning_problem, lib, search)
-    p = planner.plan(request)
+    p = pl.plan(request)
     elapsed = time.perf_counter() - started
     if computation_time is None:
         computation_time = elapsed

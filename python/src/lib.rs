@@ -1216,8 +1216,6 @@ fn _primo(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(import_commonroad, m)?)?;
     m.add_function(wrap_pyfunction!(_time_rust_plans, m)?)?;
     m.add("PrimoError", py.get_type::<PrimoError>())?;
-    m.add("InputError", py.get_type::<InputError>())?;
-    m.add("OutputError", py.get_type::<OutputError>())?;
     m.add("NoPlanError", py.get_type::<NoPlanError>())?;
     // Each class's kind and exit status, as class attributes.
     py.get_type::<PrimoError>().setattr("kind", py.None())?;

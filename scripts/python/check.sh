@@ -3,7 +3,8 @@
 # README has them (a fresh venv in target/py, `pip install ./python`, the example scripts),
 # then the tests' pins, the pytest suite (python/tests: every shipped scenario against the
 # `primo` binary, the error classes, the closed loop, the commonroad-io round trip judged by
-# CommonRoad's checker) and mypy's stubtest of python/primo/_primo.pyi against the built module.
+# CommonRoad's checker), mypy's stubtest of python/primo/_primo.pyi against the built module,
+# and mypy over the package.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/../.." && pwd)"
 cd "$root"
@@ -26,3 +27,5 @@ py=target/py/bin/python
 # The stub is the module's: every name, class and signature (run outside python/, so that the
 # installed package is the one checked).
 (cd target && "$root/$py" -m mypy.stubtest primo._primo)
+# The package's Python and the README's five lines type-check against the stub.
+(cd python && "$root/$py" -m mypy primo examples/plan.py)
