@@ -229,6 +229,14 @@ fn setup(id: &str, dir: &Path) -> Vec<String> {
         "drive-horizon" => vec!["drive", "scenario.toml", "--horizon", "0"],
         "drive-noise" => vec!["drive", "scenario.toml", "--noise-position", "-1"],
         "show-without-type" => vec!["show", "--svg", "type.svg"],
+        "output-twice" => vec![
+            "plan",
+            "scenario.toml",
+            "--svg",
+            "out.svg",
+            "--html",
+            "out.svg",
+        ],
         "unreadable-file" => vec!["plan", "nothere.toml"],
         "library-format" => {
             lib_edit(dir, "lane_keep.toml", "format = 1", "format = 2");

@@ -81,7 +81,14 @@ fn show_lists_every_type_with_its_files_figures() {
             t["duration"].as_f64().unwrap(),
             f["nominal"]["duration"].as_float().unwrap()
         );
-        for key in ["duration_range", "speed0_range", "goal", "goal_y_range"] {
+        for key in [
+            "duration_range",
+            "speed0_range",
+            "goal",
+            "goal_x_range",
+            "goal_y_range",
+            "v0",
+        ] {
             let ours = if key == "speed0_range" {
                 &t["speed_range"]
             } else {
@@ -180,6 +187,37 @@ fn the_band_has_the_spread_of_the_learned_distribution() {
     }
 }
 
+/// The demonstrations are drawn in the frame the type was learned in: each starts at the
+/// origin and ends within the goal ranges its library file records (learned from the same
+/// demonstrations in that frame).
+#[test]
+fn the_demonstrations_are_drawn_in_the_learned_frame() {
+    let lib = Library::load(&Path::new(ROOT).join("library")).unwrap();
+    for id in ["lane_change_left", "turn_left", "lane_keep"] {
+        let ty = lib.get(id).unwrap();
+        let f = file(id);
+        let path = ty.demos_path(&lib.dir);
+        let read = primo::learn::demo::read_file(&path).map_err(|e| e.to_string());
+        let demos = show::Demos::of(ty, &path, read, true);
+        assert_eq!(demos.drawn, ty.q(), "{id}");
+        let gx = floats(&f["nominal"]["goal_x_range"]);
+        let gy = floats(&f["nominal"]["goal_y_range"]);
+        for d in &demos.prepared {
+            assert!(
+                d.p[0][0].abs() < 1e-9 && d.p[1][0].abs() < 1e-9,
+                "{id} {}",
+                d.id
+            );
+            let (x, y) = (d.goal[0], d.goal[1]);
+            assert!(
+                x >= gx[0] - 1e-9 && x <= gx[1] + 1e-9 && y >= gy[0] - 1e-9 && y <= gy[1] + 1e-9,
+                "{id} {}: ends at ({x}, {y}), the goal ranges are {gx:?} {gy:?}",
+                d.id
+            );
+        }
+    }
+}
+
 fn count(hay: &str, needle: &str) -> usize {
     hay.matches(needle).count()
 }
@@ -254,6 +292,7 @@ fn the_picture_draws_every_learned_demonstration_and_marks_the_chosen_j() {
         "J = {j} basis shapes; learned from Q = {} demonstrations",
         learned.len()
     )));
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -285,6 +324,7 @@ fn a_missing_demonstration_file_is_said_and_the_rest_is_drawn() {
         assert!(text.contains(&format!(r#"<g id="{id}">"#)), "{id}");
     }
     assert!(text.contains("nothere.csv"));
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

@@ -10,6 +10,7 @@ screenshot of the page must not be blank.
 
 import argparse
 import csv
+import html
 import json
 import math
 import re
@@ -22,7 +23,8 @@ from pathlib import Path
 from PIL import Image
 
 FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+         "--disable-background-networking", "--disable-component-update", "--disable-sync",
+         "--disable-dev-shm-usage", "--enable-logging=stderr", "--v=0"]
 
 CASES = [
     # (command, scenario): a closed loop past a slower car, a selection round a moving truck, a
@@ -69,16 +71,23 @@ def run(args, cmd, scenario, work):
     if p.returncode not in (0, 1):
         return [f"{cmd} {scenario}: exit {p.returncode}: {p.stderr.strip()[-300:]}"]
     problems = []
-    dom = subprocess.run(
+    browser = subprocess.run(
         [args.browser, *FLAGS, f"--user-data-dir={work / 'profile'}", "--virtual-time-budget=5000",
          "--dump-dom", page.as_uri() + "#selftest"],
-        capture_output=True, text=True, timeout=120).stdout
+        capture_output=True, text=True, timeout=120)
+    dom = browser.stdout
     m = re.search(r'<pre id="selftest">(.*?)</pre>', dom, re.S)
     if not m or not m.group(1).strip():
-        return [f"{scenario}: the page recorded no self-test (the script did not run)"]
-    st = json.loads(m.group(1).replace("&quot;", '"').replace("&amp;", "&"))
+        return [f"{scenario}: the page recorded no self-test (its script did not run); the "
+                f"browser said: {browser.stderr.strip()[-500:]}"]
+    st = json.loads(html.unescape(m.group(1)))
     if st["errors"]:
         problems.append(f"{scenario}: script errors {st['errors']}")
+    # What the page wrote to its console at error level (Chromium's log of it).
+    console = [line for line in browser.stderr.splitlines()
+               if "CONSOLE" in line and ("Uncaught" in line or "ERROR:CONSOLE" in line)]
+    if console:
+        problems.append(f"{scenario}: console errors {console[:3]}")
     rows = list(csv.DictReader(samples.open()))
     if st["samples"] != len(rows):
         problems.append(f"{scenario}: the page has {st['samples']} samples, the file {len(rows)}")
@@ -95,15 +104,25 @@ def run(args, cmd, scenario, work):
         if abs(fr["t"] - t) > 1e-6 or math.hypot(fr["ego"]["x"] - x, fr["ego"]["y"] - y) > 2e-3:
             problems.append(f"{scenario}: at t = {t} the page draws the ego at "
                             f"({fr['ego']['x']}, {fr['ego']['y']}), the samples say ({x}, {y})")
-        for oid, c in fr["obstacles"].items():
-            o = obstacles.get(oid)
-            if o is None or o["shape"] not in ("box", "circle") or not o.get("trajectory"):
+        unknown = set(fr["obstacles"]) - set(obstacles)
+        if unknown:
+            problems.append(f"{scenario}: the page draws obstacles the scenario has not: {unknown}")
+        # Every moving box and circle is drawn exactly when its trajectory puts it there, where
+        # it puts it.
+        for oid, o in obstacles.items():
+            if o["shape"] not in ("box", "circle") or not o.get("trajectory"):
                 continue
             expect = centre_of(o, t)
+            c = fr["obstacles"].get(oid)
             checked += 1
-            if expect is None or math.hypot(c[0] - expect[0], c[1] - expect[1]) > 3e-3:
+            if (expect is None) != (c is None) or (
+                    c is not None and math.hypot(c[0] - expect[0], c[1] - expect[1]) > 3e-3):
                 problems.append(f"{scenario}: at t = {t} obstacle {oid} is drawn at {c}, its "
                                 f"trajectory puts it at {expect}")
+        # The footprint drawn there has its own colour (blue) at its centre.
+        r_, g_, b_ = fr["ego"]["pixel"][:3]
+        if not b_ > r_ + 60:
+            problems.append(f"{scenario}: at t = {t} the pixel at the ego's centre is {fr['ego']['pixel']}")
         if fr["inked"] < 500:
             problems.append(f"{scenario}: the scene at t = {t} is almost blank ({fr['inked']} pixels)")
     egos = {(f["ego"]["x"], f["ego"]["y"]) for f in st["frames"]}
@@ -111,7 +130,7 @@ def run(args, cmd, scenario, work):
         problems.append(f"{scenario}: moving the slider did not move the vehicle: {egos}")
     moving = [o for o in obstacles.values() if o.get("trajectory")]
     if moving and checked == 0:
-        problems.append(f"{scenario}: no moving obstacle was drawn")
+        problems.append(f"{scenario}: no moving obstacle was checked")
     shot = work / "shot.png"
     subprocess.run([args.browser, *FLAGS, f"--user-data-dir={work / 'profile2'}",
                     "--window-size=1000,900", f"--screenshot={shot}", page.as_uri()],
@@ -120,11 +139,14 @@ def run(args, cmd, scenario, work):
         problems.append(f"{scenario}: no screenshot")
     else:
         img = Image.open(shot).convert("RGB")
-        counts = img.getcolors(maxcolors=1 << 24)
+        # The scene's canvas alone: the page's text and borders are there without its script.
+        left, top, width, height = (int(round(v)) for v in st["scene"])
+        scene = img.crop((left + 2, top + 2, left + width - 2, top + height - 2))
+        counts = scene.getcolors(maxcolors=1 << 24)
         inked = sum(n for n, c in counts if min(c) < 240)
-        colours = len(counts)
-        if inked < 0.01 * img.width * img.height or colours < 8:
-            problems.append(f"{scenario}: the screenshot is blank ({inked} inked pixels, {colours} colours)")
+        if inked < 0.002 * scene.width * scene.height or len(counts) < 4:
+            problems.append(f"{scenario}: the screenshot's scene is blank ({inked} inked pixels, "
+                            f"{len(counts)} colours)")
     print(f"{cmd} {scenario}: {len(rows)} samples, {checked} obstacle positions checked, "
           f"ego at {sorted(egos)[:1]}..., {'ok' if not problems else 'BROKEN'}")
     return problems

@@ -10,10 +10,11 @@ root="$(cd "$(dirname "$0")/../.." && pwd)"
 cd "$root"
 cargo build --release --quiet --bin primo
 if ! command -v chromium > /dev/null; then
+    # Debian's package (Ubuntu's is a snap stub); never waits for a password.
     sudo=""
-    [[ "$(id -u)" -eq 0 ]] || sudo="sudo"
-    $sudo apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq chromium > /dev/null
+    [[ "$(id -u)" -eq 0 ]] || sudo="sudo -n"
+    timeout 300 $sudo apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive timeout 600 $sudo apt-get install -y -qq chromium > /dev/null
 fi
 py="$(scripts/commonroad/venv.sh)"
 target_dir="${CARGO_TARGET_DIR:-target}"

@@ -73,11 +73,35 @@ pub fn data(sc: &Scenario, plan: &Plan) -> serde_json::Value {
 
 /// The page: `title`, the plan's verdict line `verdict`, the animation of `plan` in `sc`.
 pub fn page(sc: &Scenario, plan: &Plan, title: &str, verdict: &str) -> String {
-    // `</` never appears inside the script's JSON: a string of the data cannot end the script.
-    let data = data(sc, plan).to_string().replace("</", "<\\/");
-    PAGE.replace("{{TITLE}}", &esc(title))
-        .replace("{{VERDICT}}", &esc(verdict))
-        .replace("{{DATA}}", &data)
+    // No `<`, `>` or `&` in the script's JSON (they only occur inside its strings, where the
+    // escapes mean the same): no text of the data can end the script or open a comment.
+    let data = data(sc, plan)
+        .to_string()
+        .replace('<', "\\u003c")
+        .replace('>', "\\u003e")
+        .replace('&', "\\u0026");
+    // The template filled in one pass: a title holding `{{DATA}}` stays text.
+    let mut out = String::with_capacity(PAGE.len() + data.len());
+    let mut rest = PAGE;
+    while let Some(i) = rest.find("{{") {
+        out.push_str(&rest[..i]);
+        let Some(j) = rest[i..].find("}}").map(|j| i + j) else {
+            break;
+        };
+        match &rest[i + 2..j] {
+            "TITLE" => out.push_str(&esc(title)),
+            "VERDICT" => out.push_str(&esc(verdict)),
+            "DATA" => out.push_str(&data),
+            other => {
+                out.push_str("{{");
+                out.push_str(other);
+                out.push_str("}}");
+            }
+        }
+        rest = &rest[j + 2..];
+    }
+    out.push_str(rest);
+    out
 }
 
 const PAGE: &str = r##"<!DOCTYPE html>
@@ -113,6 +137,7 @@ pre#selftest { font-size: 11px; }
 "use strict";
 const errors = [];
 window.addEventListener("error", e => errors.push(String(e.message)));
+window.addEventListener("unhandledrejection", e => errors.push("unhandled rejection: " + String(e.reason)));
 const consoleError = console.error.bind(console);
 console.error = (...a) => { errors.push(a.map(String).join(" ")); consoleError(...a); };
 const D = JSON.parse(document.getElementById("data").textContent);
@@ -192,8 +217,12 @@ function draw(i) {
   ctx.lineWidth = 1.5;
   shape(D.x.map((x, j) => [x, D.y[j]]), false, null, "#1f77b4");
   ctx.lineWidth = 1;
-  shape(footprint(i), true, "rgba(31,119,180,0.8)", "#08306b");
-  window.primo = { t: D.t[i], index: i, ego: { x: D.x[i], y: D.y[i], heading: D.heading[i] }, obstacles: seen };
+  const fp = footprint(i);
+  shape(fp, true, "rgba(31,119,180,0.8)", "#08306b");
+  // What was drawn: the footprint's centre, and its pixel's colour there.
+  const [ex, ey] = centre(fp);
+  const pixel = Array.from(ctx.getImageData(Math.round(px(ex)), Math.round(py(ey)), 1, 1).data);
+  window.primo = { t: D.t[i], index: i, ego: { x: ex, y: ey, heading: D.heading[i], pixel }, obstacles: seen };
   document.getElementById("time").textContent =
     "t = " + D.t[i].toFixed(1) + " s, speed " + D.speed[i].toFixed(1) + " m/s, |a| " + D.a[i].toFixed(2) + " m/s\u00b2";
   plotSpeed(); cursorSpeed(i); plotAccel(); cursorAccel(i);
@@ -224,7 +253,8 @@ draw(0);
 
 // #selftest: move the slider, read back what is drawn, write the result into the page.
 if (location.hash === "#selftest") {
-  const out = { samples: N, frames: [], errors };
+  const r = scene.getBoundingClientRect();
+  const out = { samples: N, frames: [], errors, scene: [r.left, r.top, r.width, r.height] };
   for (const i of [0, Math.floor((N - 1) / 2), N - 1]) {
     slider.value = String(i);
     slider.dispatchEvent(new Event("input"));

@@ -142,28 +142,34 @@ fn band_json<S: serde::Serializer>(b: &[[Vec<f64>; 2]; 2], s: S) -> Result<S::Ok
     .serialize(s)
 }
 
-/// Draws `n` samples of `s` from `N(mean, cov)` (Cholesky factor; a covariance that is not
-/// positive definite falls back to its diagonal).
+/// One sample of `s` from `N(mean, cov)`: `mean + V sqrt(L) z` by the symmetric eigen
+/// decomposition `cov = V L V'` (negative round-off eigenvalues as 0), so that a singular
+/// covariance (as few demonstrations as basis shapes) keeps its correlations.
 fn sample_s(mean: &[f64], cov: &[Vec<f64>], rng: &mut Rng) -> Vec<f64> {
     let j = mean.len();
     let m = nalgebra::DMatrix::from_fn(j, j, |r, c| {
-        cov.get(r)
+        let a = cov
+            .get(r)
             .and_then(|row| row.get(c))
             .copied()
-            .unwrap_or(0.0)
+            .unwrap_or(0.0);
+        let b = cov
+            .get(c)
+            .and_then(|row| row.get(r))
+            .copied()
+            .unwrap_or(0.0);
+        (a + b) / 2.0
     });
     let z: Vec<f64> = (0..j).map(|_| rng.normal()).collect();
-    match m.clone().cholesky() {
-        Some(ch) => {
-            let l = ch.l();
-            (0..j)
-                .map(|r| mean[r] + (0..=r).map(|c| l[(r, c)] * z[c]).sum::<f64>())
-                .collect()
-        }
-        None => (0..j)
-            .map(|r| mean[r] + m[(r, r)].max(0.0).sqrt() * z[r])
-            .collect(),
-    }
+    let eig = m.symmetric_eigen();
+    (0..j)
+        .map(|r| {
+            mean[r]
+                + (0..j)
+                    .map(|k| eig.eigenvectors[(r, k)] * eig.eigenvalues[k].max(0.0).sqrt() * z[k])
+                    .sum::<f64>()
+        })
+        .collect()
 }
 
 /// The nominal regeneration, the band of `samples` regenerations with sampled `s` (seed
@@ -342,7 +348,8 @@ pub fn picture(s: &Shown) -> String {
         demos
             .iter()
             .flat_map(|d| d.p[0].iter().copied())
-            .chain(s.mean.p[0].iter().copied()),
+            .chain(s.mean.p[0].iter().copied())
+            .chain(s.drawn_samples.iter().flat_map(|p| p[0].iter().copied())),
     );
     let (y0, y1) = range(
         demos

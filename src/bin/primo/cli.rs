@@ -1215,8 +1215,18 @@ fn check_output(path: &Path) -> Result<(), Failure> {
 
 /// Checks every given output path (see [`check_output`]).
 fn check_outputs<'a>(paths: impl IntoIterator<Item = &'a Option<PathBuf>>) -> Result<(), Failure> {
+    let mut seen: Vec<&PathBuf> = vec![];
     for p in paths.into_iter().flatten() {
         check_output(p)?;
+        // Two outputs to one file: one would replace the other (and their temporary files
+        // would be the same).
+        if seen.contains(&p) {
+            return Err(fail(format!(
+                "{}: given for two outputs; give each its own file",
+                p.display()
+            )));
+        }
+        seen.push(p);
     }
     Ok(())
 }
@@ -1456,9 +1466,9 @@ fn show_cmd(cli: &Cli, a: &ShowArgs) -> Result<(), Failure> {
             println!(
                 "{:<18} {:>2} {:>3} {:>7}  {:<18} {:<12} ({:.1}, {:.1})",
                 f["id"].as_str().unwrap_or("?"),
-                f["j"],
-                f["q"],
-                f["kernels"],
+                f["j"].as_u64().unwrap_or(0),
+                f["q"].as_u64().unwrap_or(0),
+                f["kernels"].as_u64().unwrap_or(0),
                 format!(
                     "{:.2} ({})",
                     f["duration"].as_f64().unwrap_or(f64::NAN),
@@ -1923,9 +1933,6 @@ impl Outcome {
     }
 }
 
-/// The verdict on a returned plan, in one place: every limit it breaks (the checker's
-/// violations), the obstacle it touches, and the final target it misses
-/// (`Plan::missed_targets()`) or, for a request with a `[[goal]]`, the goal it misses.
 /// The HTML page of a plan, its verdict under the title.
 fn html_page(sc: &Scenario, p: &Plan, title: &str) -> String {
     let problems = p.problems();
@@ -1937,6 +1944,9 @@ fn html_page(sc: &Scenario, p: &Plan, title: &str) -> String {
     primo::output::html::page(sc, p, title, &verdict)
 }
 
+/// The verdict on a returned plan, in one place: every limit it breaks (the checker's
+/// violations), the obstacle it touches, and the final target it misses
+/// (`Plan::missed_targets()`) or, for a request with a `[[goal]]`, the goal it misses.
 fn plan_status(p: &Plan) -> Outcome {
     Outcome {
         problems: p.problems(),
