@@ -308,26 +308,15 @@ fn footprint(sc: &Scenario, x: f64, y: f64, h: f64) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// The distance from `p` to the segment `a`-`b` ([`crate::scenario::goal::segment_distance`]).
 fn seg_dist(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
-    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
-    let l2 = dx * dx + dy * dy;
-    let w = if l2 > 0.0 {
-        (((p.0 - a.0) * dx + (p.1 - a.1) * dy) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (p.0 - a.0 - w * dx).hypot(p.1 - a.1 - w * dy)
+    crate::scenario::goal::segment_distance([a.0, a.1], [b.0, b.1], [p.0, p.1])
 }
 
+/// Whether `p` is inside `poly` ([`crate::scenario::goal::inside_polygon`]).
 fn inside(p: (f64, f64), poly: &[(f64, f64)]) -> bool {
-    let mut c = false;
-    for i in 0..poly.len() {
-        let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
-        if (a.1 > p.1) != (b.1 > p.1) && p.0 < a.0 + (p.1 - a.1) / (b.1 - a.1) * (b.0 - a.0) {
-            c = !c;
-        }
-    }
-    c
+    let pts: Vec<[f64; 2]> = poly.iter().map(|q| [q.0, q.1]).collect();
+    crate::scenario::goal::inside_polygon(&pts, [p.0, p.1])
 }
 
 /// The distance between two outlines (0 where one holds a vertex of the other or two edges

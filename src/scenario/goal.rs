@@ -304,9 +304,13 @@ fn polygon_centroid(pts: &[[f64; 2]]) -> [f64; 2] {
 }
 
 /// The even-odd rule: whether `p` is inside the polygon (points on an edge may go either way;
-/// [`Region::distance`] counts them in by the edge distance).
-fn inside_polygon(pts: &[[f64; 2]], p: [f64; 2]) -> bool {
+/// [`Region::distance`] counts them in by the edge distance); nothing is inside no points.
+/// The one point-in-polygon test (the plan figure's clearances use it too).
+pub(crate) fn inside_polygon(pts: &[[f64; 2]], p: [f64; 2]) -> bool {
     let n = pts.len();
+    if n == 0 {
+        return false;
+    }
     let mut inside = false;
     let mut j = n - 1;
     for i in 0..n {
@@ -322,7 +326,9 @@ fn inside_polygon(pts: &[[f64; 2]], p: [f64; 2]) -> bool {
     inside
 }
 
-fn segment_distance(a: [f64; 2], b: [f64; 2], p: [f64; 2]) -> f64 {
+/// The distance from `p` to the segment `a`-`b` (a point when they coincide): the one such
+/// formula (the plan figure's clearances use it too).
+pub(crate) fn segment_distance(a: [f64; 2], b: [f64; 2], p: [f64; 2]) -> f64 {
     let d = [b[0] - a[0], b[1] - a[1]];
     let l2 = d[0] * d[0] + d[1] * d[1];
     let s = if l2 > 0.0 {
