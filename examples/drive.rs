@@ -1,13 +1,13 @@
 //! A planner embedded in a 10 Hz loop over an NGSIM replay: every cycle the vehicle reports
 //! where it is (here it follows the plan perfectly), the other vehicles are predicted at
-//! constant velocity from where they are now, and `Drive::step` continues the running plan
+//! constant velocity from where they are now (3 s ahead), and `Drive::step` continues the running plan
 //! from there (the running primitive keeps its phase; position, velocity and acceleration are
 //! continuous at the step). At the end the executed trajectory is judged on its own: the
 //! checker's limits from its positions and start state, the collision check against the
 //! vehicles as they were recorded.
 //! Run with `cargo run --release --example drive`.
 
-use primo::eval::drive::{predicted, Prediction};
+use primo::eval::drive::{predicted, Prediction, PREDICTION_HORIZON};
 use primo::model::library::Library;
 use primo::plan::check;
 use primo::plan::collision::World;
@@ -30,7 +30,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (mut worst, mut optimised) = (0.0f64, 0);
     for cycle in 0.. {
         let t = cycle as f64 * 0.1;
-        let world = predicted(&request.obstacles, t, Prediction::ConstantVelocity);
+        let world = predicted(
+            &request.obstacles,
+            t,
+            Prediction::ConstantVelocity,
+            PREDICTION_HORIZON,
+        );
         let started = std::time::Instant::now();
         let step = drive.step(&planner, &state, t, &world)?;
         worst = worst.max(started.elapsed().as_secs_f64() * 1e3);

@@ -582,7 +582,8 @@ fn a_long_drive_keeps_its_running_sequence_short() {
     assert!(c.compliant, "{:?}", c.violations);
 }
 
-/// A drive whose first step has no plan (lane_keep_007: the first step brakes) continues the
+/// A drive whose first step has no plan (lane_keep_007 with predictions reaching 60 s: the
+/// first step brakes; with the default 3 s it plans) continues the
 /// request's sequence from the executed state at the later steps, so the executed trajectory,
 /// re-sampled every 0.01 s, has no acceleration step at any re-planning instant: its second
 /// differences either side of an instant, each from one plan's positions alone and
@@ -593,7 +594,11 @@ fn a_long_drive_keeps_its_running_sequence_short() {
 fn a_drive_whose_first_step_brakes_has_no_acceleration_step_where_it_plans_again() {
     let planner = planner();
     let sc = scenario("ngsim/lane_keep_007.toml");
-    let run = primo::eval::drive::drive(&planner, &sc, &Default::default()).unwrap();
+    let settings = primo::eval::drive::Settings {
+        prediction_horizon: primo::eval::drive::PREDICTION_SPAN,
+        ..Default::default()
+    };
+    let run = primo::eval::drive::drive(&planner, &sc, &settings).unwrap();
     assert_eq!(run.cycles[0].how, "braking");
     assert!(run.cycles.iter().skip(1).any(|c| c.optimised));
     let seams = run
@@ -706,4 +711,80 @@ fn a_braking_plan_that_no_longer_holds_goes_on_braking() {
     .unwrap();
     let decel = |p: &Plan, k: usize| p.samples[k].speed - p.samples[k + 1].speed;
     assert!(decel(&second.plan, 1) > decel(&fresh, 1) + 1e-6);
+}
+
+/// A constant-velocity prediction from the pose and velocity at the cycle's time (closed form
+/// here: the recorded step's velocity): a moving obstacle reaches `horizon` s ahead and is gone
+/// after it, even one held at its last recorded pose; one standing at that time stands on
+/// (for [`primo::eval::drive::PREDICTION_SPAN`]); the recorded future is the obstacle as given.
+#[test]
+fn a_moving_obstacles_prediction_reaches_its_horizon_and_a_standing_one_stands() {
+    use primo::eval::drive::{predicted, Prediction, PREDICTION_SPAN};
+    use primo::plan::collision::pose_at;
+    use primo::scenario::Obstacle;
+    let moving = Obstacle::circle("moving", [0.0, 0.0], 1.0)
+        .with_trajectory(vec![
+            [0.0, 0.0, 0.0, 0.0],
+            [1.0, 10.0, 0.0, 0.0],
+            [2.0, 20.0, 5.0, 0.0],
+        ])
+        .with_hold(true);
+    let standing = Obstacle::circle("standing", [0.0, 0.0], 1.0)
+        .with_trajectory(vec![[0.0, 3.0, 4.0, 0.0], [5.0, 3.0, 4.0, 0.0]]);
+    let (t, horizon) = (0.5, 3.0);
+    let seen = predicted(
+        &[moving.clone(), standing.clone()],
+        t,
+        Prediction::ConstantVelocity,
+        horizon,
+    );
+    // At 0.5 s the moving one is at (5, 0), moving at (10, 0) m/s.
+    for dt in [0.0, 1.0, 2.5, horizon] {
+        let p = pose_at(seen[0].trajectory(), seen[0].hold(), t + dt).unwrap();
+        assert!(
+            (p[0] - (5.0 + 10.0 * dt)).abs() < 1e-9 && p[1].abs() < 1e-9,
+            "{dt}: {p:?}"
+        );
+    }
+    assert_eq!(
+        pose_at(seen[0].trajectory(), seen[0].hold(), t + horizon + 0.01),
+        None
+    );
+    for dt in [0.0, horizon + 1.0, PREDICTION_SPAN - 1.0] {
+        let p = pose_at(seen[1].trajectory(), seen[1].hold(), t + dt).unwrap();
+        assert!(
+            (p[0] - 3.0).abs() < 1e-12 && (p[1] - 4.0).abs() < 1e-12,
+            "{dt}: {p:?}"
+        );
+    }
+    let longer = predicted(
+        std::slice::from_ref(&moving),
+        t,
+        Prediction::ConstantVelocity,
+        10.0,
+    );
+    let p = pose_at(longer[0].trajectory(), longer[0].hold(), t + 8.0).unwrap();
+    assert!((p[0] - 85.0).abs() < 1e-9, "{p:?}");
+    let recorded = predicted(
+        std::slice::from_ref(&moving),
+        t,
+        Prediction::Recorded,
+        horizon,
+    );
+    assert_eq!(recorded[0], moving);
+}
+
+/// A drive refuses a prediction horizon that is not above 0 and at most 60 s, naming it.
+#[test]
+fn a_drive_refuses_a_prediction_horizon_out_of_range() {
+    let planner = planner();
+    let sc = scenario("ngsim/lane_change_008.toml");
+    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY, 61.0] {
+        let settings = primo::eval::drive::Settings {
+            prediction_horizon: bad,
+            ..Default::default()
+        };
+        let e = primo::eval::drive::drive(&planner, &sc, &settings).unwrap_err();
+        assert!(e.to_string().contains("prediction_horizon"), "{bad}: {e}");
+    }
 }

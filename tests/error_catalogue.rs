@@ -228,6 +228,9 @@ fn setup(id: &str, dir: &Path) -> Vec<String> {
         "drive-rate" => vec!["drive", "scenario.toml", "--hz", "3"],
         "drive-horizon" => vec!["drive", "scenario.toml", "--horizon", "0"],
         "drive-noise" => vec!["drive", "scenario.toml", "--noise-position", "-1"],
+        "drive-prediction-horizon" => {
+            vec!["drive", "scenario.toml", "--prediction-horizon", "0"]
+        }
         "show-without-type" => vec!["show", "--svg", "type.svg"],
         "output-twice" => vec![
             "plan",

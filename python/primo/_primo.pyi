@@ -308,6 +308,7 @@ def drive(
     hz: float = 10.0,
     horizon: Optional[float] = None,
     prediction: Literal["constant_velocity", "recorded"] = "constant_velocity",
+    prediction_horizon: float = ...,  # 3 s: primo::eval::drive::PREDICTION_HORIZON
     replan: Literal["when_needed", "always"] = "when_needed",
     noise_position: float = 0.0,
     noise_speed: float = 0.0,

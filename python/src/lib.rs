@@ -1102,10 +1102,11 @@ impl DriveRun {
 
 /// Drives `request` in a closed loop as `primo drive` does: `hz` cycles per second, each
 /// planning at least `horizon` s ahead, obstacles predicted at constant velocity
-/// (`prediction="constant_velocity"`) or by their recorded future (`"recorded"`); with
-/// `noise_position` (m) or `noise_speed` (m/s) a seeded tracking disturbance.
+/// (`prediction="constant_velocity"`, a moving one `prediction_horizon` s ahead, default 3) or
+/// by their recorded future (`"recorded"`); with `noise_position` (m) or `noise_speed` (m/s) a
+/// seeded tracking disturbance.
 #[pyfunction]
-#[pyo3(signature = (planner, request, hz = 10.0, horizon = None, prediction = "constant_velocity", replan = "when_needed", noise_position = 0.0, noise_speed = 0.0, seed = 1))]
+#[pyo3(signature = (planner, request, hz = 10.0, horizon = None, prediction = "constant_velocity", prediction_horizon = primo::eval::drive::PREDICTION_HORIZON, replan = "when_needed", noise_position = 0.0, noise_speed = 0.0, seed = 1))]
 #[allow(clippy::too_many_arguments)]
 fn drive(
     py: Python<'_>,
@@ -1114,6 +1115,7 @@ fn drive(
     hz: f64,
     horizon: Option<f64>,
     prediction: &str,
+    prediction_horizon: f64,
     replan: &str,
     noise_position: f64,
     noise_speed: f64,
@@ -1147,6 +1149,9 @@ fn drive(
             .into())
         }
     };
+    primo::eval::drive::check_prediction_horizon(prediction_horizon)
+        .map_err(|why| input(format!("prediction_horizon: {why}")))?;
+    settings.prediction_horizon = prediction_horizon;
     settings.noise = (noise_position > 0.0 || noise_speed > 0.0).then_some(Noise {
         seed,
         position: noise_position,

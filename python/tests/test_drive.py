@@ -37,6 +37,23 @@ def test_a_noisy_drive_is_the_command_lines(cli, planner, tmp_path):
         primo.drive(planner, REPLAY, noise_speed=-1.0)
 
 
+def test_the_prediction_horizon_is_the_command_lines(cli, planner, tmp_path):
+    out = tmp_path / "short.csv"
+    scenario = ROOT / "scenarios" / "ngsim" / "turn_027.toml"
+    status, doc = cli("drive", scenario, "--library", ROOT / "library",
+                      "--prediction-horizon", "1.5", "--out", out)
+    assert status in (0, 1), doc
+    assert doc["drive"]["prediction_horizon"] == 1.5
+    run = primo.drive(planner, scenario, prediction_horizon=1.5)
+    assert run.executed.to_csv() == out.read_text()
+    assert run.cycles == doc["drive"]["steps"]
+    default = primo.drive(planner, scenario)
+    assert default.executed.to_csv() != run.executed.to_csv()
+    for bad in (0.0, -1.0, float("nan"), 61.0):
+        with pytest.raises(primo.InputError, match="prediction_horizon"):
+            primo.drive(planner, scenario, prediction_horizon=bad)
+
+
 def test_a_loop_of_steps_drives_as_the_crates_loop(planner):
     run = primo.drive(planner, REPLAY, prediction="recorded")
     executed = run.executed

@@ -4,7 +4,8 @@
 //!
 //! Each cycle the planner sees every obstacle as it is at that time and predicts it at constant
 //! velocity ([`Prediction::ConstantVelocity`]: its pose and velocity then, from its recorded
-//! trajectory; an obstacle not there yet is not seen), or, as a documented comparison only, its
+//! trajectory, a moving one for [`Settings::prediction_horizon`] ahead and a standing one as
+//! standing; an obstacle not there yet is not seen), or, as a documented comparison only, its
 //! recorded future ([`Prediction::Recorded`]). The executed state follows the step's plan
 //! perfectly, or with a seeded tracking disturbance ([`Noise`]); it never comes from the
 //! recorded ego, and nothing of `[source]` is read until the judgement. The executed trajectory
@@ -52,6 +53,10 @@ pub struct Settings {
     pub drive: DriveSettings,
     /// How obstacles are predicted.
     pub prediction: Prediction,
+    /// How far ahead a moving obstacle's constant-velocity prediction reaches, s (beyond it the
+    /// planner does not see that obstacle; each cycle predicts it again from where it is then).
+    /// Default [`PREDICTION_HORIZON`].
+    pub prediction_horizon: f64,
     /// The tracking disturbance, if any.
     pub noise: Option<Noise>,
 }
@@ -62,6 +67,7 @@ impl Default for Settings {
             hz: 10.0,
             drive: DriveSettings::default(),
             prediction: Prediction::ConstantVelocity,
+            prediction_horizon: PREDICTION_HORIZON,
             noise: None,
         }
     }
@@ -182,11 +188,39 @@ pub fn scenario_time(sc: &Scenario) -> f64 {
     }
 }
 
-/// How far ahead a constant-velocity prediction reaches, s.
+/// How far ahead a standing obstacle's prediction reaches, s (it stands there).
 pub const PREDICTION_SPAN: f64 = 60.0;
 
-/// The obstacles as the planner sees them at `t`.
-pub fn predicted(obstacles: &[Obstacle], t: f64, how: Prediction) -> Vec<Obstacle> {
+/// How far ahead a moving obstacle's constant-velocity prediction reaches by default, s: a
+/// vehicle keeps its velocity for a second or two, but within three seconds one at an
+/// intersection has turned or stopped where its straight-line prediction crosses every lane
+/// beside it. Measured on the closed loops (README, "Driving"): with predictions reaching
+/// 60 s, 6 of the 15 NGSIM replays are driven within 1 m of the human and the CommonRoad
+/// benchmark's problems meet their goal in 48 of 61; with 3 s, 9 and 52.
+pub const PREDICTION_HORIZON: f64 = 3.0;
+
+/// The longest prediction horizon, s (a drive's whole time is at most [`MAX_DRIVE`]; the
+/// prediction of a standing obstacle reaches [`PREDICTION_SPAN`]).
+pub const MAX_PREDICTION_HORIZON: f64 = PREDICTION_SPAN;
+
+/// A prediction horizon that is not above 0 and at most [`MAX_PREDICTION_HORIZON`]: why.
+pub fn check_prediction_horizon(horizon: f64) -> Result<(), String> {
+    if horizon.is_finite() && horizon > 0.0 && horizon <= MAX_PREDICTION_HORIZON {
+        Ok(())
+    } else {
+        Err(format!(
+            "the prediction horizon must be above 0 and at most {MAX_PREDICTION_HORIZON} s, not {horizon}"
+        ))
+    }
+}
+
+/// An obstacle slower than this at the cycle's time is predicted standing, m/s.
+pub const PREDICTED_STANDING: f64 = 0.1;
+
+/// The obstacles as the planner sees them at `t`: as recorded, or at constant velocity from
+/// their pose and velocity at `t`, a moving one (at least [`PREDICTED_STANDING`]) for
+/// `horizon` s, after which it is not seen, a standing one standing for [`PREDICTION_SPAN`].
+pub fn predicted(obstacles: &[Obstacle], t: f64, how: Prediction, horizon: f64) -> Vec<Obstacle> {
     if how == Prediction::Recorded {
         return obstacles.to_vec();
     }
@@ -209,16 +243,17 @@ pub fn predicted(obstacles: &[Obstacle], t: f64, how: Prediction) -> Vec<Obstacl
                 }
                 _ => (0.0, 0.0),
             };
-            let end = t + PREDICTION_SPAN;
-            let mut p = o.clone();
+            let moving = vx.hypot(vy) >= PREDICTED_STANDING;
+            let span = if moving { horizon } else { PREDICTION_SPAN };
+            // A moving obstacle is gone after its prediction's end (not held there).
+            let mut p = if moving {
+                o.clone().with_hold(false)
+            } else {
+                o.clone()
+            };
             *p.trajectory_mut() = vec![
                 [t, now[0], now[1], now[2]],
-                [
-                    end,
-                    now[0] + vx * PREDICTION_SPAN,
-                    now[1] + vy * PREDICTION_SPAN,
-                    now[2],
-                ],
+                [t + span, now[0] + vx * span, now[1] + vy * span, now[2]],
             ];
             Some(p)
         })
@@ -271,6 +306,8 @@ pub fn drive(planner: &Planner, request: &Scenario, settings: &Settings) -> Resu
     let dt = request.dt;
     let per =
         cycle_samples(settings.hz, dt, settings.drive.horizon).map_err(|why| invalid("hz", why))?;
+    check_prediction_horizon(settings.prediction_horizon)
+        .map_err(|why| invalid("prediction_horizon", why))?;
     let request = if request.sequence.is_empty() {
         let sel = planner.select(request)?;
         let pick = sel.best.or(sel.closest).ok_or_else(|| {
@@ -313,7 +350,12 @@ pub fn drive(planner: &Planner, request: &Scenario, settings: &Settings) -> Resu
     let mut kept_beyond: Option<f64> = None;
     for c in 0.. {
         let t = (c * per) as f64 * dt;
-        let world = predicted(&request.obstacles, t, settings.prediction);
+        let world = predicted(
+            &request.obstacles,
+            t,
+            settings.prediction,
+            settings.prediction_horizon,
+        );
         let started = std::time::Instant::now();
         let step = drive.step(planner, &state, t, &world)?;
         if step.plan.samples.is_empty() {

@@ -260,6 +260,10 @@ struct DriveArgs {
     /// cycle, or (a comparison only) their recorded future.
     #[arg(long, value_enum, default_value = "constant-velocity")]
     prediction: PredictionArg,
+    /// How far ahead a moving obstacle's constant-velocity prediction reaches, s (beyond it
+    /// the planner does not see it; a standing obstacle is predicted standing).
+    #[arg(long, default_value_t = primo::eval::drive::PREDICTION_HORIZON)]
+    prediction_horizon: f64,
     /// When a cycle optimises again: when-needed (the executed state left the running plan,
     /// the horizon needs another primitive, or the running plan no longer holds) or always.
     #[arg(long, value_enum, default_value = "when-needed")]
@@ -514,7 +518,8 @@ enum EvalCmd {
         #[arg(required = true)]
         scenarios: Vec<PathBuf>,
         /// Drive each in a closed loop too (`primo drive`'s defaults: 10 Hz, a 5 s horizon,
-        /// constant-velocity predictions) and judge the executed trajectory against the human.
+        /// constant-velocity predictions reaching 3 s) and judge the executed trajectory against
+        /// the human.
         #[arg(long)]
         drive: bool,
     },
@@ -1127,7 +1132,7 @@ fn eval_replay(cli: &Cli, scenarios: &[PathBuf], drive: bool) -> Result<(), Fail
     }
     if drive {
         println!(
-            "closed loop (10 Hz, 5 s horizon, constant-velocity predictions):\n{:<16} {:>5} {:>5} {:>6} {:>6} | {:>11} {:>11} | {:>7} {:>6} {:>5} {:>5}",
+            "closed loop (10 Hz, 5 s horizon, constant-velocity predictions reaching 3 s):\n{:<16} {:>5} {:>5} {:>6} {:>6} | {:>11} {:>11} | {:>7} {:>6} {:>5} {:>5}",
             "segment",
             "free",
             "comp",
@@ -2198,6 +2203,7 @@ fn drive_cmd(cli: &Cli, a: &DriveArgs) -> Result<(), Failure> {
             PredictionArg::ConstantVelocity => Prediction::ConstantVelocity,
             PredictionArg::Recorded => Prediction::Recorded,
         },
+        prediction_horizon: a.prediction_horizon,
         noise: (a.noise_position > 0.0 || a.noise_speed > 0.0).then_some(Noise {
             seed: a.seed,
             position: a.noise_position,
@@ -2210,6 +2216,12 @@ fn drive_cmd(cli: &Cli, a: &DriveArgs) -> Result<(), Failure> {
         .map_err(|why| fail(format!("--horizon {}: {why}", a.horizon)))?;
     drive::cycle_samples(a.hz, sc.dt, a.horizon)
         .map_err(|why| fail(format!("--hz {}: {why}", a.hz)))?;
+    drive::check_prediction_horizon(a.prediction_horizon).map_err(|why| {
+        fail(format!(
+            "--prediction-horizon {}: {why}",
+            a.prediction_horizon
+        ))
+    })?;
     let library = lib.dir.display().to_string();
     let planner = primo::plan::planner::Planner::new(lib);
     let started = std::time::Instant::now();
@@ -2252,6 +2264,7 @@ fn drive_cmd(cli: &Cli, a: &DriveArgs) -> Result<(), Failure> {
             "hz": a.hz,
             "horizon": a.horizon,
             "prediction": settings.prediction,
+            "prediction_horizon": settings.prediction_horizon,
             "noise": settings.noise,
             "ended": run.ended,
             "cycles": run.cycles.len(),
