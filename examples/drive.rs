@@ -1,7 +1,7 @@
 //! A planner embedded in a 10 Hz loop over an NGSIM replay: every cycle the vehicle reports
 //! where it is (here it follows the plan perfectly), the other vehicles are predicted at
-//! constant velocity from where they are now (3 s ahead), and `Drive::step` continues the running plan
-//! from there (the running primitive keeps its phase; position, velocity and acceleration are
+//! constant velocity from where they are now (3 s ahead), and `Drive::step` continues the
+//! running plan from there (the running primitive keeps its phase; position, velocity and acceleration are
 //! continuous at the step). At the end the executed trajectory is judged on its own: the
 //! checker's limits from its positions and start state, the collision check against the
 //! vehicles as they were recorded.
@@ -35,7 +35,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             t,
             Prediction::ConstantVelocity,
             PREDICTION_HORIZON,
-        );
+        )?;
         let started = std::time::Instant::now();
         let step = drive.step(&planner, &state, t, &world)?;
         worst = worst.max(started.elapsed().as_secs_f64() * 1e3);

@@ -715,55 +715,66 @@ fn a_braking_plan_that_no_longer_holds_goes_on_braking() {
 
 /// A constant-velocity prediction from the pose and velocity at the cycle's time (closed form
 /// here: the recorded step's velocity): a moving obstacle reaches `horizon` s ahead and is gone
-/// after it, even one held at its last recorded pose; one standing at that time stands on
-/// (for [`primo::eval::drive::PREDICTION_SPAN`]); the recorded future is the obstacle as given.
+/// after it, even one held at its last recorded pose; one slower than 0.1 m/s at that time
+/// goes on at its velocity for [`primo::eval::drive::PREDICTION_SPAN`], held where it was held;
+/// one not there yet is not seen, unless held at its first pose; the recorded future is the
+/// obstacle as given; a horizon out of range is refused by name.
 #[test]
-fn a_moving_obstacles_prediction_reaches_its_horizon_and_a_standing_one_stands() {
+fn a_moving_obstacles_prediction_reaches_its_horizon_and_a_slow_one_the_span() {
     use primo::eval::drive::{predicted, Prediction, PREDICTION_SPAN};
     use primo::plan::collision::pose_at;
     use primo::scenario::Obstacle;
-    let moving = Obstacle::circle("moving", [0.0, 0.0], 1.0)
-        .with_trajectory(vec![
+    let circle =
+        |id: &str, traj: Vec<[f64; 4]>| Obstacle::circle(id, [0.0, 0.0], 1.0).with_trajectory(traj);
+    let moving = circle(
+        "moving",
+        vec![
             [0.0, 0.0, 0.0, 0.0],
             [1.0, 10.0, 0.0, 0.0],
             [2.0, 20.0, 5.0, 0.0],
-        ])
-        .with_hold(true);
-    let standing = Obstacle::circle("standing", [0.0, 0.0], 1.0)
-        .with_trajectory(vec![[0.0, 3.0, 4.0, 0.0], [5.0, 3.0, 4.0, 0.0]]);
+        ],
+    )
+    .with_hold(true);
+    // 0.05 m/s along y, held.
+    let slow = circle("slow", vec![[0.0, 3.0, 4.0, 0.0], [5.0, 3.0, 4.25, 0.0]]).with_hold(true);
+    let later = circle("later", vec![[2.0, 0.0, 0.0, 0.0], [3.0, 1.0, 0.0, 0.0]]);
+    let later_held = later.clone().with_hold(true);
     let (t, horizon) = (0.5, 3.0);
-    let seen = predicted(
-        &[moving.clone(), standing.clone()],
-        t,
-        Prediction::ConstantVelocity,
-        horizon,
-    );
+    let all = [moving.clone(), slow, later, later_held];
+    let seen = predicted(&all, t, Prediction::ConstantVelocity, horizon).unwrap();
+    let at = |o: &Obstacle, t: f64| pose_at(o.trajectory(), o.hold(), t);
     // At 0.5 s the moving one is at (5, 0), moving at (10, 0) m/s.
     for dt in [0.0, 1.0, 2.5, horizon] {
-        let p = pose_at(seen[0].trajectory(), seen[0].hold(), t + dt).unwrap();
+        let p = at(&seen[0], t + dt).unwrap();
         assert!(
             (p[0] - (5.0 + 10.0 * dt)).abs() < 1e-9 && p[1].abs() < 1e-9,
             "{dt}: {p:?}"
         );
     }
-    assert_eq!(
-        pose_at(seen[0].trajectory(), seen[0].hold(), t + horizon + 0.01),
-        None
-    );
+    assert_eq!(at(&seen[0], t + horizon + 0.01), None);
+    // The slow one: at (3, 4.025) at 0.5 s, 0.05 m/s on, and held after its span.
     for dt in [0.0, horizon + 1.0, PREDICTION_SPAN - 1.0] {
-        let p = pose_at(seen[1].trajectory(), seen[1].hold(), t + dt).unwrap();
+        let p = at(&seen[1], t + dt).unwrap();
+        let y = 4.025 + 0.05 * dt;
         assert!(
-            (p[0] - 3.0).abs() < 1e-12 && (p[1] - 4.0).abs() < 1e-12,
+            (p[0] - 3.0).abs() < 1e-12 && (p[1] - y).abs() < 1e-9,
             "{dt}: {p:?}"
         );
     }
+    assert!(seen[1].hold());
+    assert!(at(&seen[1], t + PREDICTION_SPAN + 5.0).is_some());
+    // Not there yet: unseen; held at its first pose: standing there.
+    assert_eq!(seen.len(), 3, "{seen:?}");
+    let p = at(&seen[2], t + 1.0).unwrap();
+    assert!(p[0].abs() < 1e-12 && p[1].abs() < 1e-12, "{p:?}");
     let longer = predicted(
         std::slice::from_ref(&moving),
         t,
         Prediction::ConstantVelocity,
         10.0,
-    );
-    let p = pose_at(longer[0].trajectory(), longer[0].hold(), t + 8.0).unwrap();
+    )
+    .unwrap();
+    let p = at(&longer[0], t + 8.0).unwrap();
     assert!((p[0] - 85.0).abs() < 1e-9, "{p:?}");
     let recorded = predicted(
         std::slice::from_ref(&moving),
@@ -771,15 +782,19 @@ fn a_moving_obstacles_prediction_reaches_its_horizon_and_a_standing_one_stands()
         Prediction::Recorded,
         horizon,
     );
-    assert_eq!(recorded[0], moving);
+    assert_eq!(recorded.unwrap()[0], moving);
+    for bad in [0.0, 1e-17, -1.0, f64::NAN, 61.0] {
+        let e = predicted(&all, t, Prediction::ConstantVelocity, bad).unwrap_err();
+        assert!(e.to_string().contains("prediction_horizon"), "{bad}: {e}");
+    }
 }
 
-/// A drive refuses a prediction horizon that is not above 0 and at most 60 s, naming it.
+/// A drive refuses a prediction horizon below 0.01 s or above 60 s, naming it.
 #[test]
 fn a_drive_refuses_a_prediction_horizon_out_of_range() {
     let planner = planner();
     let sc = scenario("ngsim/lane_change_008.toml");
-    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY, 61.0] {
+    for bad in [0.0, 0.001, -1.0, f64::NAN, f64::INFINITY, 61.0] {
         let settings = primo::eval::drive::Settings {
             prediction_horizon: bad,
             ..Default::default()

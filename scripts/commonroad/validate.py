@@ -133,6 +133,8 @@ def judge_problem(args, path, pid, scenario, pps, work):
         [args.primo, "drive" if args.drive else "plan", str(toml), "--library", args.library,
          "--json", "--commonroad-solution", str(xml)]
         + (["--prediction", args.prediction] if args.drive else [])
+        + (["--prediction-horizon", str(args.prediction_horizon)]
+           if args.drive and args.prediction_horizon is not None else [])
     )
     row["plan_exit"] = pl.returncode
     try:
@@ -230,13 +232,16 @@ def main():
     ap.add_argument("--import-arg", action="append", default=[],
                     help="an extra argument of `primo import commonroad` (repeatable)")
     ap.add_argument("--drive", action="store_true",
-                    help="judge `primo drive`'s executed trajectory (a closed loop at 10 Hz with "
-                         "constant-velocity predictions) instead of `primo plan`'s plan")
+                    help="judge `primo drive`'s executed trajectory (a closed loop at 10 Hz) "
+                         "instead of `primo plan`'s plan")
     ap.add_argument("--prediction", default="recorded",
                     choices=["recorded", "constant-velocity"],
                     help="with --drive, how the planner predicts the obstacles (default "
                          "recorded: a CommonRoad planning problem gives each dynamic obstacle's "
                          "predicted trajectory, the one the checker judges against)")
+    ap.add_argument("--prediction-horizon", type=float, default=None,
+                    help="with --drive and constant-velocity predictions, how far ahead a moving "
+                         "obstacle's prediction reaches, s (default: primo drive's, 3)")
     a = ap.parse_args()
     work = Path(a.work)
     work.mkdir(parents=True, exist_ok=True)

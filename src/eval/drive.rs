@@ -4,9 +4,10 @@
 //!
 //! Each cycle the planner sees every obstacle as it is at that time and predicts it at constant
 //! velocity ([`Prediction::ConstantVelocity`]: its pose and velocity then, from its recorded
-//! trajectory, a moving one for [`Settings::prediction_horizon`] ahead and a standing one as
-//! standing; an obstacle not there yet is not seen), or, as a documented comparison only, its
-//! recorded future ([`Prediction::Recorded`]). The executed state follows the step's plan
+//! trajectory, a moving one for [`Settings::prediction_horizon`] ahead, one slower than
+//! [`PREDICTED_STANDING`] for [`PREDICTION_SPAN`]; an obstacle not there yet is not seen unless
+//! it is held at its first pose), or, as a documented comparison only, its recorded future
+//! ([`Prediction::Recorded`]). The executed state follows the step's plan
 //! perfectly, or with a seeded tracking disturbance ([`Noise`]); it never comes from the
 //! recorded ego, and nothing of `[source]` is read until the judgement. The executed trajectory
 //! is judged by the independent checks: the collision check against the obstacles as recorded,
@@ -188,43 +189,56 @@ pub fn scenario_time(sc: &Scenario) -> f64 {
     }
 }
 
-/// How far ahead a standing obstacle's prediction reaches, s (it stands there).
+/// How far ahead the constant-velocity prediction of an obstacle slower than
+/// [`PREDICTED_STANDING`] reaches, s (at its velocity, as every prediction reached before
+/// [`Settings::prediction_horizon`]).
 pub const PREDICTION_SPAN: f64 = 60.0;
 
 /// How far ahead a moving obstacle's constant-velocity prediction reaches by default, s: a
 /// vehicle keeps its velocity for a second or two, but within three seconds one at an
 /// intersection has turned or stopped where its straight-line prediction crosses every lane
-/// beside it. Measured on the closed loops (README, "Driving"): with predictions reaching
+/// beside it. Measured on the closed loops (README, "Figures"): with predictions reaching
 /// 60 s, 6 of the 15 NGSIM replays are driven within 1 m of the human and the CommonRoad
 /// benchmark's problems meet their goal in 48 of 61; with 3 s, 9 and 52.
 pub const PREDICTION_HORIZON: f64 = 3.0;
 
-/// The longest prediction horizon, s (a drive's whole time is at most [`MAX_DRIVE`]; the
-/// prediction of a standing obstacle reaches [`PREDICTION_SPAN`]).
+/// The shortest prediction horizon, s (a tenth of the shortest output interval a scenario
+/// has, so that a prediction's two poses are apart in time at any drive's time).
+pub const MIN_PREDICTION_HORIZON: f64 = 0.01;
+
+/// The longest prediction horizon, s: as far as a slow obstacle's prediction reaches
+/// ([`PREDICTION_SPAN`]).
 pub const MAX_PREDICTION_HORIZON: f64 = PREDICTION_SPAN;
 
-/// A prediction horizon that is not above 0 and at most [`MAX_PREDICTION_HORIZON`]: why.
+/// A prediction horizon outside [`MIN_PREDICTION_HORIZON`]..=[`MAX_PREDICTION_HORIZON`]: why.
 pub fn check_prediction_horizon(horizon: f64) -> Result<(), String> {
-    if horizon.is_finite() && horizon > 0.0 && horizon <= MAX_PREDICTION_HORIZON {
+    if (MIN_PREDICTION_HORIZON..=MAX_PREDICTION_HORIZON).contains(&horizon) {
         Ok(())
     } else {
         Err(format!(
-            "the prediction horizon must be above 0 and at most {MAX_PREDICTION_HORIZON} s, not {horizon}"
+            "the prediction horizon must be at least {MIN_PREDICTION_HORIZON} s and at most {MAX_PREDICTION_HORIZON} s, not {horizon}"
         ))
     }
 }
 
-/// An obstacle slower than this at the cycle's time is predicted standing, m/s.
+/// An obstacle slower than this at the cycle's time is predicted for [`PREDICTION_SPAN`], m/s.
 pub const PREDICTED_STANDING: f64 = 0.1;
 
 /// The obstacles as the planner sees them at `t`: as recorded, or at constant velocity from
 /// their pose and velocity at `t`, a moving one (at least [`PREDICTED_STANDING`]) for
-/// `horizon` s, after which it is not seen, a standing one standing for [`PREDICTION_SPAN`].
-pub fn predicted(obstacles: &[Obstacle], t: f64, how: Prediction, horizon: f64) -> Vec<Obstacle> {
+/// `horizon` s, after which it is not seen, a slower one for [`PREDICTION_SPAN`]. Errors for a
+/// horizon that [`check_prediction_horizon`] refuses (naming `prediction_horizon`).
+pub fn predicted(
+    obstacles: &[Obstacle],
+    t: f64,
+    how: Prediction,
+    horizon: f64,
+) -> Result<Vec<Obstacle>, PlanError> {
+    check_prediction_horizon(horizon).map_err(|why| invalid("prediction_horizon", why))?;
     if how == Prediction::Recorded {
-        return obstacles.to_vec();
+        return Ok(obstacles.to_vec());
     }
-    obstacles
+    Ok(obstacles
         .iter()
         .filter_map(|o| {
             let traj = o.trajectory();
@@ -257,7 +271,7 @@ pub fn predicted(obstacles: &[Obstacle], t: f64, how: Prediction, horizon: f64) 
             ];
             Some(p)
         })
-        .collect()
+        .collect())
 }
 
 /// The output intervals `dt` in one cycle at `hz` cycles per second: a whole number of them, at
@@ -355,7 +369,7 @@ pub fn drive(planner: &Planner, request: &Scenario, settings: &Settings) -> Resu
             t,
             settings.prediction,
             settings.prediction_horizon,
-        );
+        )?;
         let started = std::time::Instant::now();
         let step = drive.step(planner, &state, t, &world)?;
         if step.plan.samples.is_empty() {

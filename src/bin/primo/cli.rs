@@ -260,8 +260,8 @@ struct DriveArgs {
     /// cycle, or (a comparison only) their recorded future.
     #[arg(long, value_enum, default_value = "constant-velocity")]
     prediction: PredictionArg,
-    /// How far ahead a moving obstacle's constant-velocity prediction reaches, s (beyond it
-    /// the planner does not see it; a standing obstacle is predicted standing).
+    /// How far ahead a moving obstacle's constant-velocity prediction reaches, s, 0.01-60
+    /// (beyond it the planner does not see it; one slower than 0.1 m/s is predicted 60 s).
     #[arg(long, default_value_t = primo::eval::drive::PREDICTION_HORIZON)]
     prediction_horizon: f64,
     /// When a cycle optimises again: when-needed (the executed state left the running plan,
@@ -1132,7 +1132,8 @@ fn eval_replay(cli: &Cli, scenarios: &[PathBuf], drive: bool) -> Result<(), Fail
     }
     if drive {
         println!(
-            "closed loop (10 Hz, 5 s horizon, constant-velocity predictions reaching 3 s):\n{:<16} {:>5} {:>5} {:>6} {:>6} | {:>11} {:>11} | {:>7} {:>6} {:>5} {:>5}",
+            "closed loop (10 Hz, 5 s horizon, constant-velocity predictions reaching {} s):\n{:<16} {:>5} {:>5} {:>6} {:>6} | {:>11} {:>11} | {:>7} {:>6} {:>5} {:>5}",
+            primo::eval::drive::PREDICTION_HORIZON,
             "segment",
             "free",
             "comp",
@@ -2264,7 +2265,8 @@ fn drive_cmd(cli: &Cli, a: &DriveArgs) -> Result<(), Failure> {
             "hz": a.hz,
             "horizon": a.horizon,
             "prediction": settings.prediction,
-            "prediction_horizon": settings.prediction_horizon,
+            "prediction_horizon": (settings.prediction == Prediction::ConstantVelocity)
+                .then_some(settings.prediction_horizon),
             "noise": settings.noise,
             "ended": run.ended,
             "cycles": run.cycles.len(),
