@@ -1,10 +1,10 @@
 //! A planner embedded in a 10 Hz loop over an NGSIM replay: every cycle the vehicle reports
 //! where it is (here it follows the plan perfectly), the other vehicles are predicted at
 //! constant velocity from where they are now (3 s ahead), and `Drive::step` continues the
-//! running plan from there (the running primitive keeps its phase; position, velocity and acceleration are
-//! continuous at the step). At the end the executed trajectory is judged on its own: the
-//! checker's limits from its positions and start state, the collision check against the
-//! vehicles as they were recorded.
+//! running plan from there (the running primitive keeps its phase; position, velocity and
+//! acceleration are continuous at the step). At the end the executed trajectory is judged on
+//! its own: the checker's limits from its positions and start state, the collision check
+//! against the vehicles as they were recorded.
 //! Run with `cargo run --release --example drive`.
 
 use primo::eval::drive::{predicted, Prediction, PREDICTION_HORIZON};

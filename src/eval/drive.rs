@@ -202,8 +202,8 @@ pub const PREDICTION_SPAN: f64 = 60.0;
 /// benchmark's problems meet their goal in 48 of 61; with 3 s, 9 and 52.
 pub const PREDICTION_HORIZON: f64 = 3.0;
 
-/// The shortest prediction horizon, s (a tenth of the shortest output interval a scenario
-/// has, so that a prediction's two poses are apart in time at any drive's time).
+/// The shortest prediction horizon, s: a prediction's two poses then lie apart in time at any
+/// time of a drive (at most [`MAX_DRIVE`], where a shorter horizon nears the round-off of `t`).
 pub const MIN_PREDICTION_HORIZON: f64 = 0.01;
 
 /// The longest prediction horizon, s: as far as a slow obstacle's prediction reaches
