@@ -26,6 +26,10 @@ FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-
          "--disable-background-networking", "--disable-component-update", "--disable-sync",
          "--disable-dev-shm-usage", "--enable-logging=stderr", "--v=0"]
 
+# Only a hang guard, far above any load (a page loads and draws in 1-2 s; its self-test runs in
+# the browser's virtual time, `--virtual-time-budget`, so no result depends on the wall clock).
+HANG = 900
+
 CASES = [
     # (command, scenario): a closed loop past a slower car, a selection round a moving truck, a
     # replay among recorded traffic.
@@ -74,7 +78,7 @@ def run(args, cmd, scenario, work):
     browser = subprocess.run(
         [args.browser, *FLAGS, f"--user-data-dir={work / 'profile'}", "--virtual-time-budget=5000",
          "--dump-dom", page.as_uri() + "#selftest"],
-        capture_output=True, text=True, timeout=120)
+        capture_output=True, text=True, timeout=HANG)
     dom = browser.stdout
     m = re.search(r'<pre id="selftest">(.*?)</pre>', dom, re.S)
     if not m or not m.group(1).strip():
@@ -134,7 +138,7 @@ def run(args, cmd, scenario, work):
     shot = work / "shot.png"
     subprocess.run([args.browser, *FLAGS, f"--user-data-dir={work / 'profile2'}",
                     "--window-size=1000,900", f"--screenshot={shot}", page.as_uri()],
-                   capture_output=True, timeout=120)
+                   capture_output=True, timeout=HANG)
     if not shot.exists():
         problems.append(f"{scenario}: no screenshot")
     else:

@@ -86,7 +86,9 @@ pub fn page(sc: &Scenario, plan: &Plan, title: &str, verdict: &str) -> String {
     while let Some(i) = rest.find("{{") {
         out.push_str(&rest[..i]);
         let Some(j) = rest[i..].find("}}").map(|j| i + j) else {
-            break;
+            // No closing braces: the rest is text.
+            out.push_str(&rest[i..]);
+            return out;
         };
         match &rest[i + 2..j] {
             "TITLE" => out.push_str(&esc(title)),

@@ -142,34 +142,40 @@ fn band_json<S: serde::Serializer>(b: &[[Vec<f64>; 2]; 2], s: S) -> Result<S::Ok
     .serialize(s)
 }
 
-/// One sample of `s` from `N(mean, cov)`: `mean + V sqrt(L) z` by the symmetric eigen
+/// Samples of `s` from `N(mean, cov)`: `mean + V sqrt(L) z` by the symmetric eigen
 /// decomposition `cov = V L V'` (negative round-off eigenvalues as 0), so that a singular
-/// covariance (as few demonstrations as basis shapes) keeps its correlations.
-fn sample_s(mean: &[f64], cov: &[Vec<f64>], rng: &mut Rng) -> Vec<f64> {
-    let j = mean.len();
-    let m = nalgebra::DMatrix::from_fn(j, j, |r, c| {
-        let a = cov
-            .get(r)
-            .and_then(|row| row.get(c))
-            .copied()
-            .unwrap_or(0.0);
-        let b = cov
-            .get(c)
-            .and_then(|row| row.get(r))
-            .copied()
-            .unwrap_or(0.0);
-        (a + b) / 2.0
-    });
-    let z: Vec<f64> = (0..j).map(|_| rng.normal()).collect();
-    let eig = m.symmetric_eigen();
-    (0..j)
-        .map(|r| {
-            mean[r]
-                + (0..j)
-                    .map(|k| eig.eigenvectors[(r, k)] * eig.eigenvalues[k].max(0.0).sqrt() * z[k])
-                    .sum::<f64>()
-        })
-        .collect()
+/// covariance (as few demonstrations as basis shapes) keeps its correlations. The factor
+/// `V sqrt(L)` is computed once for every sample.
+struct Normal {
+    mean: Vec<f64>,
+    factor: nalgebra::DMatrix<f64>,
+}
+
+impl Normal {
+    fn new(mean: &[f64], cov: &[Vec<f64>]) -> Normal {
+        let j = mean.len();
+        let at = |r: usize, c: usize| cov.get(r).and_then(|row| row.get(c)).copied();
+        let m = nalgebra::DMatrix::from_fn(j, j, |r, c| {
+            (at(r, c).unwrap_or(0.0) + at(c, r).unwrap_or(0.0)) / 2.0
+        });
+        let eig = m.symmetric_eigen();
+        let factor = nalgebra::DMatrix::from_fn(j, j, |r, k| {
+            eig.eigenvectors[(r, k)] * eig.eigenvalues[k].max(0.0).sqrt()
+        });
+        Normal {
+            mean: mean.to_vec(),
+            factor,
+        }
+    }
+
+    /// One sample (`mean.len()` standard normals drawn from `rng`).
+    fn draw(&self, rng: &mut Rng) -> Vec<f64> {
+        let j = self.mean.len();
+        let z: Vec<f64> = (0..j).map(|_| rng.normal()).collect();
+        (0..j)
+            .map(|r| self.mean[r] + (0..j).map(|k| self.factor[(r, k)] * z[k]).sum::<f64>())
+            .collect()
+    }
 }
 
 /// The nominal regeneration, the band of `samples` regenerations with sampled `s` (seed
@@ -188,10 +194,14 @@ pub fn shown(
     let mut sum = [vec![0.0; t.len()], vec![0.0; t.len()]];
     let mut sq = sum.clone();
     let mut drawn_samples = vec![];
+    let (sx, sy) = (
+        Normal::new(&ty.shape.s_mean_x, &ty.shape.s_cov_x),
+        Normal::new(&ty.shape.s_mean_y, &ty.shape.s_cov_y),
+    );
     for k in 0..samples {
         let req = Request {
-            s_x: sample_s(&ty.shape.s_mean_x, &ty.shape.s_cov_x, &mut rng),
-            s_y: sample_s(&ty.shape.s_mean_y, &ty.shape.s_cov_y, &mut rng),
+            s_x: sx.draw(&mut rng),
+            s_y: sy.draw(&mut rng),
             ..nominal.clone()
         };
         let r = regen::regenerate(ty, &req, &t, &integrator)?;
